@@ -1,0 +1,1 @@
+"""Distributed consensus formation controllers (pure numpy): Nussbaum FTC, PID and AFO."""

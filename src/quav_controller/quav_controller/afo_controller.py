@@ -1,0 +1,73 @@
+"""AFO baseline: certainty-equivalence backstepping with an adaptive fault observer (DESIGN 1.7).
+
+The same laws as the Nussbaum controller with Y replaced by 1/k_hat. The fault factors k_hat
+come from an observer of the detector's shape with k_hat in its model,
+``x2_hat' = k1_hat (T/m) o + G + Q1 (x2 - x2_hat)``,
+``x4_hat' = f + k_hat_a J^-1 M + Q2 (x4 - x4_hat)``,
+and the Lyapunov gradient update ``k1_hat' = g1 r2 . (T/m) o``, ``k_hat_a' = ga r4 * J^-1 M``,
+projected onto ``[k_min, 1]``. Observer gains are the detector's Q1, Q2; the adaptation gains
+are ``controller.afo.gamma_thrust`` and ``gamma_torque``.
+"""
+
+import numpy as np
+
+from quav_controller.formation_base import FormationControllerBase
+from quav_controller.interface import Command
+from quav_msgs_py.state_layout import EULER
+from quav_fault_detector.observer import AuxiliaryStateObserver
+from quav_msgs_py.config import Scenario
+from quav_msgs_py.rigid_body import thrust_direction
+
+
+class AfoController(FormationControllerBase):
+    """AFO formation controller for the agents ``indices`` of ``scenario``."""
+
+    def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
+        super().__init__(scenario, indices)
+        gains = scenario.controller.nussbaum
+        self.k11, self.k12 = np.array(gains.k11), np.array(gains.k12)
+        self.k21, self.k22 = np.array(gains.k21), np.array(gains.k22)
+        afo = scenario.controller.afo
+        self.gamma_thrust, self.gamma_torque, self.k_min = (afo.gamma_thrust, afo.gamma_torque,
+                                                            afo.k_min)
+        det = scenario.detector
+        self.observer = AuxiliaryStateObserver(
+            scenario.vehicle.mass_kg, scenario.vehicle.gravity_m_s2,
+            np.array(scenario.vehicle.inertia_kg_m2), np.array(det.q1), np.array(det.q2),
+            self.period_s)
+        m = len(self.agent_names)
+        self.thrust_factor = np.ones(m)
+        self.torque_factor = np.ones((m, 3))
+        self._regressor: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _adapt(self, state: np.ndarray) -> None:
+        if self._regressor is None:
+            self.observer.reset(state)
+            return
+        residual = self.observer.residual(state)
+        accel_nominal, ang_accel_cmd = self._regressor
+        h = self.period_s
+        self.thrust_factor = np.clip(
+            self.thrust_factor
+            + h * self.gamma_thrust * np.sum(residual[:, :3] * accel_nominal, axis=1),
+            self.k_min, 1.0)
+        self.torque_factor = np.clip(
+            self.torque_factor + h * self.gamma_torque * residual[:, 3:] * ang_accel_cmd,
+            self.k_min, 1.0)
+
+    def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
+             neighbour_sum: np.ndarray) -> Command:
+        """Adapt k_hat from the observer residual, then command with Y = 1/k_hat."""
+        self._adapt(state)
+        u, _ = self._position_law(t_s, state, own_errors, neighbour_sum, self.k11, self.k12)
+        thrust, attitude_des = self._thrust_and_attitude(t_s, u / self.thrust_factor[:, None])
+        ua, _, rate_des = self._attitude_law(state, own_errors, neighbour_sum,
+                                             self.k21, self.k22)
+        ang_accel_cmd = ua / self.torque_factor
+        cmd = self._command(thrust, ang_accel_cmd)
+        self.observer.propagate(state, cmd.thrust_n, cmd.torque_b_nm,
+                                self.thrust_factor, self.torque_factor)
+        accel_nominal = (thrust / self.mass_kg)[:, None] * thrust_direction(state[:, EULER])
+        self._regressor = (accel_nominal, ang_accel_cmd)
+        self._commit(own_errors, attitude_des, rate_des)
+        return cmd

@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>quav_fault_detector</name>
+  <version>0.1.0</version>
+  <description>Auxiliary state observer and Theorem 1 threshold actuator fault detector for quadrotors.</description>
+  <maintainer email="dev@quav-ftc.invalid">quav-ftc developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>quav_msgs_py</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Actuator fault detection (pure numpy): auxiliary state observer, Theorem 1 threshold, latch."""

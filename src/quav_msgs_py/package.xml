@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>quav_msgs_py</name>
+  <version>0.1.0</version>
+  <description>Interface of quav-ftc: scenario schema, frame conventions, communication graph, topic names, QoS and message converters.</description>
+  <maintainer email="dev@quav-ftc.invalid">quav-ftc developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,539 @@
+"""The scenario schema: frozen dataclasses loaded from YAML and validated on load.
+
+A scenario file (``config/paper.yaml``) holds every value of a run. :func:`load_scenario` reads
+it, applies ``--set dotted.key=value`` overrides, and returns a :class:`Scenario`; anything
+wrong raises one :class:`~quav_msgs_py.errors.ConfigError` naming the field, the value and what
+was expected. Vectors are stored as tuples (the dataclasses are frozen); ask for arrays with
+``np.asarray``. Physical checks that need a core model (the detector's P, say) are made by the
+core class that owns the model when it is built from the scenario.
+"""
+
+from dataclasses import dataclass, field, fields, is_dataclass, MISSING
+import math
+import re
+import typing
+from typing import Any, Literal, Sequence
+
+import numpy as np
+import yaml
+
+from quav_msgs_py.errors import ConfigError
+from quav_msgs_py.graph import is_connected
+
+_NOTHING = type('Nothing', (), {'__repr__': lambda self: 'nothing'})()
+AGENT_NAME = re.compile(r'^[a-z][a-z0-9_]*$')
+
+
+def spec(default: Any = MISSING, *, shape: tuple | None = None, check: str | None = None,
+         unit: str = '', convert: typing.Callable | None = None) -> Any:
+    """A schema field.
+
+    Parameters
+    ----------
+    default : optional value used when the key is absent.
+    shape : array shape for vector and matrix fields, e.g. ``(3,)``; ``'n'`` is any length.
+    check : one of ``'positive'``, ``'nonnegative'``, ``'unit_interval'`` (0 < x <= 1).
+    unit : unit shown in error messages.
+    convert : custom converter ``f(raw, path) -> value`` that replaces the generic one.
+    """
+    return field(default=default,
+                 metadata={'shape': shape, 'check': check, 'unit': unit, 'convert': convert})
+
+
+# ---------------------------------------------------------------------------------------------
+# The schema
+
+
+@dataclass(frozen=True, kw_only=True)
+class Timing:
+    """When and how finely the loop runs."""
+
+    duration_s: float = spec(check='positive', unit='s')
+    control_period_s: float = spec(check='positive', unit='s')
+    plant_step_s: float = spec(check='positive', unit='s')
+    neighbour_delay_steps: int = spec(0, check='nonnegative', unit='control steps')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Vehicle:
+    """Rigid-body parameters, shared by every agent."""
+
+    mass_kg: float = spec(check='positive', unit='kg')
+    gravity_m_s2: float = spec(check='positive', unit='m/s^2')
+    inertia_kg_m2: tuple = spec(shape=(3,), check='positive', unit='kg m^2')
+
+
+@dataclass(frozen=True, kw_only=True)
+class InitialState:
+    """Initial state of one agent (Table 3)."""
+
+    position_w_m: tuple = spec(shape=(3,), unit='m')
+    velocity_w_m_s: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='m/s')
+    euler_rad: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='rad')
+    omega_b_rad_s: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='rad/s')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reference:
+    """Desired trajectory of one agent (Table 2).
+
+    ``x = cx + r cos(wx t + phase)``, ``y = cy + r sin(wy t + phase)``, ``z = cz + vz t``,
+    ``yaw = yaw_rad``.
+    """
+
+    center_w_m: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='m')
+    radius_m: float = spec(check='nonnegative', unit='m')
+    rate_x_rad_s: float = spec(unit='rad/s')
+    rate_y_rad_s: float = spec(unit='rad/s')
+    phase_rad: float = spec(0.0, unit='rad')
+    climb_rate_m_s: float = spec(0.0, unit='m/s')
+    yaw_rad: float = spec(0.0, unit='rad')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Agent:
+    """One QUAV: its name (also its ROS namespace), initial state and reference."""
+
+    name: str = spec()
+    initial: InitialState = spec()
+    reference: Reference = spec()
+
+
+@dataclass(frozen=True, kw_only=True)
+class Graph:
+    """Undirected communication graph: symmetric adjacency with zero diagonal."""
+
+    adjacency: tuple = spec(shape=('n', 'n'), check='nonnegative')
+
+
+@dataclass(frozen=True, kw_only=True)
+class FormationWeights:
+    """Weights of the synchronised formation errors (eqs 21, 34)."""
+
+    omega1: float = spec(check='positive')
+    omega2: float = spec(check='nonnegative')
+    omega3: float = spec(check='positive')
+    omega4: float = spec(check='nonnegative')
+
+
+@dataclass(frozen=True, kw_only=True)
+class CommandFilter:
+    """Second-order filter giving the attitude references and their derivatives (DESIGN 1.5)."""
+
+    natural_freq_rad_s: float = spec(check='positive', unit='rad/s')
+    damping: float = spec(check='positive')
+
+
+@dataclass(frozen=True, kw_only=True)
+class NussbaumGains:
+    """Gains and open choices of the Nussbaum controller (DESIGN 1.4-1.6)."""
+
+    k11: tuple = spec(shape=(3,), check='positive', unit='1/s')
+    k12: tuple = spec(shape=(3,), check='positive', unit='1/s')
+    k21: tuple = spec(shape=(3,), check='positive', unit='1/s')
+    k22: tuple = spec(shape=(3,), check='positive', unit='1/s')
+    xi0: tuple = spec(shape=(3,))
+    zeta0: tuple = spec(shape=(3,))
+    gamma_xi: float = spec(1.0, check='positive')
+    gamma_zeta: float = spec(1.0, check='positive')
+    update: Literal['semi_implicit', 'forward_euler'] = spec('semi_implicit')
+
+
+@dataclass(frozen=True, kw_only=True)
+class PidGains:
+    """PID baseline: gains follow from the Nussbaum gains (see quav_controller.pid_controller)."""
+
+    integral_pole_ratio: float = spec(0.1, check='nonnegative')
+
+
+@dataclass(frozen=True, kw_only=True)
+class AfoGains:
+    """AFO baseline: adaptation gains of the fault-factor estimates and their projection floor."""
+
+    gamma_thrust: float = spec(1.0, check='positive')
+    gamma_torque: float = spec(1.0, check='positive')
+    k_min: float = spec(0.1, check='unit_interval')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Controller:
+    """Which controller runs, and every controller's parameters."""
+
+    type: Literal['nussbaum', 'pid', 'afo'] = spec('nussbaum')
+    formation: FormationWeights = spec()
+    command_filter: CommandFilter = spec()
+    nussbaum: NussbaumGains = spec()
+    pid: PidGains = spec(PidGains())
+    afo: AfoGains = spec(AfoGains())
+
+
+def _convert_p(raw: Any, path: str) -> tuple:
+    """P may be a number (p I6), 6 numbers (a diagonal) or a 6x6 matrix."""
+    if isinstance(raw, (list, tuple)) and raw and isinstance(raw[0], (list, tuple)):
+        mat = _array(raw, path, (6, 6))
+    elif isinstance(raw, (list, tuple)):
+        mat = np.diag(_array(raw, path, (6,)))
+    else:
+        mat = _number(raw, path) * np.eye(6)
+    if not np.allclose(mat, mat.T, rtol=0.0, atol=1e-12):
+        raise ConfigError(path, raw, 'a symmetric matrix')
+    if np.linalg.eigvalsh(mat).min() <= 0.0:
+        raise ConfigError(path, raw, 'a positive definite matrix')
+    return tuple(tuple(float(v) for v in row) for row in mat)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Detector:
+    """Auxiliary state observer and threshold (DESIGN 1.2)."""
+
+    q1: tuple = spec(shape=(3,), check='positive', unit='1/s')
+    q2: tuple = spec(shape=(3,), check='positive', unit='1/s')
+    p: tuple = spec(convert=_convert_p)
+    floor: float = spec(check='positive', unit='mixed m/s and rad/s')
+    initial_estimate_error: tuple = spec((0.0,) * 6, shape=(6,), unit='m/s and rad/s')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Fault:
+    """A step in one agent's fault factors [k1 thrust, k2 k3 k4 torques] at ``time_s``."""
+
+    agent: str = spec()
+    time_s: float = spec(check='nonnegative', unit='s')
+    factors: tuple = spec(shape=(4,), check='unit_interval')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Guard:
+    """Divergence guard: leaving any of these bounds stops the run with a DivergenceError."""
+
+    max_tilt_rad: float = spec(1.4, check='positive', unit='rad')
+    max_speed_m_s: float = spec(50.0, check='positive', unit='m/s')
+    max_position_error_m: float = spec(50.0, check='positive', unit='m')
+    max_body_rate_rad_s: float = spec(100.0, check='positive', unit='rad/s')
+    max_thrust_n: float = spec(1000.0, check='positive', unit='N')
+    max_torque_nm: float = spec(100.0, check='positive', unit='N m')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Limits:
+    """Optional actuator saturation applied by the plant (off in the paper scenario)."""
+
+    enabled: bool = spec(False)
+    max_thrust_n: float = spec(60.0, check='positive', unit='N')
+    max_torque_nm: tuple = spec((2.0, 2.0, 1.0), shape=(3,), check='positive', unit='N m')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """One complete run."""
+
+    name: str = spec()
+    timing: Timing = spec()
+    vehicle: Vehicle = spec()
+    agents: tuple[Agent, ...] = spec()
+    graph: Graph = spec()
+    controller: Controller = spec()
+    detector: Detector = spec()
+    faults: tuple[Fault, ...] = spec(())
+    guard: Guard = spec(Guard())
+    limits: Limits = spec(Limits())
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents."""
+        return len(self.agents)
+
+    @property
+    def agent_names(self) -> tuple[str, ...]:
+        """Agent names in index order."""
+        return tuple(a.name for a in self.agents)
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps in the run."""
+        return int(round(self.timing.duration_s / self.timing.control_period_s))
+
+    def agent_index(self, name: str) -> int:
+        """Index of the agent called ``name``."""
+        return self.agent_names.index(name)
+
+
+# ---------------------------------------------------------------------------------------------
+# Generic conversion
+
+
+def _number(raw: Any, path: str, unit: str = '') -> float:
+    expected = 'a finite number' + (f' [{unit}]' if unit else '')
+    if isinstance(raw, bool):
+        raise ConfigError(path, raw, expected)
+    if isinstance(raw, str):
+        try:
+            raw_f = float(raw)
+        except ValueError:
+            raise ConfigError(path, raw, expected) from None
+    elif isinstance(raw, (int, float)):
+        raw_f = float(raw)
+    else:
+        raise ConfigError(path, raw, expected)
+    if not math.isfinite(raw_f):
+        raise ConfigError(path, raw, expected)
+    return raw_f
+
+
+def _array(raw: Any, path: str, shape: tuple, unit: str = '') -> np.ndarray:
+    shape_text = 'x'.join(str(s) for s in shape)
+    expected = f'a {shape_text} array of finite numbers' + (f' [{unit}]' if unit else '')
+    if len(shape) == 1:
+        if not isinstance(raw, (list, tuple)) or (shape[0] != 'n' and len(raw) != shape[0]):
+            raise ConfigError(path, raw, expected)
+        return np.array([_number(v, f'{path}[{k}]', unit) for k, v in enumerate(raw)])
+    if not isinstance(raw, (list, tuple)) or (shape[0] != 'n' and len(raw) != shape[0]):
+        raise ConfigError(path, raw, expected)
+    rows = [_array(r, f'{path}[{k}]', shape[1:], unit) for k, r in enumerate(raw)]
+    if shape[1] == 'n' and rows and any(len(r) != len(rows) for r in rows):
+        raise ConfigError(path, raw, f'a square matrix ({len(rows)} rows of {len(rows)})')
+    return np.array(rows)
+
+
+def _check(value: Any, raw: Any, path: str, check: str | None, unit: str) -> None:
+    if check is None:
+        return
+    arr = np.asarray(value, dtype=float)
+    suffix = f' [{unit}]' if unit else ''
+    if check == 'positive' and not np.all(arr > 0):
+        raise ConfigError(path, raw, 'positive value(s)' + suffix)
+    if check == 'nonnegative' and not np.all(arr >= 0):
+        raise ConfigError(path, raw, 'non-negative value(s)' + suffix)
+    if check == 'unit_interval' and not np.all((arr > 0) & (arr <= 1)):
+        raise ConfigError(path, raw, 'value(s) in (0, 1]' + suffix)
+
+
+def _to_tuple(arr: np.ndarray) -> tuple:
+    if arr.ndim == 1:
+        return tuple(float(v) for v in arr)
+    return tuple(_to_tuple(r) for r in arr)
+
+
+def _convert(tp: Any, raw: Any, path: str, meta: typing.Mapping) -> Any:
+    unit = meta.get('unit', '')
+    if meta.get('convert') is not None:
+        return meta['convert'](raw, path)
+    origin = typing.get_origin(tp)
+    if is_dataclass(tp):
+        return _build(tp, raw, path)
+    if origin is tuple and typing.get_args(tp)[-1] is Ellipsis and is_dataclass(
+            typing.get_args(tp)[0]):
+        if not isinstance(raw, (list, tuple)):
+            raise ConfigError(path, raw, 'a list')
+        item = typing.get_args(tp)[0]
+        return tuple(_build(item, r, f'{path}[{k}]') for k, r in enumerate(raw))
+    if origin is Literal:
+        choices = typing.get_args(tp)
+        if raw not in choices:
+            raise ConfigError(path, raw, 'one of ' + ', '.join(repr(c) for c in choices))
+        return raw
+    if tp is tuple:
+        value = _to_tuple(_array(raw, path, meta['shape'], unit))
+    elif tp is float:
+        value = _number(raw, path, unit)
+    elif tp is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise ConfigError(path, raw, 'an integer' + (f' [{unit}]' if unit else ''))
+        value = raw
+    elif tp is bool:
+        if not isinstance(raw, bool):
+            raise ConfigError(path, raw, 'true or false')
+        value = raw
+    elif tp is str:
+        if not isinstance(raw, str) or not raw:
+            raise ConfigError(path, raw, 'a non-empty string')
+        value = raw
+    else:  # pragma: no cover - schema error, not user error
+        raise TypeError(f'unsupported schema type {tp!r} at {path}')
+    _check(value, raw, path, meta.get('check'), unit)
+    return value
+
+
+def _build(cls: type, raw: Any, path: str) -> Any:
+    if not isinstance(raw, dict):
+        raise ConfigError(path or '<top level>', raw, 'a mapping of keys to values')
+    hints = typing.get_type_hints(cls)
+    known = [f.name for f in fields(cls)]
+    for key in raw:
+        if key not in known:
+            where = f'{path}.{key}' if path else str(key)
+            raise ConfigError(where, raw[key], 'no such key; known keys here: ' + ', '.join(known))
+    values = {}
+    for f in fields(cls):
+        where = f'{path}.{f.name}' if path else f.name
+        if f.name not in raw:
+            if f.default is MISSING:
+                raise ConfigError(where, _NOTHING, 'a value (this key is required)')
+            continue
+        values[f.name] = _convert(hints[f.name], raw[f.name], where, f.metadata)
+    return cls(**values)
+
+
+# ---------------------------------------------------------------------------------------------
+# Cross-field checks
+
+
+def _validate(s: Scenario) -> None:
+    t = s.timing
+    if t.plant_step_s > t.control_period_s:
+        raise ConfigError('timing.plant_step_s', t.plant_step_s,
+                          f'at most the control period ({t.control_period_s} s)')
+    if t.plant_step_s > 1e-3 + 1e-15:
+        raise ConfigError('timing.plant_step_s', t.plant_step_s, 'at most 0.001 s (RK4 accuracy)')
+    ratio = t.control_period_s / t.plant_step_s
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise ConfigError('timing.plant_step_s', t.plant_step_s,
+                          'a whole fraction of timing.control_period_s')
+    if t.duration_s < t.control_period_s:
+        raise ConfigError('timing.duration_s', t.duration_s,
+                          'at least one control period')
+    names = s.agent_names
+    if not names:
+        raise ConfigError('agents', [], 'at least one agent')
+    for k, name in enumerate(names):
+        if not AGENT_NAME.match(name):
+            raise ConfigError(f'agents[{k}].name', name,
+                              'a ROS name: lower case letter, then letters, digits or _')
+        if name in names[:k]:
+            raise ConfigError(f'agents[{k}].name', name, 'a name no other agent has')
+    for k, agent in enumerate(s.agents):
+        tilt = np.abs(np.asarray(agent.initial.euler_rad[:2]))
+        if np.any(tilt >= s.guard.max_tilt_rad):
+            raise ConfigError(f'agents[{k}].initial.euler_rad', agent.initial.euler_rad,
+                              f'roll and pitch below guard.max_tilt_rad ({s.guard.max_tilt_rad})')
+    adj = np.asarray(s.graph.adjacency)
+    n = len(names)
+    if adj.shape != (n, n):
+        raise ConfigError('graph.adjacency', s.graph.adjacency,
+                          f'a {n}x{n} matrix (one row and column per agent)')
+    if not np.allclose(adj, adj.T, rtol=0.0, atol=0.0):
+        raise ConfigError('graph.adjacency', s.graph.adjacency,
+                          'a symmetric matrix (the graph is undirected)')
+    if np.any(np.diag(adj) != 0):
+        raise ConfigError('graph.adjacency', s.graph.adjacency, 'zeros on the diagonal')
+    if not is_connected(adj):
+        raise ConfigError('graph.adjacency', s.graph.adjacency, 'a connected graph')
+    for k, fault in enumerate(s.faults):
+        if fault.agent not in names:
+            raise ConfigError(f'faults[{k}].agent', fault.agent,
+                              'the name of an agent: one of ' + ', '.join(names))
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+
+def read_yaml(path: str) -> dict:
+    """Read a YAML mapping; unreadable or malformed files raise ConfigError."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            raw = yaml.safe_load(stream)
+    except OSError as exc:
+        raise ConfigError('--config', path, f'a readable file ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
+        raise ConfigError('--config', path, f'valid YAML{where}') from None
+    except UnicodeDecodeError:
+        raise ConfigError('--config', path, 'a UTF-8 text file') from None
+    if not isinstance(raw, dict):
+        raise ConfigError('--config', path, 'a YAML mapping at the top level')
+    return raw
+
+
+def _schema_type_at(tokens: Sequence[str]) -> Any:
+    """Schema type reached by following ``tokens`` from the Scenario, or None."""
+    tp: Any = Scenario
+    for tok in tokens:
+        if is_dataclass(tp):
+            hints = typing.get_type_hints(tp)
+            if tok not in hints:
+                return None
+            tp = hints[tok]
+        elif typing.get_origin(tp) is tuple and is_dataclass(typing.get_args(tp)[0]):
+            tp = typing.get_args(tp)[0]
+        else:
+            return None
+    return tp
+
+
+def apply_override(raw: dict, assignment: str) -> None:
+    """Apply one ``dotted.key=value`` to a raw scenario mapping, in place.
+
+    List items are addressed by index (``agents.0``) or, for agents, by name
+    (``agents.quav2.initial.position_w_m``). The value is parsed as YAML. A key that is neither
+    in the mapping nor in the schema raises ConfigError.
+    """
+    if '=' not in assignment:
+        raise ConfigError('--set', assignment, 'dotted.key=value')
+    key, text = assignment.split('=', 1)
+    key = key.strip()
+    tokens = key.split('.')
+    if not key or any(not t for t in tokens):
+        raise ConfigError('--set', assignment, 'dotted.key=value with a non-empty key')
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise ConfigError(f'--set {key}', text, 'a YAML value') from None
+    node: Any = raw
+    walked: list[str] = []
+    for depth, tok in enumerate(tokens):
+        last = depth == len(tokens) - 1
+        if isinstance(node, list):
+            index = None
+            if tok.isdigit() and int(tok) < len(node):
+                index = int(tok)
+            else:
+                matches = [k for k, item in enumerate(node)
+                           if isinstance(item, dict) and item.get('name') == tok]
+                index = matches[0] if matches else None
+            if index is None:
+                raise ConfigError(f'--set {key}', tok,
+                                  f'an index below {len(node)} or an agent name in '
+                                  f'{".".join(walked) or "<top level>"}')
+            walked.append(tok)
+            if last:
+                node[index] = value
+            else:
+                node = node[index]
+            continue
+        if not isinstance(node, dict):
+            raise ConfigError(f'--set {key}', tok, f'{".".join(walked)} to be a mapping')
+        if tok not in node:
+            if _schema_type_at(walked + [tok]) is None:
+                raise ConfigError(f'--set {key}', tok, 'an existing key of the scenario')
+            node[tok] = {}
+        if last:
+            node[tok] = value
+        else:
+            node = node[tok]
+        walked.append(tok)
+
+
+def scenario_from_dict(raw: dict) -> Scenario:
+    """Build and validate a Scenario from a mapping."""
+    scenario = _build(Scenario, raw, '')
+    _validate(scenario)
+    return scenario
+
+
+def load_scenario(path: str, overrides: Sequence[str] = ()) -> Scenario:
+    """Read ``path``, apply ``overrides`` (``dotted.key=value``), build and validate."""
+    raw = read_yaml(path)
+    for assignment in overrides:
+        apply_override(raw, assignment)
+    return scenario_from_dict(raw)
+
+
+def scenario_to_dict(scenario: Any) -> Any:
+    """The plain-data (YAML-ready) form of a Scenario or any of its parts."""
+    if is_dataclass(scenario):
+        return {f.name: scenario_to_dict(getattr(scenario, f.name)) for f in fields(scenario)}
+    if isinstance(scenario, tuple):
+        return [scenario_to_dict(v) for v in scenario]
+    return scenario

@@ -1,0 +1,1 @@
+"""Quadrotor fleet simulator (pure numpy plant and fault schedule) and the in-process engine."""
