@@ -15,7 +15,7 @@ from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
 from quav_msgs_py.config import Scenario
 from quav_msgs_py.errors import ConfigError, DivergenceError
 from quav_msgs_py.graph import laplacian
-from quav_msgs_py.rigid_body import (euler_rate_matrix, euler_rate_matrix_inv,
+from quav_msgs_py.rigid_body import (euler_rate_matrix, euler_rate_matrix_inv, euler_rates,
                                      gyroscopic_accel, wrap_angle)
 
 
@@ -68,7 +68,8 @@ class FormationControllerBase:
         """NaN: this controller has no attitude-loop Nussbaum variables."""
         return self._nan
 
-    def _reference_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def reference_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference position, velocity, acceleration at ``t_s``, each ``(m, 3)`` (cached)."""
         if self._ref_t_s != t_s:
             self._ref = self.reference.at(t_s)
             self._ref_t_s = t_s
@@ -80,7 +81,7 @@ class FormationControllerBase:
         e1'' is the backward difference of e1' (zero at the first step); e3 is measured
         against the command-filtered attitude reference.
         """
-        pos_ref, vel_ref, _ = self._reference_at(t_s)
+        pos_ref, vel_ref, _ = self.reference_at(t_s)
         vel_err = state[:, VEL] - vel_ref
         if self._prev_vel_err is None:
             acc_err = np.zeros_like(vel_err)
@@ -88,7 +89,7 @@ class FormationControllerBase:
             acc_err = (vel_err - self._prev_vel_err) / self.period_s
         euler = state[:, EULER]
         att_err = wrap_angle(euler - self._attitude_filter.value)
-        euler_rate = np.einsum('mij,mj->mi', euler_rate_matrix(euler), state[:, OMEGA])
+        euler_rate = euler_rates(euler, state[:, OMEGA])
         att_rate_err = euler_rate - self._attitude_filter.rate
         return np.stack((state[:, POS] - pos_ref, vel_err, acc_err, att_err, att_rate_err),
                         axis=1)
@@ -112,7 +113,7 @@ class FormationControllerBase:
     def _position_law(self, t_s: float, state: np.ndarray, own: np.ndarray, nsum: np.ndarray,
                       k11: np.ndarray, k12: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nominal input u of eq 27 and the velocity error e2 = x2 - x2d (eq 24)."""
-        _, vel_ref, acc_ref = self._reference_at(t_s)
+        _, vel_ref, acc_ref = self.reference_at(t_s)
         e_sync, e_sync_dot = self._synchronised_position(own, nsum)
         vel_des = vel_ref - (k11 * e_sync + self.omega2 * nsum[:, E1_DOT]) / self.x1
         vel_des_dot = acc_ref - (k11 * e_sync_dot + self.omega2 * nsum[:, E1_DDOT]) / self.x1

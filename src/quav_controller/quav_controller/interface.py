@@ -43,6 +43,10 @@ class FormationController(Protocol):
 
     agent_names: tuple[str, ...]
 
+    def reference_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference position [m], velocity [m/s], acceleration [m/s^2] at ``t_s``, ``(m, 3)``."""
+        ...
+
     def local_errors(self, t_s: float, state: np.ndarray) -> np.ndarray:
         """Errors to share, ``(m, 5, 3)``, from ``state`` ``(m, 12)`` at ``t_s`` [s]."""
         ...

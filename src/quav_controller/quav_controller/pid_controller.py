@@ -42,7 +42,7 @@ class PidController(FormationControllerBase):
     def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """PID thrust and torque; advances the integrators and the filters."""
-        _, _, acc_ref = self._reference_at(t_s)
+        _, _, acc_ref = self.reference_at(t_s)
         e_pos, e_pos_dot = self._synchronised_position(own_errors, neighbour_sum)
         self._int_pos = self._int_pos + self.period_s * e_pos
         accel = acc_ref - self.kp * e_pos - self.kd * e_pos_dot - self.ki * self._int_pos

@@ -38,10 +38,15 @@ class CircleReference:
         ax = self.rate_x_rad_s * t_s + self.phase_rad
         ay = self.rate_y_rad_s * t_s + self.phase_rad
         cx, sy = np.cos(ax), np.sin(ay)
-        zero = np.zeros_like(r)
-        pos = self.center_w_m + np.stack((r * cx, r * sy, self.climb_rate_m_s * t_s), axis=-1)
-        vel = np.stack((-r * self.rate_x_rad_s * np.sin(ax),
-                        r * self.rate_y_rad_s * np.cos(ay), self.climb_rate_m_s), axis=-1)
-        acc = np.stack((-r * self.rate_x_rad_s ** 2 * cx,
-                        -r * self.rate_y_rad_s ** 2 * sy, zero), axis=-1)
+        m = r.shape[0]
+        pos, vel, acc = np.empty((m, 3)), np.empty((m, 3)), np.zeros((m, 3))
+        pos[:, 0] = r * cx
+        pos[:, 1] = r * sy
+        pos[:, 2] = self.climb_rate_m_s * t_s
+        pos += self.center_w_m
+        vel[:, 0] = -r * self.rate_x_rad_s * np.sin(ax)
+        vel[:, 1] = r * self.rate_y_rad_s * np.cos(ay)
+        vel[:, 2] = self.climb_rate_m_s
+        acc[:, 0] = -r * self.rate_x_rad_s ** 2 * cx
+        acc[:, 1] = -r * self.rate_y_rad_s ** 2 * sy
         return pos, vel, acc

@@ -23,13 +23,15 @@ def thrust_direction(euler_rad: np.ndarray) -> np.ndarray:
     (..., 3) array
         Unit vector [-; world frame].
     """
-    phi, theta, psi = np.moveaxis(np.asarray(euler_rad, dtype=float), -1, 0)
-    cphi, sphi = np.cos(phi), np.sin(phi)
-    cth, sth = np.cos(theta), np.sin(theta)
-    cpsi, spsi = np.cos(psi), np.sin(psi)
-    return np.stack((cphi * sth * cpsi + sphi * spsi,
-                     cphi * sth * spsi - sphi * cpsi,
-                     cphi * cth), axis=-1)
+    euler = np.asarray(euler_rad, dtype=float)
+    c, s = np.cos(euler), np.sin(euler)
+    cphi, sphi = c[..., 0], s[..., 0]
+    cphi_sth = cphi * s[..., 1]
+    out = np.empty(euler.shape)
+    out[..., 0] = cphi_sth * c[..., 2] + sphi * s[..., 2]
+    out[..., 1] = cphi_sth * s[..., 2] - sphi * c[..., 2]
+    out[..., 2] = cphi * c[..., 1]
+    return out
 
 
 def euler_rate_matrix(euler_rad: np.ndarray) -> np.ndarray:
@@ -38,25 +40,46 @@ def euler_rate_matrix(euler_rad: np.ndarray) -> np.ndarray:
     Returns a ``(..., 3, 3)`` array; singular at pitch = +-pi/2 (Assumption A1 excludes it).
     """
     euler = np.asarray(euler_rad, dtype=float)
-    phi, theta = euler[..., 0], euler[..., 1]
-    sphi, cphi = np.sin(phi), np.cos(phi)
-    tth, cth = np.tan(theta), np.cos(theta)
-    one, zero = np.ones_like(phi), np.zeros_like(phi)
-    return np.stack((np.stack((one, sphi * tth, cphi * tth), axis=-1),
-                     np.stack((zero, cphi, -sphi), axis=-1),
-                     np.stack((zero, sphi / cth, cphi / cth), axis=-1)), axis=-2)
+    sphi, cphi = np.sin(euler[..., 0]), np.cos(euler[..., 0])
+    tth, cth = np.tan(euler[..., 1]), np.cos(euler[..., 1])
+    out = np.zeros(euler.shape + (3,))
+    out[..., 0, 0] = 1.0
+    out[..., 0, 1] = sphi * tth
+    out[..., 0, 2] = cphi * tth
+    out[..., 1, 1] = cphi
+    out[..., 1, 2] = -sphi
+    out[..., 2, 1] = sphi / cth
+    out[..., 2, 2] = cphi / cth
+    return out
 
 
 def euler_rate_matrix_inv(euler_rad: np.ndarray) -> np.ndarray:
     """H^-1(phi, theta): maps Euler angle rates to body rates. Returns ``(..., 3, 3)``."""
     euler = np.asarray(euler_rad, dtype=float)
-    phi, theta = euler[..., 0], euler[..., 1]
-    sphi, cphi = np.sin(phi), np.cos(phi)
-    sth, cth = np.sin(theta), np.cos(theta)
-    one, zero = np.ones_like(phi), np.zeros_like(phi)
-    return np.stack((np.stack((one, zero, -sth), axis=-1),
-                     np.stack((zero, cphi, sphi * cth), axis=-1),
-                     np.stack((zero, -sphi, cphi * cth), axis=-1)), axis=-2)
+    sphi, cphi = np.sin(euler[..., 0]), np.cos(euler[..., 0])
+    sth, cth = np.sin(euler[..., 1]), np.cos(euler[..., 1])
+    out = np.zeros(euler.shape + (3,))
+    out[..., 0, 0] = 1.0
+    out[..., 0, 2] = -sth
+    out[..., 1, 1] = cphi
+    out[..., 1, 2] = sphi * cth
+    out[..., 2, 1] = -sphi
+    out[..., 2, 2] = cphi * cth
+    return out
+
+
+def euler_rates(euler_rad: np.ndarray, omega_b_rad_s: np.ndarray) -> np.ndarray:
+    """``H(euler) omega_b`` [rad/s] without forming H; both inputs ``(..., 3)``."""
+    euler = np.asarray(euler_rad, dtype=float)
+    omega = np.asarray(omega_b_rad_s, dtype=float)
+    sphi, cphi = np.sin(euler[..., 0]), np.cos(euler[..., 0])
+    q, r = omega[..., 1], omega[..., 2]
+    q_s_r_c = q * sphi + r * cphi
+    out = np.empty(np.broadcast_shapes(euler.shape, omega.shape))
+    out[..., 0] = omega[..., 0] + q_s_r_c * np.tan(euler[..., 1])
+    out[..., 1] = q * cphi - r * sphi
+    out[..., 2] = q_s_r_c / np.cos(euler[..., 1])
+    return out
 
 
 def gyroscopic_accel(omega_b_rad_s: np.ndarray, inertia_kg_m2: np.ndarray) -> np.ndarray:
@@ -66,12 +89,17 @@ def gyroscopic_accel(omega_b_rad_s: np.ndarray, inertia_kg_m2: np.ndarray) -> np
     ----------
     omega_b_rad_s : (..., 3) array
         Body rates [rad/s; body frame].
-    inertia_kg_m2 : (3,) or (..., 3) array
+    inertia_kg_m2 : (3,) array
         Principal moments of inertia [kg m^2].
     """
     omega = np.asarray(omega_b_rad_s, dtype=float)
-    inertia = np.asarray(inertia_kg_m2, dtype=float)
-    return -np.cross(omega, inertia * omega) / inertia
+    jx, jy, jz = np.asarray(inertia_kg_m2, dtype=float)
+    p, q, r = omega[..., 0], omega[..., 1], omega[..., 2]
+    out = np.empty(omega.shape)
+    out[..., 0] = (jy - jz) / jx * q * r
+    out[..., 1] = (jz - jx) / jy * r * p
+    out[..., 2] = (jx - jy) / jz * p * q
+    return out
 
 
 def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:

@@ -119,7 +119,7 @@ class InProcessEngine:
             for k in range(steps):
                 t = k * period
                 x = self.state
-                check_state(names, t, x, ctrl.reference.at(t)[0], sc.guard)
+                check_state(names, t, x, ctrl.reference_at(t)[0], sc.guard)
                 own = ctrl.local_errors(t, x)
                 history.append(own)
                 shared = history[0] if k >= delay else zeros
@@ -147,7 +147,7 @@ class InProcessEngine:
         trace['vel_w_m_s'][k] = x[:, VEL]
         trace['euler_rad'][k] = x[:, EULER]
         trace['omega_b_rad_s'][k] = x[:, OMEGA]
-        trace['pos_ref_w_m'][k] = ctrl.reference.at(t)[0]
+        trace['pos_ref_w_m'][k] = ctrl.reference_at(t)[0]
         trace['euler_ref_rad'][k] = ctrl.attitude_ref_rad
         trace['thrust_n'][k] = cmd.thrust_n
         trace['torque_b_nm'][k] = cmd.torque_b_nm

@@ -5,7 +5,7 @@
 
 import numpy as np
 
-from quav_msgs_py.rigid_body import euler_rate_matrix, gyroscopic_accel, thrust_direction
+from quav_msgs_py.rigid_body import euler_rates, gyroscopic_accel, thrust_direction
 from quav_msgs_py.state_layout import EULER, OMEGA, VEL
 
 
@@ -30,7 +30,7 @@ class QuadrotorFleet:
         euler, omega = state[:, EULER], state[:, OMEGA]
         accel = ((factors[:, 0] * thrust_n / self.mass_kg)[:, None] * thrust_direction(euler)
                  + self.gravity_w_m_s2)
-        euler_rate = np.einsum('nij,nj->ni', euler_rate_matrix(euler), omega)
+        euler_rate = euler_rates(euler, omega)
         ang_accel = (gyroscopic_accel(omega, self.inertia_kg_m2)
                      + factors[:, 1:] * torque_b_nm / self.inertia_kg_m2)
         return np.concatenate((state[:, VEL], accel, euler_rate, ang_accel), axis=1)
