@@ -100,3 +100,11 @@ limits:
   enabled: false                # the paper gives no actuator limits
   max_thrust_n: 60.0
   max_torque_nm: [2.0, 2.0, 1.0]
+
+# The distributed system only (run_formation.py without --in-process).
+distributed:
+  lockstep_timeout_s: 10.0      # [s wall] a node silent this long ends the run, named
+  startup_timeout_s: 60.0       # [s wall] every node must be up and matched by then
+  telemetry_period_s: 0.01      # [s sim] residual, controller state, reference
+  clock_period_s: 0.01          # [s sim] /clock
+  detector_max_lag_steps: 500   # the simulator waits when a detector lags more

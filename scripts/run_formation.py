@@ -1,19 +1,28 @@
 #!/usr/bin/env python3
 """Fly a formation scenario and score it: the command line of quav-ftc.
 
-    run_formation.py --in-process [--config config/paper.yaml] [--controller nussbaum]
-                     [--duration 60] [--set dotted.key=value ...]
-                     [--summary out/summary.json] [--trace out/trace.npz] [--windows 0-10,5-10]
+    run_formation.py [--in-process | --layout per-node|per-agent|single] [--config PATH]
+                     [--controller nussbaum|pid|afo] [--duration S] [--set dotted.key=value ...]
+                     [--summary PATH] [--trace PATH] [--windows 0-10,5-10]
+                     [--domain-id N] [--discovery-range LOCALHOST|SUBNET|SYSTEM_DEFAULT]
+                     [--run-dir DIR]
 
-Exit codes: 0 success, 2 bad input (one line on stderr), 3 diverged run (summary and trace
-are still written up to the step that diverged).
+Without --in-process it starts the distributed system: a simulator node, and a controller and
+a fault detector node per agent, as plain processes on an isolated ROS 2 domain. Distributed
+runs exchange neighbour errors one step late (d = 1) unless --set timing.neighbour_delay_steps
+says otherwise.
+
+Exit codes: 0 success, 1 the distributed run failed (a node died or hung: it is named),
+2 bad input (one line on stderr, nothing started), 3 diverged run (summary and trace are still
+written up to the step that diverged), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 
 import argparse
 import os
 import sys
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_SIGNAL = {'SIGINT': 130, 'SIGTERM': 143}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_CONFIG = os.path.join(ROOT, 'config', 'paper.yaml')
 
@@ -42,6 +51,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--windows', metavar='LO-HI,...',
                         help='error windows [s] of the summary (default: '
                         '0-10,5-10,10-30,30-40,40-60,50-60)')
+    parser.add_argument('--layout', default='per-node',
+                        choices=['per-node', 'per-agent', 'single'],
+                        help='distributed: one process per node (default), per agent, or one')
+    parser.add_argument('--domain-id', type=int, metavar='N',
+                        help='distributed: ROS_DOMAIN_ID (default: a free one, locked)')
+    parser.add_argument('--discovery-range', default='LOCALHOST',
+                        choices=['LOCALHOST', 'SUBNET', 'OFF', 'SYSTEM_DEFAULT'],
+                        help='distributed: ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST)')
+    parser.add_argument('--run-dir', metavar='DIR',
+                        help='distributed: keep params, logs and trace parts here (default: a '
+                        'temporary directory, removed after a successful run)')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -58,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f'controller.type={args.controller}')
     if args.duration is not None:
         overrides.append(f'timing.duration_s={args.duration}')
+    if not args.in_process and not any(o.strip().startswith('timing.neighbour_delay_steps')
+                                       for o in overrides):
+        overrides.insert(0, 'timing.neighbour_delay_steps=1')
     try:
         windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
     except ValueError as exc:
@@ -69,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         return fail(str(exc))
     if not args.in_process:
-        return fail('the distributed system is not available yet: pass --in-process')
+        return run_distributed(scenario, engine.controller_kind, args, windows)
     return run_in_process(engine, args, windows)
 
 
@@ -78,19 +101,47 @@ def fail(message: str) -> int:
     return EXIT_BAD_INPUT
 
 
-def run_in_process(engine, args, windows) -> int:
+def progress_bar(scenario, enabled: bool):
+    """A tqdm bar in sim seconds with the real-time factor, or None."""
+    if not enabled:
+        return None
+    import tqdm
+    tqdm.tqdm.monitor_interval = 0
+    return tqdm.tqdm(total=round(scenario.timing.duration_s, 6), file=sys.stderr,
+                     bar_format='{l_bar}{bar}| {n:.2f}/{total:.1f} sim s [{elapsed}<{remaining}'
+                     '{postfix}]', dynamic_ncols=True)
+
+
+def finish(result, args, windows) -> int:
+    """Write the files, print the table, and choose the exit code."""
     from quav_sim.report import format_summary
     from quav_sim.run_output import summary_dict, write_summary, write_trace
 
-    scenario = engine.scenario
-    bar = None
-    progress = None
-    if not args.no_progress:
-        from tqdm import tqdm
-        bar = tqdm(total=round(scenario.timing.duration_s, 6), unit='sim s', file=sys.stderr,
-                   bar_format='{l_bar}{bar}| {n:.1f}/{total:.1f} sim s '
-                   '[{elapsed}<{remaining}, {rate_fmt}]', dynamic_ncols=True)
+    summary = summary_dict(result, windows)
+    if args.summary:
+        write_summary(args.summary, summary)
+    if args.trace:
+        write_trace(args.trace, result.trace)
+    print(format_summary(summary))
+    interrupted = result.extra.get('interrupted')
+    failure = result.extra.get('failure')
+    if interrupted:
+        sys.stderr.write(f'run_formation.py: stopped by {interrupted}; '
+                         f'{summary["duration_s"]:.3f} s simulated\n')
+        return EXIT_SIGNAL.get(interrupted, EXIT_FAILED)
+    if failure:
+        sys.stderr.write(f'run_formation.py: error: {failure}\n')
+        return EXIT_FAILED
+    if result.diverged is not None:
+        sys.stderr.write(f'run_formation.py: diverged: {result.diverged}\n')
+        return EXIT_DIVERGED
+    return EXIT_OK
 
+
+def run_in_process(engine, args, windows) -> int:
+    bar = progress_bar(engine.scenario, not args.no_progress)
+    progress = None
+    if bar is not None:
         def progress(t_s: float) -> None:
             bar.update(t_s - bar.n)
     try:
@@ -98,16 +149,48 @@ def run_in_process(engine, args, windows) -> int:
     finally:
         if bar is not None:
             bar.close()
-    summary = summary_dict(result, windows)
-    if args.summary:
-        write_summary(args.summary, summary)
-    if args.trace:
-        write_trace(args.trace, result.trace)
-    print(format_summary(summary))
-    if result.diverged is not None:
-        sys.stderr.write(f'run_formation.py: diverged: {result.diverged}\n')
-        return EXIT_DIVERGED
-    return EXIT_OK
+    return finish(result, args, windows)
+
+
+def run_distributed(scenario, controller: str, args, windows) -> int:
+    import shutil
+    import signal
+    import tempfile
+    from quav_msgs_py.errors import QuavError
+    from quav_sim.launcher import Launch
+
+    requested: list[str] = []
+
+    def on_signal(signum, frame) -> None:
+        requested.append(signal.Signals(signum).name)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    run_dir = args.run_dir or tempfile.mkdtemp(prefix='quav_run_')
+    launch = Launch(scenario, layout=args.layout, run_dir=run_dir, domain_id=args.domain_id,
+                    discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
+                    else args.discovery_range)
+    try:
+        launch.start()
+    except QuavError as exc:
+        return fail(str(exc))
+    bar = progress_bar(scenario, not args.no_progress)
+
+    def on_progress(sim_s: float, wall_s: float) -> None:
+        if bar is not None:
+            bar.update(sim_s - bar.n)
+            bar.set_postfix_str(f'RTF {sim_s / wall_s:.2f}' if wall_s > 0 else '')
+    try:
+        launch.wait(on_progress, lambda: requested[0] if requested else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    result = launch.collect(controller)
+    code = finish(result, args, windows)
+    if code == EXIT_OK and not args.run_dir:
+        shutil.rmtree(run_dir, ignore_errors=True)
+    elif not args.run_dir:
+        sys.stderr.write(f'run_formation.py: logs and trace parts kept in {run_dir}\n')
+    return code
 
 
 if __name__ == '__main__':

@@ -19,6 +19,8 @@ setup(
     description='Distributed consensus formation controllers for quadrotors: Nussbaum fault-tolerant, PID and AFO baselines.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'controller_node = quav_controller.controller_node:main',
+        ],
     },
 )

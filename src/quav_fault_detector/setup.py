@@ -19,6 +19,8 @@ setup(
     description='Auxiliary state observer and Theorem 1 threshold actuator fault detector for quadrotors.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'fault_detector_node = quav_fault_detector.fault_detector_node:main',
+        ],
     },
 )

@@ -19,6 +19,9 @@ setup(
     description='Quadrotor fleet simulator with actuator fault schedule, and the in-process closed-loop engine.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'simulator_node = quav_sim.simulator_node:main',
+            'quav_node_host = quav_sim.node_host_node:main',
+        ],
     },
 )

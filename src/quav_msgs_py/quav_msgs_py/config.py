@@ -224,6 +224,17 @@ class Limits:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Distributed:
+    """Settings of the distributed system only (the in-process engine ignores them)."""
+
+    lockstep_timeout_s: float = spec(10.0, check='positive', unit='s (wall)')
+    startup_timeout_s: float = spec(60.0, check='positive', unit='s (wall)')
+    telemetry_period_s: float = spec(0.01, check='positive', unit='s (sim)')
+    clock_period_s: float = spec(0.01, check='positive', unit='s (sim)')
+    detector_max_lag_steps: int = spec(500, check='positive', unit='control steps')
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """One complete run."""
 
@@ -237,6 +248,7 @@ class Scenario:
     faults: tuple[Fault, ...] = spec(())
     guard: Guard = spec(Guard())
     limits: Limits = spec(Limits())
+    distributed: Distributed = spec(Distributed())
 
     @property
     def n_agents(self) -> int:
@@ -392,6 +404,17 @@ def _validate(s: Scenario) -> None:
     if t.duration_s < t.control_period_s:
         raise ConfigError('timing.duration_s', t.duration_s,
                           'at least one control period')
+    dist = s.distributed
+    for key in ('telemetry_period_s', 'clock_period_s'):
+        value = getattr(dist, key)
+        if value < t.control_period_s - 1e-12:
+            raise ConfigError(f'distributed.{key}', value, 'at least timing.control_period_s')
+    if dist.detector_max_lag_steps > 1000:
+        raise ConfigError('distributed.detector_max_lag_steps', dist.detector_max_lag_steps,
+                          'at most 1000 (the control topics keep 2000 samples)')
+    if dist.telemetry_period_s / t.control_period_s >= dist.detector_max_lag_steps:
+        raise ConfigError('distributed.telemetry_period_s', dist.telemetry_period_s,
+                          'fewer control steps than distributed.detector_max_lag_steps')
     names = s.agent_names
     if not names:
         raise ConfigError('agents', [], 'at least one agent')

@@ -126,3 +126,21 @@ def quat_xyzw_to_euler(quat_xyzw: np.ndarray) -> np.ndarray:
     pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
     yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return np.stack((roll, pitch, yaw), axis=-1)
+
+
+def rotation_matrix(euler_rad: np.ndarray) -> np.ndarray:
+    """Body-to-world rotation ``Rz(yaw) Ry(pitch) Rx(roll)``, ``(..., 3, 3)``."""
+    euler = np.asarray(euler_rad, dtype=float)
+    c, s = np.cos(euler), np.sin(euler)
+    cr, sr, cp, sp, cy, sy = c[..., 0], s[..., 0], c[..., 1], s[..., 1], c[..., 2], s[..., 2]
+    out = np.empty(euler.shape + (3,))
+    out[..., 0, 0] = cy * cp
+    out[..., 0, 1] = cy * sp * sr - sy * cr
+    out[..., 0, 2] = cy * sp * cr + sy * sr
+    out[..., 1, 0] = sy * cp
+    out[..., 1, 1] = sy * sp * sr + cy * cr
+    out[..., 1, 2] = sy * sp * cr - cy * sr
+    out[..., 2, 0] = -sp
+    out[..., 2, 1] = cp * sr
+    out[..., 2, 2] = cp * cr
+    return out

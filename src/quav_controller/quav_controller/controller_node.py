@@ -1,0 +1,167 @@
+"""Controller node of one agent: a thin adapter over a quav_controller FormationController.
+
+On ``state`` stamped k it computes and publishes its shared errors (``formation_error``), then,
+as soon as every neighbour's errors of step k - d are in (d = timing.neighbour_delay_steps;
+none are needed before step d), its ``command`` stamped k. Telemetry (``controller_state``:
+Nussbaum variables and attitude reference; ``reference``) goes out every
+``distributed.telemetry_period_s``.
+"""
+
+import json
+import sys
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from quav_controller.factory import make_controller
+from quav_controller.neighbour_exchange import neighbour_sum
+from quav_msgs_py import names
+from quav_msgs_py.config import Scenario
+from quav_msgs_py.converters import (command_to_wrench, CONTROLLER_FIELDS, errors_to_joint_state,
+                                     joint_state_to_errors, named_values, odometry_to_state,
+                                     reference_to_pose, stamp_of_step, step_of_stamp)
+from quav_msgs_py.errors import DivergenceError, QuavError
+from quav_msgs_py.graph import CommunicationGraph
+from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
+
+
+class ControllerNode(LockstepNode):
+    """Formation controller of the agent named by the ``agent`` parameter or the namespace."""
+
+    def __init__(self, namespace: str | None = None, **kwargs):
+        super().__init__(names.CONTROLLER_NODE, namespace=namespace, **kwargs)
+        sc: Scenario = self.load_scenario()
+        self.agent = self.agent_name()
+        if self.agent not in sc.agent_names:
+            raise QuavError(f'{self.get_fully_qualified_name()}: agent {self.agent!r} is not in '
+                            'the scenario (' + ', '.join(sc.agent_names) + ')')
+        i = sc.agent_index(self.agent)
+        self.period_s = sc.timing.control_period_s
+        self.delay = sc.timing.neighbour_delay_steps
+        self.steps = sc.steps
+        self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s
+                                                / self.period_s)))
+        self.controller = make_controller(sc, (i,))
+        graph = CommunicationGraph(np.asarray(sc.graph.adjacency, dtype=float))
+        self.neighbours = [sc.agent_names[j] for j in graph.neighbours(i)]
+        self.weights = [graph.neighbour_weights(i)[j] for j in graph.neighbours(i)]
+
+        self.error_pub = self.create_publisher(JointState, names.FORMATION_ERROR, CONTROL_QOS)
+        self.command_pub = self.create_publisher(WrenchStamped, names.COMMAND, CONTROL_QOS)
+        self.telemetry_pub = self.create_publisher(JointState, names.CONTROLLER_STATE,
+                                                   TELEMETRY_QOS)
+        self.reference_pub = self.create_publisher(PoseStamped, names.REFERENCE, TELEMETRY_QOS)
+        self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
+                                                  CONTROL_QOS)
+        self.error_subs = [self.create_subscription(
+            JointState, names.agent_topic(nbr, names.FORMATION_ERROR),
+            lambda msg, nbr=nbr: self._on_neighbour_error(nbr, msg), CONTROL_QOS)
+            for nbr in self.neighbours]
+        self.expect_peers(self.state_sub, 1, 'state publisher')
+        self.expect_peers(self.command_pub, 2, 'command subscribers')
+        self.expect_peers(self.error_pub, len(self.neighbours), 'formation_error subscribers')
+        for nbr, sub in zip(self.neighbours, self.error_subs):
+            self.expect_peers(sub, 1, f'/{nbr}/formation_error publisher')
+        self.follow_run_status()
+
+        self.next_step = 0
+        self.pending: dict[int, np.ndarray] = {}
+        self.own: dict[int, np.ndarray] = {}
+        self.inbox: dict[str, dict[int, np.ndarray]] = {nbr: {} for nbr in self.neighbours}
+        self.diverged: DivergenceError | None = None
+        self.trace = {'pos_ref_w_m': np.zeros((self.steps, 1, 3)),
+                      'euler_ref_rad': np.zeros((self.steps, 1, 3)),
+                      'thrust_n': np.zeros((self.steps, 1)),
+                      'torque_b_nm': np.zeros((self.steps, 1, 3)),
+                      'nussbaum_xi': np.zeros((self.steps, 1, 3)),
+                      'nussbaum_zeta': np.zeros((self.steps, 1, 3))}
+
+    def _on_state(self, msg: Odometry) -> None:
+        k = step_of_stamp(msg.header.stamp, self.period_s)
+        if k < self.next_step or k in self.pending or k >= self.steps:
+            return
+        self.pending[k] = odometry_to_state(msg)
+        self._advance()
+
+    def _on_neighbour_error(self, nbr: str, msg: JointState) -> None:
+        k = step_of_stamp(msg.header.stamp, self.period_s)
+        if k < self.next_step - self.delay:
+            return
+        self.inbox[nbr][k] = joint_state_to_errors(msg)
+        self._advance()
+
+    def _advance(self) -> None:
+        """Do every step whose inputs are all in, in order."""
+        while self.next_step in self.pending and self.diverged is None:
+            k = self.next_step
+            t = k * self.period_s
+            x = self.pending[k][None]
+            if k not in self.own:
+                own = self.controller.local_errors(t, x)
+                self.own[k] = own
+                self.error_pub.publish(errors_to_joint_state(stamp_of_step(k, self.period_s),
+                                                             own[0]))
+            shared_step = k - self.delay
+            if shared_step >= 0 and any(shared_step not in self.inbox[n] for n in self.neighbours):
+                return
+            if shared_step >= 0:
+                nsum = neighbour_sum(self.weights,
+                                     [self.inbox[n][shared_step] for n in self.neighbours])
+            else:
+                nsum = np.zeros_like(self.own[k][0])
+            self._step(k, t, x, self.own.pop(k), nsum)
+            del self.pending[k]
+            for box in self.inbox.values():
+                box.pop(shared_step, None)
+            self.next_step = k + 1
+        self.check_finished()
+
+    def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray, nsum: np.ndarray) -> None:
+        stamp = stamp_of_step(k, self.period_s)
+        ctrl = self.controller
+        try:
+            cmd = ctrl.step(t, x, own, nsum[None])
+            thrust, torque = float(cmd.thrust_n[0]), cmd.torque_b_nm[0]
+        except DivergenceError as exc:
+            # The simulator's guard stops the run on the non-finite command; the reason is
+            # kept in this node's trace part and log.
+            self.diverged = exc
+            self.get_logger().error(str(exc))
+            thrust, torque = float('nan'), np.full(3, np.nan)
+        self.command_pub.publish(command_to_wrench(self.agent, stamp, thrust, torque))
+        tr = self.trace
+        tr['pos_ref_w_m'][k] = ctrl.reference_at(t)[0]
+        tr['euler_ref_rad'][k] = ctrl.attitude_ref_rad
+        tr['thrust_n'][k] = thrust
+        tr['torque_b_nm'][k] = torque
+        tr['nussbaum_xi'][k] = ctrl.nussbaum_xi
+        tr['nussbaum_zeta'][k] = ctrl.nussbaum_zeta
+        if k % self.telemetry_every == 0:
+            self.telemetry_pub.publish(named_values(stamp, CONTROLLER_FIELDS, np.concatenate(
+                (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0]))))
+            self.reference_pub.publish(reference_to_pose(stamp, ctrl.reference_at(t)[0][0],
+                                                         ctrl.attitude_ref_rad[0]))
+
+    def check_finished(self) -> None:
+        if self.caught_up(self.next_step):
+            self.finished = True
+
+    def on_shutdown(self) -> None:
+        n = min(self.next_step, self.steps)
+        meta = {'steps_done': n, 'agent': self.agent, 'diverged': json.dumps(
+            None if self.diverged is None else {'agent': self.diverged.agent,
+                                                't_s': self.diverged.t_s,
+                                                'what': self.diverged.what})}
+        self.write_trace({k: v[:n] for k, v in self.trace.items()}, meta)
+
+
+def main(args=None) -> None:
+    """Console entry point ``controller_node`` (run it in the agent's namespace)."""
+    sys.exit(run_nodes([ControllerNode], args=args))
+
+
+if __name__ == '__main__':
+    main()

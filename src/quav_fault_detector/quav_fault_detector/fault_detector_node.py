@@ -1,0 +1,130 @@
+"""Fault detector node of one agent: a thin adapter over quav_fault_detector.FaultDetector.
+
+Consumes ``state`` and ``command`` of its agent and processes every control step in order
+(it may lag, it never skips: the simulator bounds its lag). Publishes ``residual`` telemetry
+every ``distributed.telemetry_period_s`` and at the alarm, and the latched ``fault_alarm``
+(``diagnostic_msgs/DiagnosticStatus``) plus an aggregate on ``/diagnostics`` when the alarm
+state changes.
+"""
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from quav_fault_detector.detector import FaultDetector
+from quav_msgs_py import names
+from quav_msgs_py.converters import (named_values, odometry_to_state, RESIDUAL_FIELDS,
+                                     stamp_of_step, status, step_of_stamp, wrench_to_command)
+from quav_msgs_py.errors import QuavError
+from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+from quav_msgs_py.qos import CONTROL_QOS, LATCHED_QOS, TELEMETRY_QOS
+
+
+class FaultDetectorNode(LockstepNode):
+    """Theorem 1 detector of the agent named by the ``agent`` parameter or the namespace."""
+
+    def __init__(self, namespace: str | None = None, **kwargs):
+        super().__init__(names.DETECTOR_NODE, namespace=namespace, **kwargs)
+        sc = self.load_scenario()
+        self.agent = self.agent_name()
+        if self.agent not in sc.agent_names:
+            raise QuavError(f'{self.get_fully_qualified_name()}: agent {self.agent!r} is not in '
+                            'the scenario (' + ', '.join(sc.agent_names) + ')')
+        self.period_s = sc.timing.control_period_s
+        self.steps = sc.steps
+        self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s
+                                                / self.period_s)))
+        self.detector = FaultDetector(sc, (sc.agent_index(self.agent),))
+        self.residual_pub = self.create_publisher(JointState, names.RESIDUAL, TELEMETRY_QOS)
+        self.alarm_pub = self.create_publisher(DiagnosticStatus, names.FAULT_ALARM, LATCHED_QOS)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                                     TELEMETRY_QOS)
+        self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
+                                                  CONTROL_QOS)
+        self.command_sub = self.create_subscription(WrenchStamped, names.COMMAND,
+                                                    self._on_command, CONTROL_QOS)
+        self.expect_peers(self.state_sub, 1, 'state publisher')
+        self.expect_peers(self.command_sub, 1, 'command publisher')
+        self.follow_run_status()
+        self.next_step = 0
+        self.states: dict[int, np.ndarray] = {}
+        self.commands: dict[int, tuple[float, np.ndarray]] = {}
+        self.trace = {'residual_norm': np.zeros((self.steps, 1)),
+                      'threshold': np.zeros((self.steps, 1)),
+                      'exceeded': np.zeros((self.steps, 1), dtype=bool),
+                      'alarm': np.zeros((self.steps, 1), dtype=bool)}
+        self._publish_alarm(None, stamp_of_step(0, self.period_s))
+
+    def _on_state(self, msg: Odometry) -> None:
+        k = step_of_stamp(msg.header.stamp, self.period_s)
+        if self.next_step <= k < self.steps:
+            self.states[k] = odometry_to_state(msg)
+            self._advance()
+
+    def _on_command(self, msg: WrenchStamped) -> None:
+        k = step_of_stamp(msg.header.stamp, self.period_s)
+        if self.next_step <= k < self.steps:
+            self.commands[k] = wrench_to_command(msg)
+            self._advance()
+
+    def _advance(self) -> None:
+        while self.next_step in self.states and self.next_step in self.commands:
+            k = self.next_step
+            x = self.states.pop(k)[None]
+            thrust, torque = self.commands.pop(k)
+            was_alarmed = bool(self.detector.alarm[0])
+            sample = self.detector.step(k * self.period_s, x, np.array([thrust]), torque[None])
+            tr = self.trace
+            tr['residual_norm'][k] = sample.residual_norm
+            tr['threshold'][k] = sample.threshold
+            tr['exceeded'][k] = sample.exceeded
+            tr['alarm'][k] = sample.alarm
+            stamp = stamp_of_step(k, self.period_s)
+            raised = bool(sample.alarm[0]) and not was_alarmed
+            if k % self.telemetry_every == 0 or raised:
+                self.residual_pub.publish(named_values(stamp, RESIDUAL_FIELDS, np.concatenate(
+                    (sample.residual[0], sample.residual_norm, sample.threshold,
+                     sample.exceeded.astype(float)))))
+            if raised:
+                self._publish_alarm(sample, stamp)
+            self.next_step = k + 1
+        self.check_finished()
+
+    def _publish_alarm(self, sample, stamp) -> None:
+        name = f'{self.agent}: actuator fault detector'
+        if sample is None:
+            msg = status(name, DiagnosticStatus.OK, 'no fault', self.agent,
+                         {'agent': self.agent, 'alarm': False})
+        else:
+            msg = status(name, DiagnosticStatus.ERROR, 'actuator fault detected', self.agent,
+                         {'agent': self.agent, 'alarm': True,
+                          'detected_s': float(sample.detected_s[0]),
+                          'residual_norm': float(sample.residual_norm[0]),
+                          'threshold': float(sample.threshold[0])})
+        self.alarm_pub.publish(msg)
+        array = DiagnosticArray()
+        array.header.stamp = stamp
+        array.status = [msg]
+        self.diagnostics_pub.publish(array)
+
+    def check_finished(self) -> None:
+        if self.caught_up(self.next_step):
+            self.finished = True
+
+    def on_shutdown(self) -> None:
+        n = min(self.next_step, self.steps)
+        self.write_trace({k: v[:n] for k, v in self.trace.items()},
+                         {'steps_done': n, 'agent': self.agent})
+
+
+def main(args=None) -> None:
+    """Console entry point ``fault_detector_node`` (run it in the agent's namespace)."""
+    sys.exit(run_nodes([FaultDetectorNode], args=args))
+
+
+if __name__ == '__main__':
+    main()

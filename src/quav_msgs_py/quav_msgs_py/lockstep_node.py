@@ -1,0 +1,217 @@
+"""What every node of the lockstep system shares: parameters, readiness, run status, trace file.
+
+A node declares ``scenario_file`` (the resolved scenario YAML every node and the in-process
+engine read) and ``trace_dir`` (where it writes its part of the run's trace when it finishes).
+It announces itself on ``/quav_sim/ready`` once all its endpoints have matched their peers,
+and it finishes when the simulator's latched ``/quav_sim/run_status`` says the run is over and
+the node has processed every step of it.
+"""
+
+from contextlib import ExitStack
+import os
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_msgs.msg import String
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from quav_msgs_py import names
+from quav_msgs_py.config import load_scenario, Scenario
+from quav_msgs_py.converters import status_values
+from quav_msgs_py.errors import QuavError
+from quav_msgs_py.qos import LATCHED_QOS
+
+RUN_OVER = ('complete', 'diverged', 'failed')
+
+
+class LockstepNode(Node):
+    """Base of the simulator, controller and detector nodes."""
+
+    def __init__(self, node_name: str, namespace: str | None = None, **kwargs):
+        super().__init__(node_name, namespace=namespace, **kwargs)
+        self.declare_parameter('scenario_file', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description='path of the scenario YAML (config/paper.yaml or a resolved copy)'))
+        self.declare_parameter('trace_dir', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="directory for this node's trace part (.npz) at the end; '' = none"))
+        self.finished = False
+        self.exit_code = 0
+        self.run_status: dict[str, str] | None = None
+        self._expected: list[tuple[object, int, str]] = []
+        self._ready_pub = self.create_publisher(String, names.READY, LATCHED_QOS)
+        self._ready_sent = False
+        self._ready_timer = self.create_timer(0.02, self._check_ready)
+
+    # -- parameters and scenario ---------------------------------------------------------------
+
+    def load_scenario(self) -> Scenario:
+        """Load and validate the scenario named by the ``scenario_file`` parameter."""
+        path = self.get_parameter('scenario_file').value
+        if not path:
+            raise QuavError(f'{self.get_fully_qualified_name()}: parameter scenario_file is '
+                            'not set')
+        return load_scenario(path)
+
+    def agent_name(self) -> str:
+        """The agent this node serves: the ``agent`` parameter, else its namespace."""
+        self.declare_parameter('agent', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="agent name (default: the node's namespace, e.g. quav1)"))
+        agent = self.get_parameter('agent').value or self.get_namespace().strip('/')
+        if not agent:
+            raise QuavError(f'{self.get_fully_qualified_name()}: no agent: set the agent '
+                            'parameter or start the node in the agent namespace')
+        return agent
+
+    # -- readiness -----------------------------------------------------------------------------
+
+    def expect_peers(self, endpoint, count: int, what: str) -> None:
+        """Before announcing readiness, wait until ``endpoint`` has ``count`` matched peers."""
+        self._expected.append((endpoint, count, what))
+
+    def _matched(self, endpoint) -> int:
+        if hasattr(endpoint, 'get_subscription_count'):
+            return endpoint.get_subscription_count()
+        return endpoint.get_publisher_count()
+
+    def missing_peers(self) -> list[str]:
+        """Descriptions of the endpoints still short of peers."""
+        return [f'{what} ({self._matched(e)}/{n})' for e, n, what in self._expected
+                if self._matched(e) < n]
+
+    def _check_ready(self) -> None:
+        if self._ready_sent or self.missing_peers():
+            return
+        self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
+        self._ready_sent = True
+        self._ready_timer.cancel()
+
+    # -- run status ----------------------------------------------------------------------------
+
+    def follow_run_status(self) -> None:
+        """Subscribe to the simulator's run status (non-simulator nodes)."""
+        self._status_sub = self.create_subscription(
+            DiagnosticStatus, names.RUN_STATUS, self._on_run_status, LATCHED_QOS)
+
+    def _on_run_status(self, msg: DiagnosticStatus) -> None:
+        self.run_status = status_values(msg)
+        self.run_status['message'] = msg.message
+        self.check_finished()
+
+    def steps_in_run(self) -> int | None:
+        """Steps of the run once it is over, else None."""
+        if self.run_status is None or self.run_status['message'] not in RUN_OVER:
+            return None
+        return int(self.run_status['steps_done'])
+
+    def caught_up(self, next_step: int) -> bool:
+        """True once the run is over and this node has processed every step of it.
+
+        After a complete or diverged run every step the simulator recorded has reached this
+        node, so it waits for them; after a failed run (a node stopped answering) it stops at
+        once.
+        """
+        steps = self.steps_in_run()
+        if steps is None:
+            return False
+        return next_step >= steps or self.run_status['message'] == 'failed'
+
+    def check_finished(self) -> None:
+        """Hook: subclasses finish once they have processed ``steps_in_run()`` steps."""
+
+    def on_shutdown(self) -> None:
+        """Hook: called once before the node is destroyed (write the trace part here)."""
+
+    # -- trace ---------------------------------------------------------------------------------
+
+    def write_trace(self, arrays: dict[str, np.ndarray], extra: dict | None = None) -> None:
+        """Write this node's trace part to ``<trace_dir>/<fqn>.npz`` (if trace_dir is set)."""
+        trace_dir = self.get_parameter('trace_dir').value
+        if not trace_dir:
+            return
+        os.makedirs(trace_dir, exist_ok=True)
+        stem = self.get_fully_qualified_name().strip('/').replace('/', '__')
+        path = os.path.join(trace_dir, stem + '.npz')
+        payload = dict(arrays)
+        for key, value in (extra or {}).items():
+            payload['meta_' + key] = np.array(value)
+        with open(path + '.partial', 'wb') as stream:
+            np.savez(stream, **payload)
+        os.replace(path + '.partial', path)
+
+
+def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05) -> int:
+    """Spin ``nodes`` until all finish; return their worst exit code.
+
+    A single-threaded loop over one wait set built once (the nodes create every entity in
+    their constructors): it waits, then drains every ready subscription and fires every ready
+    timer, calling the callbacks directly. Same semantics as SingleThreadedExecutor for these
+    nodes (one thread, callbacks in arrival order per subscription), without rebuilding the
+    wait set and the callback generators for every single callback.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    subs = [s for n in nodes for s in n.subscriptions]
+    timers = [t for n in nodes for t in n.timers]
+    context = nodes[0].context
+    with ExitStack() as stack:
+        for entity in subs + timers:
+            stack.enter_context(entity.handle)
+        stack.enter_context(context.handle)
+        wait_set = _rclpy.WaitSet(len(subs), 0, len(timers), 0, 0, 0, context.handle)
+        timeout_ns = int(timeout_s * 1e9)
+        while context.ok() and not all(n.finished for n in nodes):
+            wait_set.clear_entities()
+            for sub in subs:
+                wait_set.add_subscription(sub.handle)
+            for tmr in timers:
+                wait_set.add_timer(tmr.handle)
+            wait_set.wait(timeout_ns)
+            ready_subs = wait_set.get_ready_entities('subscription')
+            ready_timers = wait_set.get_ready_entities('timer')
+            for tmr in timers:
+                if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
+                    tmr.handle.call_timer()
+                    tmr.callback()
+            for sub in subs:
+                if sub.handle.pointer in ready_subs:
+                    while True:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
+                        sub.callback(taken[0])
+    if not context.ok() and not all(n.finished for n in nodes):
+        raise ExternalShutdownException()
+    return max(n.exit_code for n in nodes)
+
+
+def run_nodes(factories, args=None) -> int:
+    """``main`` body shared by every node executable: init, build, spin, clean up.
+
+    ``factories`` is a list of callables returning nodes; returns the process exit code
+    (0 done, 1 failure, 2 bad configuration, 3 diverged, 130 interrupted).
+    """
+    rclpy.init(args=args)
+    nodes: list[LockstepNode] = []
+    code = 0
+    try:
+        for make in factories:
+            nodes.append(make())
+        code = spin_until_finished(nodes)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except QuavError as exc:
+        print(f'error: {exc}', flush=True)
+        code = 2
+    finally:
+        for node in nodes:
+            try:
+                node.on_shutdown()
+            except Exception as exc:  # noqa: BLE001 - report and keep shutting down
+                print(f'error while shutting down {node.get_name()}: {exc}', flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

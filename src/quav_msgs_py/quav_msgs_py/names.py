@@ -1,0 +1,43 @@
+"""Every topic and node name of the distributed system, and nowhere else (STYLE 4).
+
+Agent topics live in the agent's namespace ``/<agent>`` (``/quav1``...); the simulator lives in
+the root namespace and addresses agent topics by their absolute names.
+"""
+
+# Nodes
+SIMULATOR_NODE = 'simulator'
+CONTROLLER_NODE = 'controller'
+DETECTOR_NODE = 'fault_detector'
+
+# Per-agent topics (relative to /<agent>)
+STATE = 'state'                       # nav_msgs/Odometry, control rate, from the simulator
+COMMAND = 'command'                   # geometry_msgs/WrenchStamped, control rate, controller
+FORMATION_ERROR = 'formation_error'   # sensor_msgs/JointState, control rate, controller
+CONTROLLER_STATE = 'controller_state'  # sensor_msgs/JointState, telemetry rate, controller
+REFERENCE = 'reference'               # geometry_msgs/PoseStamped, telemetry rate, controller
+RESIDUAL = 'residual'                 # sensor_msgs/JointState, telemetry rate, detector
+FAULT_ALARM = 'fault_alarm'           # diagnostic_msgs/DiagnosticStatus, on change, latched
+FAULT_TRUTH = 'fault_truth'           # sensor_msgs/JointState, on change, latched, simulator
+
+# Global topics
+CLOCK = '/clock'                      # rosgraph_msgs/Clock, clock rate, simulator
+DIAGNOSTICS = '/diagnostics'          # diagnostic_msgs/DiagnosticArray, on change
+RUN_STATUS = '/quav_sim/run_status'   # diagnostic_msgs/DiagnosticStatus, on change, latched
+READY = '/quav_sim/ready'             # std_msgs/String, once per node, latched
+
+WORLD_FRAME = 'world'                 # ENU, z up
+
+
+def agent_topic(agent: str, topic: str) -> str:
+    """Absolute name of an agent topic: ``agent_topic('quav1', STATE) == '/quav1/state'``."""
+    return f'/{agent}/{topic}'
+
+
+def body_frame(agent: str) -> str:
+    """Body frame (FLU) of an agent: ``quav1/base_link``."""
+    return f'{agent}/base_link'
+
+
+def node_fqn(agent: str | None, node: str) -> str:
+    """Fully qualified node name: ``/quav1/controller`` or ``/simulator``."""
+    return f'/{agent}/{node}' if agent else f'/{node}'

@@ -1,0 +1,26 @@
+"""QoS profiles of every stream, chosen for what each stream is (STYLE 4).
+
+- Control loop (state, command, formation error): reliable, volatile, deep enough that a
+  lagging detector never loses a sample while the simulator bounds its lag.
+- Telemetry (residual, controller state, reference, clock): reliable, volatile, shallow.
+- Events (fault alarm, fault truth, run status, ready): reliable, transient local, depth 1 so
+  that a late subscriber gets the current state.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+CONTROL_DEPTH = 2000
+
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=CONTROL_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+TELEMETRY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# A subscriber of a latched topic with many publishers (one per node) keeps them all.
+LATCHED_MANY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -1,0 +1,310 @@
+"""Start the distributed system as plain processes, watch it, stop it cleanly, collect its trace.
+
+There is no ``launch`` here: each process is ``python -m quav_sim.node_host_node NODE...`` with
+the run's params file. Layouts: ``per-node`` (one process per node), ``per-agent`` (the
+simulator alone, each agent's controller and detector together), ``single`` (everything in one
+process). Every child runs in its own session on an isolated ROS domain, dies with the launcher
+(PR_SET_PDEATHSIG), and is stopped with SIGINT, then SIGKILL after a grace period.
+"""
+
+import ctypes
+import fcntl
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import yaml
+
+from quav_msgs_py import names
+from quav_msgs_py.config import Scenario, scenario_to_dict
+from quav_msgs_py.errors import DivergenceError, QuavError
+from quav_sim.engine import RunResult, TRACE_FIELDS
+
+LAYOUTS = ('per-node', 'per-agent', 'single')
+DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
+GRACE_S = 3.0
+
+
+class LaunchError(QuavError):
+    """The distributed run could not be completed (a node died, hung or failed to start)."""
+
+
+def process_groups(layout: str, agents: tuple[str, ...]) -> list[tuple[str, list[str]]]:
+    """(label, node specs) of each process of ``layout``."""
+    ctrl, det = names.CONTROLLER_NODE, names.DETECTOR_NODE
+    if layout == 'per-node':
+        return ([('simulator', ['simulator'])]
+                + [(f'{a}_{kind}', [f'{a}/{kind}']) for a in agents for kind in (ctrl, det)])
+    if layout == 'per-agent':
+        return [('simulator', ['simulator'])] + [(a, [f'{a}/{ctrl}', f'{a}/{det}'])
+                                                 for a in agents]
+    if layout == 'single':
+        return [('all', ['simulator'] + [f'{a}/{k}' for a in agents for k in (ctrl, det)])]
+    raise QuavError(f'--layout: got {layout!r}, expected one of ' + ', '.join(LAYOUTS))
+
+
+class DomainLock:
+    """A ROS domain id reserved for this run by an exclusive lock file.
+
+    Two launchers on one machine never pick the same free domain. An explicit id is used as
+    given (and locked when the lock is free, so that automatic picks avoid it).
+    """
+
+    def __init__(self, domain_id: int | None = None):
+        os.makedirs(DOMAIN_LOCK_DIR, exist_ok=True)
+        self._fd = None
+        if domain_id is not None:
+            if not 0 <= domain_id <= 232:
+                raise QuavError(f'--domain-id: got {domain_id}, expected 0..232')
+            self.domain_id = domain_id
+            self._try(domain_id)
+            return
+        candidates = list(range(1, 101))
+        random.SystemRandom().shuffle(candidates)
+        for cand in candidates:
+            if self._try(cand):
+                self.domain_id = cand
+                return
+        raise QuavError('no free ROS domain id in 1..100 (all locked in ' + DOMAIN_LOCK_DIR + ')')
+
+    def _try(self, cand: int) -> bool:
+        fd = os.open(os.path.join(DOMAIN_LOCK_DIR, f'{cand}.lock'), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            return False
+        self._fd = fd
+        return True
+
+    def release(self) -> None:
+        """Give the domain id back."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _child_setup() -> None:
+    """In the child before exec: own session, and die when the launcher dies."""
+    os.setsid()
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() == 1:          # the launcher died before prctl took effect
+        os._exit(1)
+
+
+@dataclass
+class Child:
+    """One node process."""
+
+    label: str
+    nodes: list[str]
+    proc: subprocess.Popen
+    log_path: str
+
+    def describe_exit(self) -> str:
+        """'exited with code 1' or 'was killed by SIGKILL'."""
+        code = self.proc.returncode
+        if code is None:
+            return 'is still running'
+        if code < 0:
+            return f'was killed by {signal.Signals(-code).name}'
+        return f'exited with code {code}'
+
+    def last_log_line(self) -> str:
+        """The last non-empty line the child logged, for error messages."""
+        try:
+            with open(self.log_path, encoding='utf-8', errors='replace') as stream:
+                lines = [ln.strip() for ln in stream if ln.strip()]
+        except OSError:
+            return ''
+        return lines[-1] if lines else ''
+
+
+@dataclass
+class Launch:
+    """A distributed run: configuration, processes and outcome."""
+
+    scenario: Scenario
+    layout: str = 'per-node'
+    run_dir: str = ''
+    domain_id: int | None = None
+    discovery_range: str | None = 'LOCALHOST'
+    children: list[Child] = field(default_factory=list)
+    interrupted: str | None = None
+    failure: str | None = None
+
+    def start(self) -> None:
+        """Write the run's files and start every process."""
+        sc = self.scenario
+        os.makedirs(self.run_dir, exist_ok=True)
+        self.trace_dir = os.path.join(self.run_dir, 'trace_parts')
+        self.log_dir = os.path.join(self.run_dir, 'logs')
+        os.makedirs(self.trace_dir, exist_ok=True)
+        os.makedirs(self.log_dir, exist_ok=True)
+        for stale in os.listdir(self.trace_dir):
+            os.remove(os.path.join(self.trace_dir, stale))
+        scenario_file = os.path.join(self.run_dir, 'scenario.yaml')
+        with open(scenario_file, 'w', encoding='utf-8') as stream:
+            stream.write('# The resolved scenario of this run (config plus --set overrides).\n')
+            yaml.safe_dump(scenario_to_dict(sc), stream, sort_keys=False)
+        self.progress_file = os.path.join(self.run_dir, 'progress')
+        if os.path.exists(self.progress_file):
+            os.remove(self.progress_file)
+        params_file = os.path.join(self.run_dir, 'params.yaml')
+        with open(params_file, 'w', encoding='utf-8') as stream:
+            yaml.safe_dump({'/**': {'ros__parameters': {
+                'scenario_file': scenario_file, 'trace_dir': self.trace_dir}},
+                '/simulator': {'ros__parameters': {'progress_file': self.progress_file}}},
+                stream)
+        self.lock = DomainLock(self.domain_id)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self.lock.domain_id), PYTHONUNBUFFERED='1')
+        if self.discovery_range:
+            env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
+        self.started = time.monotonic()
+        for label, nodes in process_groups(self.layout, sc.agent_names):
+            log_path = os.path.join(self.log_dir, f'{label}.log')
+            with open(log_path, 'wb') as log:
+                proc = subprocess.Popen(
+                    [sys.executable, '-m', 'quav_sim.node_host_node', *nodes,
+                     '--ros-args', '--params-file', params_file],
+                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
+                    preexec_fn=_child_setup)
+            self.children.append(Child(label, nodes, proc, log_path))
+
+    @property
+    def simulator(self) -> Child:
+        """The process hosting the simulator."""
+        return next(c for c in self.children if 'simulator' in c.nodes)
+
+    def progress(self) -> tuple[float, float] | None:
+        """(sim time [s], wall time of the stepping [s]) from the simulator, once running."""
+        try:
+            with open(self.progress_file, encoding='utf-8') as stream:
+                sim_s, wall_s = stream.read().split()
+            return float(sim_s), float(wall_s)
+        except (OSError, ValueError):
+            return None
+
+    def wait(self, on_progress: Callable[[float, float], None] | None = None,
+             should_stop: Callable[[], str | None] = lambda: None) -> None:
+        """Watch the children until the run ends; stop everything on trouble or request."""
+        sim = self.simulator
+        while True:
+            request = should_stop()
+            if request:
+                self.interrupted = request
+                break
+            if sim.proc.poll() is not None:
+                break
+            dead = [c for c in self.children if c is not sim and c.proc.poll() not in (None, 0)]
+            if dead:
+                c = dead[0]
+                nodes = ', '.join(c.nodes)
+                line = c.last_log_line()
+                self.failure = (f'process {c.label} ({nodes}, pid {c.proc.pid}) {c.describe_exit()}'
+                                f' before the run ended' + (f': {line}' if line else ''))
+                break
+            if on_progress is not None:
+                prog = self.progress()
+                if prog is not None:
+                    on_progress(*prog)
+            time.sleep(0.05)
+        if self.failure is None and self.interrupted is None:
+            # The simulator is done: the others finish on the run status by themselves.
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline and any(c.proc.poll() is None
+                                                      for c in self.children):
+                time.sleep(0.05)
+        self.stop()
+        if on_progress is not None:
+            prog = self.progress()
+            if prog is not None:
+                on_progress(*prog)
+        if self.failure is None and self.interrupted is None and sim.proc.returncode not in (0, 3):
+            line = sim.last_log_line()
+            self.failure = f'the simulator {sim.describe_exit()}' + (f': {line}' if line else '')
+
+    def stop(self) -> None:
+        """SIGINT every live child, SIGKILL what is left after the grace period."""
+        live = [c for c in self.children if c.proc.poll() is None]
+        for c in live:
+            try:
+                os.killpg(c.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + GRACE_S
+        while time.monotonic() < deadline and any(c.proc.poll() is None for c in live):
+            time.sleep(0.02)
+        for c in live:
+            if c.proc.poll() is None:
+                try:
+                    os.killpg(c.proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                c.proc.wait()
+        self.lock.release()
+
+    def collect(self, controller: str) -> RunResult:
+        """Merge the nodes' trace parts into one trace, as the in-process engine lays it out."""
+        sc = self.scenario
+        n = sc.n_agents
+        parts = {}
+        for fname in os.listdir(self.trace_dir):
+            if fname.endswith('.npz'):
+                with np.load(os.path.join(self.trace_dir, fname)) as data:
+                    parts[fname[:-4]] = {k: data[k] for k in data.files}
+        sim = parts.get(names.SIMULATOR_NODE)
+        steps = 0 if sim is None else int(sim['meta_steps_done'])
+        for key, part in parts.items():
+            if key != names.SIMULATOR_NODE:
+                steps = min(steps, int(part['meta_steps_done']))
+        trace = {'t_s': np.arange(steps) * sc.timing.control_period_s}
+        for name, (shape, dtype) in TRACE_FIELDS.items():
+            trace[name] = np.zeros((steps, n) + shape, dtype=dtype)
+        if sim is not None:
+            for key in ('pos_w_m', 'vel_w_m_s', 'euler_rad', 'omega_b_rad_s', 'fault_k'):
+                trace[key] = sim[key][:steps]
+            trace['t_s'] = sim['t_s'][:steps]
+        missing = []
+        diverged = None
+        for i, agent in enumerate(sc.agent_names):
+            for node in (names.CONTROLLER_NODE, names.DETECTOR_NODE):
+                part = parts.get(f'{agent}__{node}')
+                if part is None:
+                    missing.append(names.node_fqn(agent, node))
+                    continue
+                for key, value in part.items():
+                    if not key.startswith('meta_'):
+                        trace[key][:, i] = value[:steps, 0]
+                reason = part.get('meta_diverged')
+                if reason is not None and json.loads(str(reason)) is not None:
+                    info = json.loads(str(reason))
+                    diverged = DivergenceError(info['agent'], info['t_s'], info['what'])
+        if sim is not None and str(sim['meta_phase']) == 'diverged' and diverged is None:
+            info = json.loads(str(sim['meta_failure']))
+            diverged = DivergenceError(info['agent'], float(info['diverged_t_s']), info['what'])
+        if sim is not None and str(sim['meta_phase']) == 'failed' and self.failure is None:
+            info = json.loads(str(sim['meta_failure']))
+            self.failure = info.get('what', 'the simulator failed')
+        wall = float(sim['meta_wall_s']) if sim is not None else time.monotonic() - self.started
+        extra = {'layout': self.layout, 'domain_id': self.lock.domain_id,
+                 'processes': len(self.children),
+                 'total_wall_s': time.monotonic() - self.started,
+                 'missing_trace_parts': missing, 'failure': self.failure,
+                 'interrupted': self.interrupted}
+        if sim is not None and steps:
+            step_wall = sim['step_wall_s'][1:steps]
+            if step_wall.size:
+                extra['step_wall_p50_ms'] = float(np.percentile(step_wall, 50) * 1e3)
+                extra['step_wall_p99_ms'] = float(np.percentile(step_wall, 99) * 1e3)
+        return RunResult(scenario=sc, controller=controller, trace=trace, wall_s=wall,
+                         diverged=diverged, mode='distributed', extra=extra)

@@ -1,0 +1,264 @@
+"""The simulator node: owns sim time, integrates every agent's plant, runs the lockstep.
+
+Lockstep (DESIGN 2.2): publish ``/<agent>/state`` for step k, integrate to k + 1 only when
+every controller's ``/<agent>/command`` stamped k has arrived and no detector lags more than
+``distributed.detector_max_lag_steps``. A node that keeps the step waiting longer than
+``distributed.lockstep_timeout_s`` ends the run with an error naming it. Also publishes
+``/clock``, the true fault factors ``/<agent>/fault_truth`` (latched, on change) and the
+latched ``/quav_sim/run_status``.
+"""
+
+import json
+import os
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from quav_controller.reference import CircleReference
+from quav_msgs_py import names
+from quav_msgs_py.converters import (FAULT_FIELDS, named_values, stamp_of_step, state_to_odometry,
+                                     status, step_of_stamp, wrench_to_command)
+from quav_msgs_py.errors import DivergenceError
+from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
+from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
+from quav_sim.faults import FaultSchedule
+from quav_sim.guard import check_command, check_state
+from quav_sim.plant import initial_state, QuadrotorFleet, saturate
+
+LEVEL = {'waiting': DiagnosticStatus.OK, 'running': DiagnosticStatus.OK,
+         'complete': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.ERROR,
+         'failed': DiagnosticStatus.ERROR}
+EXIT = {'complete': 0, 'diverged': 3, 'failed': 1}
+
+
+class SimulatorNode(LockstepNode):
+    """One simulator for the whole fleet."""
+
+    def __init__(self, namespace: str | None = None, **kwargs):
+        super().__init__(names.SIMULATOR_NODE, namespace=namespace, **kwargs)
+        self.declare_parameter('progress_file', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="file rewritten with 'sim_time_s wall_s' twice a second; '' = none"))
+        sc = self.scenario = self.load_scenario()
+        n = sc.n_agents
+        self.agents = sc.agent_names
+        self.period_s = sc.timing.control_period_s
+        self.steps = sc.steps
+        veh = sc.vehicle
+        self.plant = QuadrotorFleet(veh.mass_kg, veh.gravity_m_s2, np.array(veh.inertia_kg_m2))
+        self.substeps = int(round(self.period_s / sc.timing.plant_step_s))
+        self.faults = FaultSchedule(sc)
+        self.reference = CircleReference.from_agents(sc.agents)
+        self.state = initial_state(sc.agents)
+        dist = sc.distributed
+        self.clock_every = max(1, int(round(dist.clock_period_s / self.period_s)))
+        self.max_lag = dist.detector_max_lag_steps
+        self.timeout_s = dist.lockstep_timeout_s
+        self.startup_timeout_s = dist.startup_timeout_s
+
+        self.state_pubs = [self.create_publisher(Odometry, names.agent_topic(a, names.STATE),
+                                                 CONTROL_QOS) for a in self.agents]
+        self.truth_pubs = [self.create_publisher(JointState,
+                                                 names.agent_topic(a, names.FAULT_TRUTH),
+                                                 LATCHED_QOS) for a in self.agents]
+        self.clock_pub = self.create_publisher(Clock, names.CLOCK, TELEMETRY_QOS)
+        self.status_pub = self.create_publisher(DiagnosticStatus, names.RUN_STATUS, LATCHED_QOS)
+        self.command_subs = []
+        for i, agent in enumerate(self.agents):
+            self.command_subs.append(self.create_subscription(
+                WrenchStamped, names.agent_topic(agent, names.COMMAND),
+                lambda msg, i=i: self._on_command(i, msg), CONTROL_QOS))
+            self.create_subscription(JointState, names.agent_topic(agent, names.RESIDUAL),
+                                     lambda msg, i=i: self._on_residual(i, msg), TELEMETRY_QOS)
+            self.expect_peers(self.state_pubs[i], 2, f'{names.agent_topic(agent, names.STATE)} '
+                              'subscribers')
+            self.expect_peers(self.command_subs[i], 1,
+                              f'{names.agent_topic(agent, names.COMMAND)} publisher')
+        self.create_subscription(String, names.READY, self._on_ready, LATCHED_MANY_QOS)
+        self.expected_nodes = {names.node_fqn(a, n_) for a in self.agents
+                               for n_ in (names.CONTROLLER_NODE, names.DETECTOR_NODE)}
+        self.ready_nodes: set[str] = set()
+
+        self.k = 0
+        self.phase = 'waiting'
+        self.thrust = np.zeros(n)
+        self.torque = np.zeros((n, 3))
+        self.received = np.zeros(n, dtype=bool)
+        self.detector_step = np.full(n, -1)
+        self.factors = self.faults.factors(0.0)
+        self.started_wall = time.monotonic()
+        self.step_wall = self.started_wall
+        self.run_wall_start: float | None = None
+        self.failure: dict | None = None
+        self.trace = {'t_s': np.zeros(self.steps),
+                      'pos_w_m': np.zeros((self.steps, n, 3)),
+                      'vel_w_m_s': np.zeros((self.steps, n, 3)),
+                      'euler_rad': np.zeros((self.steps, n, 3)),
+                      'omega_b_rad_s': np.zeros((self.steps, n, 3)),
+                      'fault_k': np.zeros((self.steps, n, 4)),
+                      'step_wall_s': np.zeros(self.steps)}
+        self._publish_status('waiting')
+        self.watchdog = self.create_timer(0.1, self._watchdog)
+        self.last_progress = 0.0
+
+    # -- start-up ------------------------------------------------------------------------------
+
+    def _on_ready(self, msg: String) -> None:
+        self.ready_nodes.add(msg.data)
+
+    def _all_ready(self) -> bool:
+        return self.expected_nodes <= self.ready_nodes and not self.missing_peers()
+
+    def _start(self) -> None:
+        self.phase = 'running'
+        self.run_wall_start = time.monotonic()
+        self._publish_status('running')
+        self._publish_truth()
+        self._publish_state()
+
+    # -- lockstep ------------------------------------------------------------------------------
+
+    def _on_command(self, i: int, msg: WrenchStamped) -> None:
+        if self.phase != 'running' or step_of_stamp(msg.header.stamp, self.period_s) != self.k:
+            return
+        self.thrust[i], self.torque[i] = wrench_to_command(msg)
+        self.received[i] = True
+        self._try_advance()
+
+    def _on_residual(self, i: int, msg: JointState) -> None:
+        self.detector_step[i] = max(self.detector_step[i],
+                                    step_of_stamp(msg.header.stamp, self.period_s))
+        if self.phase == 'running':
+            self._try_advance()
+
+    def _try_advance(self) -> None:
+        if not self.received.all() or np.any(self.k - self.detector_step > self.max_lag):
+            return
+        k, t = self.k, self.k * self.period_s
+        try:
+            check_command(self.agents, t, self.thrust, self.torque, self.scenario.guard)
+        except DivergenceError as exc:
+            self._end('diverged', exc)
+            return
+        now = time.monotonic()
+        tr = self.trace
+        x = self.state
+        tr['t_s'][k] = t
+        tr['pos_w_m'][k], tr['vel_w_m_s'][k] = x[:, POS], x[:, VEL]
+        tr['euler_rad'][k], tr['omega_b_rad_s'][k] = x[:, EULER], x[:, OMEGA]
+        tr['fault_k'][k] = self.factors
+        tr['step_wall_s'][k] = now - self.step_wall
+        self.step_wall = now
+        thrust, torque = saturate(self.thrust, self.torque, self.scenario.limits)
+        self.state = self.plant.step(x, thrust, torque, self.factors, self.period_s,
+                                     self.substeps)
+        self.received[:] = False
+        self.k += 1
+        if self.k == self.steps:
+            self._end('complete')
+            return
+        new_factors = self.faults.factors(self.k * self.period_s)
+        changed = not np.array_equal(new_factors, self.factors)
+        self.factors = new_factors
+        if changed:
+            self._publish_truth()
+        self._publish_state()
+
+    def _publish_state(self) -> None:
+        k, t = self.k, self.k * self.period_s
+        try:
+            check_state(self.agents, t, self.state, self.reference.at(t)[0],
+                        self.scenario.guard)
+        except DivergenceError as exc:
+            self._end('diverged', exc)
+            return
+        stamp = stamp_of_step(k, self.period_s)
+        for i, agent in enumerate(self.agents):
+            self.state_pubs[i].publish(state_to_odometry(agent, stamp, self.state[i]))
+        if k % self.clock_every == 0:
+            self.clock_pub.publish(Clock(clock=stamp))
+
+    def _publish_truth(self) -> None:
+        stamp = stamp_of_step(self.k, self.period_s)
+        for i in range(len(self.agents)):
+            self.truth_pubs[i].publish(named_values(stamp, FAULT_FIELDS, self.factors[i]))
+
+    # -- watchdog, progress, end ---------------------------------------------------------------
+
+    def _watchdog(self) -> None:
+        now = time.monotonic()
+        if self.phase == 'waiting':
+            if self._all_ready():
+                self._start()
+            elif now - self.started_wall > self.startup_timeout_s:
+                missing = sorted(self.expected_nodes - self.ready_nodes) + self.missing_peers()
+                self._end('failed', what='start-up timed out after '
+                          f'{self.startup_timeout_s:g} s waiting for: ' + ', '.join(missing))
+            return
+        if self.phase != 'running':
+            return
+        self._write_progress(now)
+        if now - self.step_wall > self.timeout_s:
+            t = self.k * self.period_s
+            late = [names.node_fqn(a, names.CONTROLLER_NODE)
+                    for a, got in zip(self.agents, self.received) if not got]
+            late += [names.node_fqn(a, names.DETECTOR_NODE)
+                     for a, s in zip(self.agents, self.detector_step) if self.k - s > self.max_lag]
+            self._end('failed', what=f'step {self.k} (t = {t:.3f} s) waited more than '
+                      f'{self.timeout_s:g} s for: ' + ', '.join(late))
+
+    def _write_progress(self, now: float) -> None:
+        path = self.get_parameter('progress_file').value
+        if not path or now - self.last_progress < 0.5:
+            return
+        self.last_progress = now
+        with open(path + '.partial', 'w', encoding='utf-8') as stream:
+            stream.write(f'{self.k * self.period_s:.6f} {now - self.run_wall_start:.6f}\n')
+        os.replace(path + '.partial', path)
+
+    def _publish_status(self, phase: str, extra: dict | None = None) -> None:
+        values = {'steps_done': self.k, 't_s': self.k * self.period_s, 'steps': self.steps}
+        values.update(extra or {})
+        self.status_pub.publish(status(names.SIMULATOR_NODE, LEVEL[phase], phase,
+                                       names.SIMULATOR_NODE, values))
+
+    def _end(self, phase: str, exc: DivergenceError | None = None, what: str = '') -> None:
+        extra = {}
+        if exc is not None:
+            extra = {'agent': exc.agent, 'diverged_t_s': exc.t_s, 'what': exc.what}
+            self.get_logger().error(str(exc))
+        elif what:
+            extra = {'what': what}
+            self.get_logger().error(what)
+        self.failure = extra or None
+        self.phase = phase
+        if self.run_wall_start is not None:
+            self._write_progress(time.monotonic() + 1.0)
+        self._publish_status(phase, extra)
+        self.exit_code = EXIT[phase]
+        self.finished = True
+        self.watchdog.cancel()
+
+    def on_shutdown(self) -> None:
+        wall = 0.0 if self.run_wall_start is None else time.monotonic() - self.run_wall_start
+        meta = {'phase': self.phase, 'steps_done': self.k, 'wall_s': wall,
+                'failure': json.dumps(self.failure)}
+        self.write_trace({k: v[:self.k] for k, v in self.trace.items()}, meta)
+
+
+def main(args=None) -> None:
+    """Console entry point ``simulator_node``."""
+    sys.exit(run_nodes([SimulatorNode], args=args))
+
+
+if __name__ == '__main__':
+    main()
