@@ -1,0 +1,90 @@
+#!/usr/bin/env python3
+"""Print every agent's fault alarm as it arrives, like ``ros2 topic echo /quav1/fault_alarm``.
+
+    ROS_DOMAIN_ID=N echo_alarms.py [--agents quav1 quav2 ...] [--count K] [--timeout S]
+
+Alarm topics are latched (reliable, transient local, depth 1): started before, during or
+after an alarm, it prints the current state of each agent, then every change. Without
+--agents it finds every ``/<agent>/fault_alarm`` topic on the domain as it appears. Uses the
+environment's ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE (set them as the run did; the
+launcher prints the domain in its summary JSON).
+"""
+
+import argparse
+import sys
+import time
+
+EXIT_OK, EXIT_TIMEOUT = 0, 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='echo_alarms.py', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--agents', nargs='*', help='agents to follow (default: discover)')
+    parser.add_argument('--count', type=int, default=0,
+                        help='exit after this many alarm messages (default: run until Ctrl-C)')
+    parser.add_argument('--timeout', type=float, default=0.0,
+                        help='exit with code 1 after this many seconds (default: never)')
+    args = parser.parse_args(argv)
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.executors import ExternalShutdownException
+
+    from quav_msgs_py import names
+    from quav_msgs_py.converters import status_values
+    from quav_msgs_py.qos import LATCHED_QOS
+
+    level_names = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+    rclpy.init()
+    node = rclpy.create_node('echo_alarms')
+    subs = {}
+    received = [0]
+
+    def on_alarm(topic: str, msg: DiagnosticStatus) -> None:
+        values = status_values(msg)
+        level = level_names.get(msg.level[0] if isinstance(msg.level, bytes) else msg.level, '?')
+        extra = ''
+        if values.get('alarm') == 'True':
+            extra = (f" detected_s={float(values['detected_s']):.3f}"
+                     f" residual={float(values['residual_norm']):.4g}"
+                     f" threshold={float(values['threshold']):.4g}")
+        print(f'{topic}: level={level} agent={values.get("agent", "?")} '
+              f'message="{msg.message}"{extra}', flush=True)
+        received[0] += 1
+
+    def subscribe(topic: str) -> None:
+        if topic not in subs:
+            subs[topic] = node.create_subscription(
+                DiagnosticStatus, topic, lambda msg, topic=topic: on_alarm(topic, msg),
+                LATCHED_QOS)
+
+    suffix = '/' + names.FAULT_ALARM
+    for agent in args.agents or []:
+        subscribe(names.agent_topic(agent, names.FAULT_ALARM))
+    start = time.monotonic()
+    last_scan = 0.0
+    code = EXIT_OK
+    try:
+        while rclpy.ok():
+            now = time.monotonic()
+            if not args.agents and now - last_scan > 0.5:
+                last_scan = now
+                for topic, _types in node.get_topic_names_and_types():
+                    if topic.endswith(suffix) and topic.count('/') == 2:
+                        subscribe(topic)
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if args.count and received[0] >= args.count:
+                break
+            if args.timeout and now - start > args.timeout:
+                code = EXIT_TIMEOUT
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""Helpers of the ROS tests: real node processes on isolated domains."""
+
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from quav_sim.launcher import DomainLock
+
+from conftest import RUN_FORMATION, ROOT
+
+pytestmark = pytest.mark.ros
+
+
+def free_domain() -> int:
+    """A ROS domain id no other launcher holds right now."""
+    lock = DomainLock()
+    domain = lock.domain_id
+    lock.release()
+    return domain
+
+
+def node_processes(domain_id: int) -> list[int]:
+    """PIDs of node host processes running on ``domain_id``."""
+    pids = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                cmd = f.read()
+            if b'quav_sim.node_host_node' not in cmd:
+                continue
+            with open(f'/proc/{entry}/environ', 'rb') as f:
+                env = f.read().split(b'\0')
+            with open(f'/proc/{entry}/stat', 'rb') as f:
+                state = f.read().split(b') ')[-1][:1]
+        except OSError:
+            continue
+        if f'ROS_DOMAIN_ID={domain_id}'.encode() in env and state != b'Z':
+            pids.append(int(entry))
+    return pids
+
+
+def launcher(*args: str) -> subprocess.Popen:
+    """Start scripts/run_formation.py in the background, output captured."""
+    return subprocess.Popen([sys.executable, RUN_FORMATION, '--no-progress', *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+
+
+def wait_for_running(run_dir: str, timeout_s: float = 60.0) -> None:
+    """Block until the simulator has written progress (the lockstep is running)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if os.path.exists(os.path.join(run_dir, 'progress')):
+            return
+        time.sleep(0.1)
+    raise AssertionError('the distributed run did not start')
+
+
+def assert_traces_agree(a, b, atol=1e-9) -> None:
+    """Every array of two traces equal to ``atol`` (booleans exactly)."""
+    assert set(a.files) == set(b.files)
+    for key in a.files:
+        x, y = a[key], b[key]
+        assert x.shape == y.shape, key
+        if x.dtype == bool:
+            np.testing.assert_array_equal(x, y, err_msg=key)
+        else:
+            np.testing.assert_allclose(x, y, rtol=0, atol=atol, err_msg=key, equal_nan=True)

@@ -1,0 +1,41 @@
+"""The distributed system computes what the in-process engine computes, to 1e-9."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from ros.conftest import assert_traces_agree
+
+pytestmark = pytest.mark.ros
+
+
+def run_both(tmp_path, duration, *extra):
+    files = {}
+    for mode in ('in-process', 'distributed'):
+        trace, summary = tmp_path / f'{mode}.npz', tmp_path / f'{mode}.json'
+        flags = ['--in-process'] if mode == 'in-process' else []
+        proc = run_cli(*flags, '--no-progress', '--duration', str(duration),
+                       '--set', 'timing.neighbour_delay_steps=1', '--trace', str(trace),
+                       '--summary', str(summary), *extra)
+        assert proc.returncode == 0, proc.stderr
+        files[mode] = (np.load(trace), json.loads(summary.read_text()))
+    return files
+
+
+def test_paper_scenario_12_s_per_node_equals_in_process(tmp_path):
+    files = run_both(tmp_path, 12.0)
+    (t_in, s_in), (t_ds, s_ds) = files['in-process'], files['distributed']
+    assert_traces_agree(t_in, t_ds)
+    assert s_ds['mode'] == 'distributed' and s_ds['layout'] == 'per-node'
+    for name in ('quav1', 'quav2', 'quav3', 'quav4'):
+        assert s_ds['agents'][name]['detected_s'] == s_in['agents'][name]['detected_s']
+    assert s_ds['agents']['quav1']['detected_s'] == pytest.approx(10.002)
+
+
+@pytest.mark.parametrize('layout', ['per-agent', 'single'])
+def test_other_layouts_equal_in_process(tmp_path, layout):
+    files = run_both(tmp_path, 1.5, '--layout', layout)
+    assert_traces_agree(files['in-process'][0], files['distributed'][0])
+    assert files['distributed'][1]['layout'] == layout
