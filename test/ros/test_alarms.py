@@ -1,0 +1,58 @@
+"""Fault alarms are latched: a listener started before or after the alarm gets the state."""
+
+import os
+import subprocess
+import sys
+import time
+
+from conftest import ROOT
+from ros.conftest import free_domain, launcher, wait_for_running
+
+ECHO = os.path.join(ROOT, 'scripts', 'echo_alarms.py')
+
+
+def echo(domain: int, *args: str) -> subprocess.Popen:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    return subprocess.Popen([sys.executable, ECHO, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def progress_s(run_dir) -> float:
+    try:
+        return float(open(os.path.join(run_dir, 'progress')).read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def detected_s(line: str) -> float:
+    return float(line.split('detected_s=')[1].split()[0])
+
+
+def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
+    domain = free_domain()
+    run_dir = str(tmp_path / 'run')
+    early = echo(domain, '--agents', 'quav1', '--count', '2', '--timeout', '120')
+    proc = launcher('--duration', '8', '--domain-id', str(domain), '--run-dir', run_dir,
+                    '--layout', 'per-agent', '--set', 'faults.0.time_s=0.3')
+    try:
+        wait_for_running(run_dir)
+        deadline = time.monotonic() + 60
+        while progress_s(run_dir) < 1.0 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert progress_s(run_dir) >= 1.0
+        late = echo(domain, '--count', '4', '--timeout', '60')   # discovers all four agents
+        late_out, late_err = late.communicate(timeout=90)
+        early_out, _ = early.communicate(timeout=90)
+    finally:
+        proc.send_signal(2)
+        proc.communicate(timeout=30)
+    lines = early_out.strip().splitlines()
+    assert len(lines) == 2, early_out
+    assert lines[0].startswith('/quav1/fault_alarm: level=OK') and 'no fault' in lines[0]
+    assert 'level=ERROR' in lines[1] and 0.3 <= detected_s(lines[1]) <= 0.32
+    assert late.returncode == 0, late_err
+    late_lines = sorted(late_out.strip().splitlines())
+    assert len(late_lines) == 4
+    assert 'level=ERROR' in late_lines[0]
+    assert detected_s(late_lines[0]) == detected_s(lines[1])
+    assert all('level=OK' in ln for ln in late_lines[1:])
