@@ -173,6 +173,9 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
         launch.start()
     except QuavError as exc:
         return fail(str(exc))
+    sys.stderr.write(f'run_formation.py: {len(launch.children)} processes ({args.layout}) on '
+                     f'ROS_DOMAIN_ID={launch.lock.domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE='
+                     f'{launch.discovery_range or "(system default)"}\n')
     bar = progress_bar(scenario, not args.no_progress)
 
     def on_progress(sim_s: float, wall_s: float) -> None:

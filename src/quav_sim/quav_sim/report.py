@@ -16,6 +16,12 @@ def format_summary(summary: dict) -> str:
         f"{summary['duration_s']:.3f} s simulated in {summary['wall_s']:.2f} s wall "
         f"(real-time factor {summary['real_time_factor'] or 0:.2f})",
     ]
+    if summary.get('layout'):
+        lines.append(f"layout {summary['layout']}, {summary['processes']} processes, "
+                     f"ROS_DOMAIN_ID {summary['domain_id']}, neighbour delay "
+                     f"{summary['neighbour_delay_steps']} step(s), per-step wall p50 "
+                     f"{summary.get('step_wall_p50_ms', 0):.2f} ms, p99 "
+                     f"{summary.get('step_wall_p99_ms', 0):.2f} ms")
     if summary.get('diverged'):
         d = summary['diverged']
         lines.append(f"DIVERGED: {d['agent']} at t = {d['t_s']:.3f} s: {d['what']}")
