@@ -62,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--run-dir', metavar='DIR',
                         help='distributed: keep params, logs and trace parts here (default: a '
                         'temporary directory, removed after a successful run)')
+    parser.add_argument('--record', metavar='DIR',
+                        help='distributed: record a rosbag2 bag (MCAP) into the new directory DIR')
+    parser.add_argument('--record-all', action='store_true',
+                        help='with --record: also record the full-rate control-loop topics')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -85,6 +89,12 @@ def main(argv: list[str] | None = None) -> int:
         windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
     except ValueError as exc:
         return fail(f'--windows: {exc}')
+    if args.record and args.in_process:
+        return fail('--record: the in-process engine has no topics to record; drop --in-process')
+    if args.record_all and not args.record:
+        return fail('--record-all: needs --record DIR')
+    if args.record and os.path.exists(args.record):
+        return fail(f'--record: {args.record} exists already; a bag is never overwritten')
     try:
         scenario = load_scenario(args.config, overrides)
         from quav_sim.engine import InProcessEngine
@@ -168,7 +178,7 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     run_dir = args.run_dir or tempfile.mkdtemp(prefix='quav_run_')
     launch = Launch(scenario, layout=args.layout, run_dir=run_dir, domain_id=args.domain_id,
                     discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
-                    else args.discovery_range)
+                    else args.discovery_range, bag_dir=args.record, record_all=args.record_all)
     try:
         launch.start()
     except QuavError as exc:
@@ -189,6 +199,10 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
             bar.close()
     result = launch.collect(controller)
     code = finish(result, args, windows)
+    if args.record:
+        state = 'complete' if os.path.exists(os.path.join(args.record, 'metadata.yaml')) else (
+            'without metadata.yaml: rebuild it with scripts/reindex_bag.py')
+        sys.stderr.write(f'run_formation.py: bag {args.record} {state}\n')
     if code == EXIT_OK and not args.run_dir:
         shutil.rmtree(run_dir, ignore_errors=True)
     elif not args.run_dir:

@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'simulator_node = quav_sim.simulator_node:main',
             'quav_node_host = quav_sim.node_host_node:main',
+            'recorder_node = quav_sim.recorder_node:main',
         ],
     },
 )

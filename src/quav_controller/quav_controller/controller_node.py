@@ -16,6 +16,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from quav_controller.factory import make_controller
+from quav_controller.interface import E1, E3
 from quav_controller.neighbour_exchange import neighbour_sum
 from quav_msgs_py import names
 from quav_msgs_py.config import Scenario
@@ -120,8 +121,10 @@ class ControllerNode(LockstepNode):
         self.check_finished()
 
     def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray, nsum: np.ndarray) -> None:
+        """Command of step k from this agent's errors ``own`` (1, 5, 3) and neighbour sum."""
         stamp = stamp_of_step(k, self.period_s)
         ctrl = self.controller
+        errors = own[0]
         try:
             cmd = ctrl.step(t, x, own, nsum[None])
             thrust, torque = float(cmd.thrust_n[0]), cmd.torque_b_nm[0]
@@ -141,7 +144,8 @@ class ControllerNode(LockstepNode):
         tr['nussbaum_zeta'][k] = ctrl.nussbaum_zeta
         if k % self.telemetry_every == 0:
             self.telemetry_pub.publish(named_values(stamp, CONTROLLER_FIELDS, np.concatenate(
-                (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0]))))
+                (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0],
+                 errors[E1], errors[E3], [thrust], torque))))
             self.reference_pub.publish(reference_to_pose(stamp, ctrl.reference_at(t)[0][0],
                                                          ctrl.attitude_ref_rad[0]))
 

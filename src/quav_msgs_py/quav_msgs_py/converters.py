@@ -31,7 +31,8 @@ ERROR_JOINTS = ['x', 'y', 'z', 'roll', 'pitch', 'yaw']
 RESIDUAL_FIELDS = ['r_vx', 'r_vy', 'r_vz', 'r_wx', 'r_wy', 'r_wz', 'norm', 'threshold',
                    'exceeded']
 CONTROLLER_FIELDS = ['xi_x', 'xi_y', 'xi_z', 'zeta_x', 'zeta_y', 'zeta_z', 'roll_ref',
-                     'pitch_ref', 'yaw_ref']
+                     'pitch_ref', 'yaw_ref', 'e1_x', 'e1_y', 'e1_z', 'e3_roll', 'e3_pitch',
+                     'e3_yaw', 'thrust', 'torque_x', 'torque_y', 'torque_z']
 FAULT_FIELDS = ['k1_thrust', 'k2_roll_torque', 'k3_pitch_torque', 'k4_yaw_torque']
 
 

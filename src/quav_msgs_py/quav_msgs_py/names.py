@@ -8,6 +8,7 @@ the root namespace and addresses agent topics by their absolute names.
 SIMULATOR_NODE = 'simulator'
 CONTROLLER_NODE = 'controller'
 DETECTOR_NODE = 'fault_detector'
+RECORDER_NODE = 'recorder'
 
 # Per-agent topics (relative to /<agent>)
 STATE = 'state'                       # nav_msgs/Odometry, control rate, from the simulator

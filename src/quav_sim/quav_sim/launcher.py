@@ -37,17 +37,21 @@ class LaunchError(QuavError):
     """The distributed run could not be completed (a node died, hung or failed to start)."""
 
 
-def process_groups(layout: str, agents: tuple[str, ...]) -> list[tuple[str, list[str]]]:
-    """(label, node specs) of each process of ``layout``."""
-    ctrl, det = names.CONTROLLER_NODE, names.DETECTOR_NODE
+def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
+                   ) -> list[tuple[str, list[str]]]:
+    """(label, node specs) of each process of ``layout``; the recorder has its own process
+    except in ``single``."""
+    ctrl, det, rec = names.CONTROLLER_NODE, names.DETECTOR_NODE, names.RECORDER_NODE
+    recorder = [(rec, [rec])] if record else []
     if layout == 'per-node':
-        return ([('simulator', ['simulator'])]
+        return ([('simulator', ['simulator'])] + recorder
                 + [(f'{a}_{kind}', [f'{a}/{kind}']) for a in agents for kind in (ctrl, det)])
     if layout == 'per-agent':
-        return [('simulator', ['simulator'])] + [(a, [f'{a}/{ctrl}', f'{a}/{det}'])
-                                                 for a in agents]
+        return [('simulator', ['simulator'])] + recorder + [(a, [f'{a}/{ctrl}', f'{a}/{det}'])
+                                                            for a in agents]
     if layout == 'single':
-        return [('all', ['simulator'] + [f'{a}/{k}' for a in agents for k in (ctrl, det)])]
+        return [('all', ['simulator'] + ([rec] if record else [])
+                 + [f'{a}/{k}' for a in agents for k in (ctrl, det)])]
     raise QuavError(f'--layout: got {layout!r}, expected one of ' + ', '.join(LAYOUTS))
 
 
@@ -138,6 +142,8 @@ class Launch:
     run_dir: str = ''
     domain_id: int | None = None
     discovery_range: str | None = 'LOCALHOST'
+    bag_dir: str | None = None
+    record_all: bool = False
     children: list[Child] = field(default_factory=list)
     interrupted: str | None = None
     failure: str | None = None
@@ -160,17 +166,22 @@ class Launch:
         if os.path.exists(self.progress_file):
             os.remove(self.progress_file)
         params_file = os.path.join(self.run_dir, 'params.yaml')
+        sim_params = {'progress_file': self.progress_file}
+        params = {'/**': {'ros__parameters': {'scenario_file': scenario_file,
+                                              'trace_dir': self.trace_dir}},
+                  '/simulator': {'ros__parameters': sim_params}}
+        if self.bag_dir:
+            sim_params['wait_for_nodes'] = [names.node_fqn(None, names.RECORDER_NODE)]
+            params['/recorder'] = {'ros__parameters': {
+                'bag_dir': os.path.abspath(self.bag_dir), 'record_all': self.record_all}}
         with open(params_file, 'w', encoding='utf-8') as stream:
-            yaml.safe_dump({'/**': {'ros__parameters': {
-                'scenario_file': scenario_file, 'trace_dir': self.trace_dir}},
-                '/simulator': {'ros__parameters': {'progress_file': self.progress_file}}},
-                stream)
+            yaml.safe_dump(params, stream)
         self.lock = DomainLock(self.domain_id)
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.lock.domain_id), PYTHONUNBUFFERED='1')
         if self.discovery_range:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
         self.started = time.monotonic()
-        for label, nodes in process_groups(self.layout, sc.agent_names):
+        for label, nodes in process_groups(self.layout, sc.agent_names, bool(self.bag_dir)):
             log_path = os.path.join(self.log_dir, f'{label}.log')
             with open(log_path, 'wb') as log:
                 proc = subprocess.Popen(

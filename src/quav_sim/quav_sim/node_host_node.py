@@ -15,6 +15,7 @@ from quav_controller.controller_node import ControllerNode
 from quav_fault_detector.fault_detector_node import FaultDetectorNode
 from quav_msgs_py import names
 from quav_msgs_py.lockstep_node import run_nodes
+from quav_sim.recorder_node import RecorderNode
 from quav_sim.simulator_node import SimulatorNode
 
 KINDS = {names.CONTROLLER_NODE: ControllerNode, names.DETECTOR_NODE: FaultDetectorNode}
@@ -24,9 +25,11 @@ def factory(spec: str):
     """A callable building the node ``spec``: 'simulator' or '<agent>/<node>'."""
     if spec == names.SIMULATOR_NODE:
         return SimulatorNode
+    if spec == names.RECORDER_NODE:
+        return RecorderNode
     agent, _, kind = spec.partition('/')
     if kind not in KINDS or not agent:
-        raise SystemExit(f'node_host: unknown node {spec!r}: expected simulator, '
+        raise SystemExit(f'node_host: unknown node {spec!r}: expected simulator, recorder, '
                          f'<agent>/{names.CONTROLLER_NODE} or <agent>/{names.DETECTOR_NODE}')
     return lambda: KINDS[kind](namespace=f'/{agent}')
 

@@ -48,6 +48,10 @@ class SimulatorNode(LockstepNode):
         self.declare_parameter('progress_file', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
             description="file rewritten with 'sim_time_s wall_s' twice a second; '' = none"))
+        self.declare_parameter('wait_for_nodes', [''], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            description='more nodes (fully qualified names) that must be ready before step 0, '
+            'e.g. /recorder'))
         sc = self.scenario = self.load_scenario()
         n = sc.n_agents
         self.agents = sc.agent_names
@@ -86,6 +90,7 @@ class SimulatorNode(LockstepNode):
         self.create_subscription(String, names.READY, self._on_ready, LATCHED_MANY_QOS)
         self.expected_nodes = {names.node_fqn(a, n_) for a in self.agents
                                for n_ in (names.CONTROLLER_NODE, names.DETECTOR_NODE)}
+        self.expected_nodes |= {fqn for fqn in self.get_parameter('wait_for_nodes').value if fqn}
         self.ready_nodes: set[str] = set()
 
         self.k = 0
@@ -227,6 +232,8 @@ class SimulatorNode(LockstepNode):
 
     def _publish_status(self, phase: str, extra: dict | None = None) -> None:
         values = {'steps_done': self.k, 't_s': self.k * self.period_s, 'steps': self.steps}
+        if self.run_wall_start is not None:
+            values['wall_s'] = time.monotonic() - self.run_wall_start
         values.update(extra or {})
         self.status_pub.publish(status(names.SIMULATOR_NODE, LEVEL[phase], phase,
                                        names.SIMULATOR_NODE, values))

@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""Analyse a recorded run: metrics table, summary JSON and the paper's figures, from the bag.
+
+    analyze_bag.py BAG [--out DIR] [--windows 0-10,5-10,...] [--no-figures]
+
+Prints per agent: fault onset (ground truth), detection time and delay, false alarms,
+position and attitude error RMS and max per window, and the formation shape error; writes
+DIR/summary.json (the layout of run_formation.py --summary) and DIR/fig5..fig10 PNGs
+(default DIR: BAG/analysis). Exit 0, or 2 with one line on stderr for a bad bag or flag.
+"""
+
+import argparse
+import json
+import os
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='analyze_bag.py', description=__doc__.split('\n\n')[0])
+    parser.add_argument('bag', help='rosbag2 directory written by run_formation.py --record')
+    parser.add_argument('--out', help='output directory (default: BAG/analysis)')
+    parser.add_argument('--windows', help='error windows [s], LO-HI,...')
+    parser.add_argument('--no-figures', action='store_true', help='metrics only')
+    args = parser.parse_args(argv)
+
+    import numpy as np
+    import yaml
+
+    from quav_msgs_py.errors import QuavError
+    from quav_sim.bag_analysis import formation_shape_error_m, summary_from_run, trace_from_run
+    from quav_sim.bag_reader import read_run
+    from quav_sim.metrics import DEFAULT_WINDOWS_S, parse_windows, window_stats
+    from quav_sim.report import format_summary
+
+    try:
+        windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
+        data = read_run(args.bag)
+        summary = summary_from_run(data, windows)
+        trace = trace_from_run(data)
+    except (QuavError, ValueError, OSError, KeyError) as exc:
+        sys.stderr.write(f'analyze_bag.py: error: {args.bag}: {exc}\n')
+        return 2
+    agents = data.agent_names
+    scenario = yaml.safe_load(data.custom['scenario']) if data.custom.get('scenario') else None
+    adjacency = (np.asarray(scenario['graph']['adjacency']) if scenario
+                 else np.ones((len(agents), len(agents))) - np.eye(len(agents)))
+    shape_err = formation_shape_error_m(trace, adjacency)
+    summary['formation_shape_error'] = {}
+    for window in windows:
+        stats = window_stats(trace['t_s'], shape_err[:, None], window)
+        label = '-'.join(f'{v:g}' for v in window)
+        summary['formation_shape_error'][label] = None if stats is None else {
+            'rms_m': float(stats[0][0]), 'max_m': float(stats[1][0])}
+    out = args.out or os.path.join(args.bag, 'analysis')
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, 'summary.json'), 'w', encoding='utf-8') as stream:
+        json.dump(summary, stream, indent=2)
+        stream.write('\n')
+    print(format_summary(summary))
+    print()
+    print('formation shape error (RMS over graph edges of relative-position error)')
+    for label, stats in summary['formation_shape_error'].items():
+        if stats:
+            print(f'  {label:>8} s: rms {stats["rms_m"] * 1e3:8.2f} mm, '
+                  f'max {stats["max_m"] * 1e3:8.2f} mm')
+    print(f'telemetry period {summary["telemetry_period_s"]} s; messages per topic: '
+          f'{sum(data.counts.values())} in {len(data.counts)} topics')
+    if not args.no_figures:
+        from quav_sim.figures import paper_figures
+        onsets = [summary['agents'][a]['fault_onset_s'] for a in agents]
+        detected = [summary['agents'][a]['detected_s'] for a in agents]
+        for path in paper_figures(trace, agents, onsets, detected, adjacency, out):
+            print(f'wrote {path}')
+    print(f'wrote {os.path.join(out, "summary.json")}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

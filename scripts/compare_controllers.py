@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""Figure 11 and its table: one agent's position error under each controller, from bags.
+
+    compare_controllers.py BAG BAG ... [--agent quav1] [--out fig11.png] [--windows 5-10,10-30,50-60]
+
+Each bag is a run recorded with run_formation.py --record (the controller is read from the
+bag). Prints position error RMS and max per window for each bag and draws Fig. 11.
+"""
+
+import argparse
+import os
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='compare_controllers.py',
+                                     description=__doc__.split('\n\n')[0])
+    parser.add_argument('bags', nargs='+')
+    parser.add_argument('--agent', default='quav1')
+    parser.add_argument('--out', default='fig11_comparison.png')
+    parser.add_argument('--windows', default='5-10,10-30,50-60')
+    args = parser.parse_args(argv)
+
+    from quav_msgs_py.errors import QuavError
+    from quav_sim.bag_analysis import fault_onset_s, summary_from_run, trace_from_run
+    from quav_sim.bag_reader import read_run
+    from quav_sim.figures import fig11_comparison
+    from quav_sim.metrics import parse_windows, position_error_m
+
+    windows = parse_windows(args.windows)
+    curves, rows, onset = [], [], None
+    for bag in args.bags:
+        try:
+            data = read_run(bag)
+            if args.agent not in data.agents:
+                raise QuavError(f'no agent {args.agent} in the bag')
+            summary = summary_from_run(data, windows)
+            trace = trace_from_run(data)
+        except (QuavError, ValueError, OSError, KeyError) as exc:
+            sys.stderr.write(f'compare_controllers.py: error: {bag}: {exc}\n')
+            return 2
+        i = data.agent_names.index(args.agent)
+        label = f'{summary["controller"]} ({os.path.basename(os.path.normpath(bag))})'
+        curves.append((label, trace['t_s'], position_error_m(trace)[:, i]))
+        onset = onset if onset is not None else fault_onset_s(data, args.agent)
+        rows.append((label, summary['agents'][args.agent]['windows']))
+    print(f'{args.agent} position error [mm]')
+    print(f'{"controller":<36}{"window s":>10}{"RMS":>12}{"max":>12}')
+    for label, per_window in rows:
+        for w, stats in per_window.items():
+            rms = '-' if stats['pos_rms_m'] is None else f'{stats["pos_rms_m"] * 1e3:.2f}'
+            mx = '-' if stats['pos_max_m'] is None else f'{stats["pos_max_m"] * 1e3:.2f}'
+            print(f'{label:<36}{w:>10}{rms:>12}{mx:>12}')
+    fig11_comparison(curves, onset, args.agent, args.out)
+    print(f'wrote {args.out}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,142 @@
+"""Recording: an MCAP bag that rosbags and an independent reader (mcap) read alike; the bag's
+analysis equals the run's own summary; a killed recorder's bag is rebuilt."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import ROOT, run_cli
+from ros.conftest import free_domain, launcher, node_processes, wait_for_running
+
+ANALYZE = os.path.join(ROOT, 'scripts', 'analyze_bag.py')
+REINDEX = os.path.join(ROOT, 'scripts', 'reindex_bag.py')
+FULL_RATE = ['--set', 'distributed.telemetry_period_s=0.001', '--set', 'faults.0.time_s=0.5']
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('rec')
+    bag = tmp / 'bag'
+    proc = run_cli('--no-progress', '--duration', '1.5', '--layout', 'per-agent', '--record',
+                   str(bag), '--record-all', '--summary', str(tmp / 'run.json'), '--trace',
+                   str(tmp / 'run.npz'), *FULL_RATE)
+    assert proc.returncode == 0, proc.stderr
+    return tmp, bag
+
+
+def rosbags_counts(bag):
+    from rosbags.highlevel import AnyReader
+    from quav_sim.bag_reader import TYPESTORE
+    counts, types = {}, {}
+    with AnyReader([Path(bag)], default_typestore=TYPESTORE) as reader:
+        for conn, _t, _raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            types[conn.topic] = conn.msgtype
+    return counts, types
+
+
+def test_bag_is_mcap_with_metadata(recorded):
+    _, bag = recorded
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['storage_identifier'] == 'mcap'
+    assert meta['relative_file_paths'] == ['bag.mcap']
+    topics = {t['topic_metadata']['name']: t for t in meta['topics_with_message_count']}
+    assert topics['/quav1/fault_alarm']['topic_metadata']['type'] == 'diagnostic_msgs/msg/DiagnosticStatus'
+    qos = topics['/quav1/fault_alarm']['topic_metadata']['offered_qos_profiles']
+    assert qos[0]['durability'] == 'transient_local' and qos[0]['reliability'] == 'reliable'
+    assert topics['/quav2/state']['message_count'] == 1500
+    assert meta['custom_data']['controller'] == 'nussbaum'
+
+
+def test_independent_reader_agrees_with_rosbags(recorded):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    tmp, bag = recorded
+    counts, types = rosbags_counts(bag)
+    trace = np.load(tmp / 'run.npz')
+    mcap_counts, positions = {}, []
+    with open(bag / 'bag.mcap', 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            mcap_counts[channel.topic] = mcap_counts.get(channel.topic, 0) + 1
+            assert schema.name == types[channel.topic]
+            if channel.topic == '/quav3/state':
+                p = decoded.pose.pose.position
+                positions.append((message.log_time, [p.x, p.y, p.z]))
+            if channel.topic == '/clock':
+                stamp = decoded.clock.sec * 10**9 + decoded.clock.nanosec
+                assert message.log_time == stamp          # log time follows sim time
+    assert mcap_counts == counts
+    positions.sort()
+    np.testing.assert_allclose(np.array([p for _, p in positions]), trace['pos_w_m'][:, 2],
+                               rtol=0, atol=1e-12)
+    expected = {'/clock', '/diagnostics', '/quav_sim/run_status'} | {
+        f'/quav{i}/{t}' for i in range(1, 5) for t in ('residual', 'controller_state',
+                                                     'reference', 'fault_truth', 'fault_alarm',
+                                                     'state', 'command', 'formation_error')}
+    assert set(counts) == expected
+
+
+def test_analysis_equals_the_run_summary(recorded):
+    tmp, bag = recorded
+    out = tmp / 'analysis'
+    proc = subprocess.run([sys.executable, ANALYZE, str(bag), '--out', str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    from_bag = json.loads((out / 'summary.json').read_text())
+    from_run = json.loads((tmp / 'run.json').read_text())
+    for key in ('controller', 'mode', 'scenario', 'control_period_s', 'neighbour_delay_steps',
+                'completed', 'diverged'):
+        assert from_bag[key] == from_run[key], key
+    assert from_bag['duration_s'] == pytest.approx(from_run['duration_s'])
+    assert from_bag['wall_s'] == pytest.approx(from_run['wall_s'], rel=0.05)
+    for name, agent in from_run['agents'].items():
+        got = from_bag['agents'][name]
+        for key in ('fault_onset_s', 'detected_s', 'detection_delay_s', 'false_alarms'):
+            assert got[key] == pytest.approx(agent[key]) if agent[key] is not None else \
+                got[key] is None, (name, key)
+        for window, stats in agent['windows'].items():
+            for stat, value in stats.items():
+                if value is None:
+                    assert got['windows'][window][stat] is None
+                else:
+                    assert got['windows'][window][stat] == pytest.approx(value, rel=1e-9,
+                                                                        abs=1e-12)
+    assert from_run['agents']['quav1']['detected_s'] is not None
+    for fig in ('fig5_residuals', 'fig6_trajectories_3d', 'fig7_top_view',
+                'fig8_position_errors', 'fig9_attitude_errors', 'fig10_inputs'):
+        assert (out / f'{fig}.png').stat().st_size > 10_000
+
+
+def test_killed_recorder_bag_is_rebuilt(tmp_path):
+    domain = free_domain()
+    run_dir, bag = tmp_path / 'run', tmp_path / 'bag'
+    proc = launcher('--duration', '30', '--domain-id', str(domain), '--run-dir', str(run_dir),
+                    '--layout', 'per-agent', '--record', str(bag))
+    wait_for_running(str(run_dir))
+    time.sleep(3.0)
+    sim_s_at_kill = float((run_dir / 'progress').read_text().split()[0])
+    victims = [pid for pid in node_processes(domain)
+               if b' recorder ' in open(f'/proc/{pid}/cmdline', 'rb').read().replace(b'\0', b' ')]
+    assert len(victims) == 1
+    os.kill(victims[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 1 and 'recorder' in err
+    assert not (bag / 'metadata.yaml').exists()
+    fix = subprocess.run([sys.executable, REINDEX, str(bag)], capture_output=True, text=True,
+                         timeout=120)
+    assert fix.returncode == 0, fix.stderr
+    counts, _ = rosbags_counts(bag)
+    assert counts['/clock'] > 0
+    from quav_sim.bag_reader import read_run
+    data = read_run(str(bag))
+    # At most the last second (of wall time, < 1 s of sim time here) is lost.
+    assert data.clock_s.max() > sim_s_at_kill - 1.0
