@@ -101,8 +101,10 @@ def test_analysis_equals_the_run_summary(recorded):
     for name, agent in from_run['agents'].items():
         got = from_bag['agents'][name]
         for key in ('fault_onset_s', 'detected_s', 'detection_delay_s', 'false_alarms'):
-            assert got[key] == pytest.approx(agent[key]) if agent[key] is not None else \
-                got[key] is None, (name, key)
+            if agent[key] is None:
+                assert got[key] is None, (name, key)
+            else:
+                assert got[key] == pytest.approx(agent[key]), (name, key)
         for window, stats in agent['windows'].items():
             for stat, value in stats.items():
                 if value is None:

@@ -23,7 +23,7 @@ from quav_msgs_py.config import Scenario
 from quav_msgs_py.converters import (command_to_wrench, CONTROLLER_FIELDS, errors_to_joint_state,
                                      joint_state_to_errors, named_values, odometry_to_state,
                                      reference_to_pose, stamp_of_step, step_of_stamp)
-from quav_msgs_py.errors import DivergenceError, QuavError
+from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.graph import CommunicationGraph
 from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
@@ -35,10 +35,7 @@ class ControllerNode(LockstepNode):
     def __init__(self, namespace: str | None = None, **kwargs):
         super().__init__(names.CONTROLLER_NODE, namespace=namespace, **kwargs)
         sc: Scenario = self.load_scenario()
-        self.agent = self.agent_name()
-        if self.agent not in sc.agent_names:
-            raise QuavError(f'{self.get_fully_qualified_name()}: agent {self.agent!r} is not in '
-                            'the scenario (' + ', '.join(sc.agent_names) + ')')
+        self.agent = self.agent_name(sc)
         i = sc.agent_index(self.agent)
         self.period_s = sc.timing.control_period_s
         self.delay = sc.timing.neighbour_delay_steps

@@ -19,7 +19,6 @@ from quav_fault_detector.detector import FaultDetector
 from quav_msgs_py import names
 from quav_msgs_py.converters import (named_values, odometry_to_state, RESIDUAL_FIELDS,
                                      stamp_of_step, status, step_of_stamp, wrench_to_command)
-from quav_msgs_py.errors import QuavError
 from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_QOS, TELEMETRY_QOS
 
@@ -30,10 +29,7 @@ class FaultDetectorNode(LockstepNode):
     def __init__(self, namespace: str | None = None, **kwargs):
         super().__init__(names.DETECTOR_NODE, namespace=namespace, **kwargs)
         sc = self.load_scenario()
-        self.agent = self.agent_name()
-        if self.agent not in sc.agent_names:
-            raise QuavError(f'{self.get_fully_qualified_name()}: agent {self.agent!r} is not in '
-                            'the scenario (' + ', '.join(sc.agent_names) + ')')
+        self.agent = self.agent_name(sc)
         self.period_s = sc.timing.control_period_s
         self.steps = sc.steps
         self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s

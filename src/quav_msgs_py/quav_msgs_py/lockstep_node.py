@@ -56,8 +56,9 @@ class LockstepNode(Node):
                             'not set')
         return load_scenario(path)
 
-    def agent_name(self) -> str:
-        """The agent this node serves: the ``agent`` parameter, else its namespace."""
+    def agent_name(self, scenario: Scenario) -> str:
+        """The agent this node serves: the ``agent`` parameter, else its namespace; it must
+        be one of the scenario's agents."""
         self.declare_parameter('agent', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
             description="agent name (default: the node's namespace, e.g. quav1)"))
@@ -65,6 +66,9 @@ class LockstepNode(Node):
         if not agent:
             raise QuavError(f'{self.get_fully_qualified_name()}: no agent: set the agent '
                             'parameter or start the node in the agent namespace')
+        if agent not in scenario.agent_names:
+            raise QuavError(f'{self.get_fully_qualified_name()}: agent {agent!r} is not in '
+                            'the scenario (' + ', '.join(scenario.agent_names) + ')')
         return agent
 
     # -- readiness -----------------------------------------------------------------------------

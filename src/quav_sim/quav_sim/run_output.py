@@ -14,8 +14,10 @@ def summary_dict(result: RunResult, windows=DEFAULT_WINDOWS_S) -> dict:
     """The summary of a run in the documented JSON layout."""
     sc = result.scenario
     schedule = FaultSchedule(sc)
-    onsets = [schedule.onset_s(i) for i in range(sc.n_agents)]
     simulated = result.steps_done * sc.timing.control_period_s
+    # A fault scheduled after the end of the run never happened in it.
+    onsets = [o if o is not None and o < simulated - 1e-9 else None
+              for o in (schedule.onset_s(i) for i in range(sc.n_agents))]
     out = {
         'controller': result.controller,
         'mode': result.mode,

@@ -18,6 +18,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -251,6 +252,9 @@ class SimulatorNode(LockstepNode):
         if self.run_wall_start is not None:
             self._write_progress(time.monotonic() + 1.0)
         self._publish_status(phase, extra)
+        # Let every reader (the other nodes, the recorder) have the final status before this
+        # process, and its DDS writer with it, goes away.
+        self.status_pub.wait_for_all_acked(Duration(seconds=2.0))
         self.exit_code = EXIT[phase]
         self.finished = True
         self.watchdog.cancel()
