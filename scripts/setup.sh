@@ -9,15 +9,16 @@ stamp_src=$(cat "$root/requirements.txt" "$root"/src/*/setup.py | sha256sum | cu
 if [ -f "$venv/.quav-stamp" ] && [ "$(cat "$venv/.quav-stamp")" = "$stamp_src" ]; then
   exit 0
 fi
-echo "setup: creating $venv and installing pinned dependencies (about a minute)" >&2
-"$python" -m venv "$venv"
-"$venv/bin/python" -m pip install --quiet --upgrade pip 2>&1 | grep -v '^WARNING: Location' >&2 || true
-"$venv/bin/python" -m pip install --quiet -r "$root/requirements.txt" 2>&1 \
-  | grep -v '^WARNING: Location' >&2 || true
-for pkg in quav_msgs_py quav_fault_detector quav_controller quav_sim; do
-  "$venv/bin/python" -m pip install --quiet --no-deps -e "$root/src/$pkg" 2>&1 \
-    | grep -v '^WARNING: Location' >&2 || true
-done
-"$venv/bin/python" -c 'import rclpy, numpy, quav_sim.engine' \
-  || { echo "setup: installation failed" >&2; exit 1; }
+log="$root/.venv-setup.log"
+echo "setup: installing pinned dependencies into $venv (about a minute; log: $log)" >&2
+{
+  "$python" -m venv "$venv"
+  "$venv/bin/python" -m pip install --upgrade pip
+  "$venv/bin/python" -m pip install -r "$root/requirements.txt"
+  for pkg in quav_msgs_py quav_fault_detector quav_controller quav_sim; do
+    "$venv/bin/python" -m pip install --no-deps -e "$root/src/$pkg"
+  done
+} > "$log" 2>&1 || { echo "setup: installation failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
+"$venv/bin/python" -c 'import rclpy, numpy, rosbags, quav_sim.engine' \
+  || { echo "setup: the installed packages do not import" >&2; exit 1; }
 echo "$stamp_src" > "$venv/.quav-stamp"

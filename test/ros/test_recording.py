@@ -142,3 +142,28 @@ def test_killed_recorder_bag_is_rebuilt(tmp_path):
     data = read_run(str(bag))
     # At most the last second (of wall time, < 1 s of sim time here) is lost.
     assert data.clock_s.max() > sim_s_at_kill - 1.0
+
+
+@pytest.mark.parametrize('how', ['sigint', 'diverged'])
+def test_bag_complete_after_ctrl_c_and_after_divergence(tmp_path, how):
+    from quav_sim.bag_reader import read_run
+    bag = tmp_path / 'bag'
+    if how == 'sigint':
+        run_dir = tmp_path / 'run'
+        proc = launcher('--duration', '30', '--run-dir', str(run_dir), '--layout', 'single',
+                        '--record', str(bag))
+        wait_for_running(str(run_dir))
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 130, err
+    else:
+        proc = run_cli('--no-progress', '--duration', '3', '--layout', 'single', '--record',
+                       str(bag), '--set', 'controller.nussbaum.update=forward_euler')
+        assert proc.returncode == 3, proc.stderr
+    assert (bag / 'metadata.yaml').exists()
+    data = read_run(str(bag))
+    assert data.clock_s.size > 10
+    if how == 'diverged':
+        assert data.run_status['message'] == 'diverged'
+        assert data.run_status['agent'].startswith('quav')
