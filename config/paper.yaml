@@ -7,7 +7,8 @@ timing:
   duration_s: 60.0              # [s] Figures 5-11 span 60 s
   control_period_s: 0.001       # [s] 1 kHz control, as the paper's gains need (DESIGN 1.6)
   plant_step_s: 0.001           # [s] RK4 step, zero-order hold on thrust and torque
-  neighbour_delay_steps: 0      # [steps] d: 0 = ideal exchange as in the paper; 1 = one step late
+  neighbour_delay_steps: auto   # [steps] d; auto = 0 in-process (the paper's ideal exchange),
+                                #   1 distributed (one step late, as a network); or a number
 
 vehicle:
   mass_kg: 1.4                  # [kg] m

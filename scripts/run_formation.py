@@ -8,9 +8,9 @@
                      [--run-dir DIR]
 
 Without --in-process it starts the distributed system: a simulator node, and a controller and
-a fault detector node per agent, as plain processes on an isolated ROS 2 domain. Distributed
-runs exchange neighbour errors one step late (d = 1) unless --set timing.neighbour_delay_steps
-says otherwise.
+a fault detector node per agent, as plain processes on an isolated ROS 2 domain. With
+timing.neighbour_delay_steps: auto (config/paper.yaml) neighbour errors arrive one step late
+(d = 1) in distributed runs and at once (d = 0) in-process; a number is used in both.
 
 Exit codes: 0 success, 1 the distributed run failed (a node died or hung: it is named),
 2 bad input (one line on stderr, nothing started), 3 diverged run (summary and trace are still
@@ -82,9 +82,6 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f'controller.type={args.controller}')
     if args.duration is not None:
         overrides.append(f'timing.duration_s={args.duration}')
-    if not args.in_process and not any(o.strip().startswith('timing.neighbour_delay_steps')
-                                       for o in overrides):
-        overrides.insert(0, 'timing.neighbour_delay_steps=1')
     try:
         windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
     except ValueError as exc:

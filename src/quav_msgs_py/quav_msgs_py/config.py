@@ -8,6 +8,7 @@ was expected. Vectors are stored as tuples (the dataclasses are frozen); ask for
 core class that owns the model when it is built from the scenario.
 """
 
+import dataclasses
 from dataclasses import dataclass, field, fields, is_dataclass, MISSING
 import math
 import re
@@ -44,6 +45,15 @@ def spec(default: Any = MISSING, *, shape: tuple | None = None, check: str | Non
 # The schema
 
 
+def _convert_delay(raw: Any, path: str) -> int | str:
+    """A whole number of steps >= 0, or 'auto' (0 in-process, 1 distributed)."""
+    if raw == 'auto':
+        return raw
+    if isinstance(raw, bool) or not isinstance(raw, int) or raw < 0:
+        raise ConfigError(path, raw, "a whole number of control steps >= 0, or 'auto'")
+    return raw
+
+
 @dataclass(frozen=True, kw_only=True)
 class Timing:
     """When and how finely the loop runs."""
@@ -51,7 +61,7 @@ class Timing:
     duration_s: float = spec(check='positive', unit='s')
     control_period_s: float = spec(check='positive', unit='s')
     plant_step_s: float = spec(check='positive', unit='s')
-    neighbour_delay_steps: int = spec(0, check='nonnegative', unit='control steps')
+    neighbour_delay_steps: int | str = spec('auto', convert=_convert_delay)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -536,6 +546,16 @@ def apply_override(raw: dict, assignment: str) -> None:
         else:
             node = node[tok]
         walked.append(tok)
+
+
+def resolve_delay(scenario: Scenario, distributed: bool) -> Scenario:
+    """The scenario with ``timing.neighbour_delay_steps: auto`` made a number: 0 in-process
+    (the paper's ideal exchange), 1 distributed (a network delivers a neighbour's errors one
+    step late)."""
+    if scenario.timing.neighbour_delay_steps != 'auto':
+        return scenario
+    timing = dataclasses.replace(scenario.timing, neighbour_delay_steps=1 if distributed else 0)
+    return dataclasses.replace(scenario, timing=timing)
 
 
 def scenario_from_dict(raw: dict) -> Scenario:

@@ -19,7 +19,7 @@ from std_msgs.msg import String
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from quav_msgs_py import names
-from quav_msgs_py.config import load_scenario, Scenario
+from quav_msgs_py.config import load_scenario, resolve_delay, Scenario
 from quav_msgs_py.converters import status_values
 from quav_msgs_py.errors import QuavError
 from quav_msgs_py.qos import LATCHED_QOS
@@ -54,7 +54,7 @@ class LockstepNode(Node):
         if not path:
             raise QuavError(f'{self.get_fully_qualified_name()}: parameter scenario_file is '
                             'not set')
-        return load_scenario(path)
+        return resolve_delay(load_scenario(path), distributed=True)
 
     def agent_name(self, scenario: Scenario) -> str:
         """The agent this node serves: the ``agent`` parameter, else its namespace; it must

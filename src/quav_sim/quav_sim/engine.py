@@ -22,7 +22,7 @@ from quav_controller.factory import make_controller
 from quav_controller.interface import ERROR_ROWS
 from quav_controller.neighbour_exchange import NeighbourTable
 from quav_fault_detector.detector import FaultDetector
-from quav_msgs_py.config import Scenario
+from quav_msgs_py.config import resolve_delay, Scenario
 from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
 from quav_sim.faults import FaultSchedule
@@ -84,6 +84,7 @@ class InProcessEngine:
     """Runs ``scenario`` with the controller ``controller`` (default: the scenario's)."""
 
     def __init__(self, scenario: Scenario, controller: str | None = None):
+        scenario = resolve_delay(scenario, distributed=False)
         self.scenario = scenario
         self.controller_kind = controller or scenario.controller.type
         n = scenario.n_agents

@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from quav_msgs_py import names
-from quav_msgs_py.config import Scenario, scenario_to_dict
+from quav_msgs_py.config import resolve_delay, Scenario, scenario_to_dict
 from quav_msgs_py.errors import DivergenceError, QuavError
 from quav_sim.engine import RunResult, TRACE_FIELDS
 
@@ -150,7 +150,7 @@ class Launch:
 
     def start(self) -> None:
         """Write the run's files and start every process."""
-        sc = self.scenario
+        sc = self.scenario = resolve_delay(self.scenario, distributed=True)
         os.makedirs(self.run_dir, exist_ok=True)
         self.trace_dir = os.path.join(self.run_dir, 'trace_parts')
         self.log_dir = os.path.join(self.run_dir, 'logs')

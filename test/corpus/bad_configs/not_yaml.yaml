@@ -1,0 +1,3 @@
+# expect: --config
+name: paper
+timing: [1, 2

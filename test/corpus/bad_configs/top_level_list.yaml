@@ -1,0 +1,2 @@
+# expect: --config
+- name: paper
