@@ -41,7 +41,8 @@ def fig5_residuals(trace, agents, onsets, detected, out_dir) -> str:
             ax.axvline(detected[i], color='tab:red', lw=1, alpha=0.6,
                        label=f'detected {detected[i]:.3f} s')
         ax.set_ylabel(f'{name}\n[m/s, rad/s]')
-        ax.legend(loc='upper left', fontsize=7, ncol=4)
+        ax.set_ylim(1e-9, 5.0)
+        ax.legend(loc='lower right', fontsize=7, ncol=4)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel('time [s]')
     fig.suptitle('Fig. 5: fault detection, observer residual against threshold')
@@ -66,7 +67,7 @@ def fig6_trajectories(trace, agents, out_dir) -> str:
     return _save(fig, out_dir, 'fig6_trajectories_3d.png')
 
 
-def fig7_top_view(trace, agents, adjacency, out_dir, instants_s=(0.0, 15.0, 30.0, 45.0)) -> str:
+def fig7_top_view(trace, agents, adjacency, out_dir, instants_s=(0.0, 12.0, 35.0, 50.0)) -> str:
     """Top view with the formation's shape (graph edges) at a few instants."""
     fig, ax = plt.subplots(figsize=(7, 7))
     t = trace['t_s']
@@ -75,21 +76,21 @@ def fig7_top_view(trace, agents, adjacency, out_dir, instants_s=(0.0, 15.0, 30.0
         ax.plot(p[:, 0], p[:, 1], color=COLOURS[i % 10], lw=1, label=name)
         ax.plot(r[:, 0], r[:, 1], color=COLOURS[i % 10], ls='--', lw=0.6)
     adj = np.asarray(adjacency)
+    styles = ['-', '--', '-.', ':']
     for k, instant in enumerate(s for s in instants_s if s <= t[-1]):
         idx = int(np.argmin(np.abs(t - instant)))
         pts = trace['pos_w_m'][idx]
-        for i, j in zip(*np.nonzero(np.triu(adj) > 0)):
-            ax.plot(pts[[i, j], 0], pts[[i, j], 1], color='k', lw=0.8, alpha=0.7)
+        for e, (i, j) in enumerate(zip(*np.nonzero(np.triu(adj) > 0))):
+            ax.plot(pts[[i, j], 0], pts[[i, j], 1], color='k', lw=1.0, alpha=0.8,
+                    ls=styles[k % 4], label=f'shape at t = {t[idx]:.0f} s' if e == 0 else None)
         ax.scatter(pts[:, 0], pts[:, 1], c=[COLOURS[i % 10] for i in range(len(agents))],
                    s=30, zorder=3)
-        ax.annotate(f't = {t[idx]:.0f} s', pts[0, :2], textcoords='offset points',
-                    xytext=(5, 5), fontsize=8)
     ax.set_aspect('equal')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title('Fig. 7: top view; black: formation shape (graph edges) at a few instants')
+    ax.set_title('Fig. 7: top view; black: formation shape (graph edges) at four instants')
     return _save(fig, out_dir, 'fig7_top_view.png')
 
 
