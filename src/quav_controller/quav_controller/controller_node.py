@@ -21,11 +21,11 @@ from quav_controller.neighbour_exchange import neighbour_sum
 from quav_msgs_py import names
 from quav_msgs_py.config import Scenario
 from quav_msgs_py.converters import (command_to_wrench, CONTROLLER_FIELDS, errors_to_joint_state,
-                                     joint_state_to_errors, named_values, odometry_to_state,
-                                     reference_to_pose, stamp_of_step, step_of_stamp)
+                                     joint_state_to_errors, named_values, reference_to_pose,
+                                     stamp_of_step, step_of_stamp)
 from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.graph import CommunicationGraph
-from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+from quav_msgs_py.lockstep_node import checked_state, LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
 
 
@@ -56,7 +56,7 @@ class ControllerNode(LockstepNode):
                                                   CONTROL_QOS)
         self.error_subs = [self.create_subscription(
             JointState, names.agent_topic(nbr, names.FORMATION_ERROR),
-            lambda msg, nbr=nbr: self._on_neighbour_error(nbr, msg), CONTROL_QOS)
+            lambda msg, info, nbr=nbr: self._on_neighbour_error(nbr, msg, info), CONTROL_QOS)
             for nbr in self.neighbours]
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_pub, 2, 'command subscribers')
@@ -77,18 +77,27 @@ class ControllerNode(LockstepNode):
                       'nussbaum_xi': np.zeros((self.steps, 1, 3)),
                       'nussbaum_zeta': np.zeros((self.steps, 1, 3))}
 
-    def _on_state(self, msg: Odometry) -> None:
-        k = step_of_stamp(msg.header.stamp, self.period_s)
-        if k < self.next_step or k in self.pending or k >= self.steps:
-            return
-        self.pending[k] = odometry_to_state(msg)
-        self._advance()
+    def _on_state(self, msg: Odometry, info=None) -> None:
+        state = checked_state(self, msg, info, self.next_step, self.pending, self.steps)
+        if state is not None:
+            self.pending[step_of_stamp(msg.header.stamp, self.period_s)] = state
+            self._advance()
 
-    def _on_neighbour_error(self, nbr: str, msg: JointState) -> None:
+    def _on_neighbour_error(self, nbr: str, msg: JointState, info=None) -> None:
         k = step_of_stamp(msg.header.stamp, self.period_s)
-        if k < self.next_step - self.delay:
+        topic = names.agent_topic(nbr, names.FORMATION_ERROR)
+        if k < self.next_step - self.delay or k in self.inbox[nbr]:
+            self.rejections.reject('error_out_of_order', f'{topic} stamped for step {k}')
             return
-        self.inbox[nbr][k] = joint_state_to_errors(msg)
+        if not self.in_sequence(info, k):
+            self.rejections.reject('error_other_publisher', f'{topic}: a sample of step {k} '
+                                   f'from a writer other than /{nbr}/controller')
+            return
+        errors = joint_state_to_errors(msg)
+        if not np.all(np.isfinite(errors)):
+            self.rejections.reject('error_non_finite', f'{topic} step {k} is not finite')
+            return
+        self.inbox[nbr][k] = errors
         self._advance()
 
     def _advance(self) -> None:
@@ -120,6 +129,7 @@ class ControllerNode(LockstepNode):
     def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray, nsum: np.ndarray) -> None:
         """Command of step k from this agent's errors ``own`` (1, 5, 3) and neighbour sum."""
         stamp = stamp_of_step(k, self.period_s)
+        self.last_stamp = stamp
         ctrl = self.controller
         errors = own[0]
         try:

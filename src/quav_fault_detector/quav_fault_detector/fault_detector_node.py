@@ -17,9 +17,9 @@ from sensor_msgs.msg import JointState
 
 from quav_fault_detector.detector import FaultDetector
 from quav_msgs_py import names
-from quav_msgs_py.converters import (named_values, odometry_to_state, RESIDUAL_FIELDS,
-                                     stamp_of_step, status, step_of_stamp, wrench_to_command)
-from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+from quav_msgs_py.converters import (named_values, RESIDUAL_FIELDS, stamp_of_step, status,
+                                     step_of_stamp, wrench_to_command)
+from quav_msgs_py.lockstep_node import checked_state, LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_QOS, TELEMETRY_QOS
 
 
@@ -37,8 +37,6 @@ class FaultDetectorNode(LockstepNode):
         self.detector = FaultDetector(sc, (sc.agent_index(self.agent),))
         self.residual_pub = self.create_publisher(JointState, names.RESIDUAL, TELEMETRY_QOS)
         self.alarm_pub = self.create_publisher(DiagnosticStatus, names.FAULT_ALARM, LATCHED_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
-                                                     TELEMETRY_QOS)
         self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
                                                   CONTROL_QOS)
         self.command_sub = self.create_subscription(WrenchStamped, names.COMMAND,
@@ -55,17 +53,23 @@ class FaultDetectorNode(LockstepNode):
                       'alarm': np.zeros((self.steps, 1), dtype=bool)}
         self._publish_alarm(None, stamp_of_step(0, self.period_s))
 
-    def _on_state(self, msg: Odometry) -> None:
-        k = step_of_stamp(msg.header.stamp, self.period_s)
-        if self.next_step <= k < self.steps:
-            self.states[k] = odometry_to_state(msg)
+    def _on_state(self, msg: Odometry, info=None) -> None:
+        state = checked_state(self, msg, info, self.next_step, self.states, self.steps)
+        if state is not None:
+            self.states[step_of_stamp(msg.header.stamp, self.period_s)] = state
             self._advance()
 
-    def _on_command(self, msg: WrenchStamped) -> None:
+    def _on_command(self, msg: WrenchStamped, info=None) -> None:
         k = step_of_stamp(msg.header.stamp, self.period_s)
-        if self.next_step <= k < self.steps:
-            self.commands[k] = wrench_to_command(msg)
-            self._advance()
+        if not self.next_step <= k < self.steps or k in self.commands:
+            self.rejections.reject('command_out_of_order', f'command stamped for step {k}')
+            return
+        if not self.in_sequence(info, k):
+            self.rejections.reject('command_other_publisher', f'command of step {k} from a '
+                                   'writer other than the controller')
+            return
+        self.commands[k] = wrench_to_command(msg)
+        self._advance()
 
     def _advance(self) -> None:
         while self.next_step in self.states and self.next_step in self.commands:
@@ -80,6 +84,7 @@ class FaultDetectorNode(LockstepNode):
             tr['exceeded'][k] = sample.exceeded
             tr['alarm'][k] = sample.alarm
             stamp = stamp_of_step(k, self.period_s)
+            self.last_stamp = stamp
             raised = bool(sample.alarm[0]) and not was_alarmed
             if k % self.telemetry_every == 0 or raised:
                 self.residual_pub.publish(named_values(stamp, RESIDUAL_FIELDS, np.concatenate(

@@ -15,16 +15,44 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.subscription import Subscription
+from builtin_interfaces.msg import Time
 from std_msgs.msg import String
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from quav_msgs_py import names
 from quav_msgs_py.config import load_scenario, resolve_delay, Scenario
-from quav_msgs_py.converters import status_values
+from quav_msgs_py.converters import odometry_to_state, status, status_values, step_of_stamp
 from quav_msgs_py.errors import QuavError
-from quav_msgs_py.qos import LATCHED_QOS
+from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
 RUN_OVER = ('complete', 'diverged', 'failed')
+
+
+def sequence_of(info) -> int | None:
+    """The DDS sequence number of a received sample (rclpy message info), if known."""
+    if isinstance(info, dict):
+        return info.get('publication_sequence_number')
+    return None
+
+
+class Rejections:
+    """Messages a node refused, counted per kind; each kind is logged once at WARN and the
+    counts go to ``/diagnostics``."""
+
+    def __init__(self, node: 'LockstepNode'):
+        self.node = node
+        self.counts: dict[str, int] = {}
+        self.dirty = False
+
+    def reject(self, kind: str, detail: str) -> None:
+        """Count one rejected message of ``kind``."""
+        first = kind not in self.counts
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        self.dirty = True
+        if first:
+            self.node.get_logger().warn(f'rejected a message ({kind}): {detail}; further '
+                                        f'{kind} rejections are counted on /diagnostics')
 
 
 class LockstepNode(Node):
@@ -45,6 +73,34 @@ class LockstepNode(Node):
         self._ready_pub = self.create_publisher(String, names.READY, LATCHED_QOS)
         self._ready_sent = False
         self._ready_timer = self.create_timer(0.02, self._check_ready)
+        self.rejections = Rejections(self)
+        self.last_stamp = Time()        # sim time of the latest step this node handled
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                                     TELEMETRY_QOS)
+        self._rejection_timer = self.create_timer(0.5, self.publish_rejections)
+
+    def publish_rejections(self) -> None:
+        """Publish the rejection counts on /diagnostics when they changed."""
+        if not self.rejections.dirty:
+            return
+        self.rejections.dirty = False
+        fqn = self.get_fully_qualified_name()
+        array = DiagnosticArray()
+        array.header.stamp = self.last_stamp
+        array.status = [status(f'{fqn}: rejected messages', DiagnosticStatus.WARN,
+                               f'{sum(self.rejections.counts.values())} messages rejected', fqn,
+                               dict(self.rejections.counts))]
+        self.diagnostics_pub.publish(array)
+
+    def in_sequence(self, info, step: int) -> bool:
+        """True when a control-loop sample stamped ``step`` is its writer's (step + 1)-th.
+
+        Every control-loop writer (simulator states, controller errors and commands) writes
+        exactly one sample per step, so the genuine sample of step k carries DDS sequence
+        number k + 1; a sample from any other writer on the topic does not.
+        """
+        seq = sequence_of(info)
+        return seq is None or seq == step + 1
 
     # -- parameters and scenario ---------------------------------------------------------------
 
@@ -148,6 +204,29 @@ class LockstepNode(Node):
         os.replace(path + '.partial', path)
 
 
+def checked_state(node: LockstepNode, msg, info, next_step: int, pending: dict, steps: int):
+    """The state vector of a ``/<agent>/state`` sample, or None when it must not be used.
+
+    Rejected (counted): a step already handled or already received, a step past the run, a
+    sample from a writer other than the simulator, a non-finite state.
+    """
+    period = node.period_s
+    k = step_of_stamp(msg.header.stamp, period)
+    if k < next_step or k in pending or k >= steps:
+        node.rejections.reject('state_out_of_order', f'state stamped for step {k} (next '
+                               f'expected {next_step})')
+        return None
+    if not node.in_sequence(info, k):
+        node.rejections.reject('state_other_publisher', f'state of step {k} from a writer '
+                               'other than the simulator')
+        return None
+    state = odometry_to_state(msg)
+    if not np.all(np.isfinite(state)):
+        node.rejections.reject('state_non_finite', f'state of step {k} is not finite')
+        return None
+    return state
+
+
 def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05) -> int:
     """Spin ``nodes`` until all finish; return their worst exit code.
 
@@ -182,11 +261,15 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05) -> i
                     tmr.callback()
             for sub in subs:
                 if sub.handle.pointer in ready_subs:
+                    with_info = sub._callback_type == Subscription.CallbackType.WithMessageInfo
                     while True:
                         taken = sub.handle.take_message(sub.msg_type, sub.raw)
                         if taken is None:
                             break
-                        sub.callback(taken[0])
+                        if with_info:
+                            sub.callback(taken[0], taken[1])
+                        else:
+                            sub.callback(taken[0])
     if not context.ok() and not all(n.finished for n in nodes):
         raise ExternalShutdownException()
     return max(n.exit_code for n in nodes)

@@ -81,7 +81,7 @@ class SimulatorNode(LockstepNode):
         for i, agent in enumerate(self.agents):
             self.command_subs.append(self.create_subscription(
                 WrenchStamped, names.agent_topic(agent, names.COMMAND),
-                lambda msg, i=i: self._on_command(i, msg), CONTROL_QOS))
+                lambda msg, info, i=i: self._on_command(i, msg, info), CONTROL_QOS))
             self.create_subscription(JointState, names.agent_topic(agent, names.RESIDUAL),
                                      lambda msg, i=i: self._on_residual(i, msg), TELEMETRY_QOS)
             self.expect_peers(self.state_pubs[i], 2, f'{names.agent_topic(agent, names.STATE)} '
@@ -133,8 +133,28 @@ class SimulatorNode(LockstepNode):
 
     # -- lockstep ------------------------------------------------------------------------------
 
-    def _on_command(self, i: int, msg: WrenchStamped) -> None:
-        if self.phase != 'running' or step_of_stamp(msg.header.stamp, self.period_s) != self.k:
+    def _on_command(self, i: int, msg: WrenchStamped, info=None) -> None:
+        """Accept the command of the step being waited for from the agent's controller only.
+
+        Rejected (counted, never integrated): a stamp of another step, a sample of another
+        writer on the topic, a second command for the step. A non-finite or out-of-bounds
+        command from the controller itself ends the run as diverged (the guard) and is never
+        integrated either.
+        """
+        if self.phase != 'running':
+            return
+        k = step_of_stamp(msg.header.stamp, self.period_s)
+        topic = names.agent_topic(self.agents[i], names.COMMAND)
+        if k != self.k:
+            self.rejections.reject('command_wrong_step', f'{topic} stamped for step {k} while '
+                                   f'waiting for step {self.k}')
+            return
+        if not self.in_sequence(info, k):
+            self.rejections.reject('command_other_publisher', f'{topic}: a sample of step {k} '
+                                   'from a writer other than the controller')
+            return
+        if self.received[i]:
+            self.rejections.reject('command_duplicate', f'{topic}: second command for step {k}')
             return
         self.thrust[i], self.torque[i] = wrench_to_command(msg)
         self.received[i] = True
@@ -188,6 +208,7 @@ class SimulatorNode(LockstepNode):
             self._end('diverged', exc)
             return
         stamp = stamp_of_step(k, self.period_s)
+        self.last_stamp = stamp
         for i, agent in enumerate(self.agents):
             self.state_pubs[i].publish(state_to_odometry(agent, stamp, self.state[i]))
         if k % self.clock_every == 0:
@@ -233,6 +254,7 @@ class SimulatorNode(LockstepNode):
 
     def _publish_status(self, phase: str, extra: dict | None = None) -> None:
         values = {'steps_done': self.k, 't_s': self.k * self.period_s, 'steps': self.steps}
+        values.update({f'rejected_{kind}': n for kind, n in self.rejections.counts.items()})
         if self.run_wall_start is not None:
             values['wall_s'] = time.monotonic() - self.run_wall_start
         values.update(extra or {})
@@ -252,6 +274,7 @@ class SimulatorNode(LockstepNode):
         if self.run_wall_start is not None:
             self._write_progress(time.monotonic() + 1.0)
         self._publish_status(phase, extra)
+        self.publish_rejections()
         # Let every reader (the other nodes, the recorder) have the final status before this
         # process, and its DDS writer with it, goes away.
         self.status_pub.wait_for_all_acked(Duration(seconds=2.0))
