@@ -77,13 +77,13 @@ class ControllerNode(LockstepNode):
                       'nussbaum_xi': np.zeros((self.steps, 1, 3)),
                       'nussbaum_zeta': np.zeros((self.steps, 1, 3))}
 
-    def _on_state(self, msg: Odometry, info=None) -> None:
+    def _on_state(self, msg: Odometry, info) -> None:
         state = checked_state(self, msg, info, self.next_step, self.pending, self.steps)
         if state is not None:
             self.pending[step_of_stamp(msg.header.stamp, self.period_s)] = state
             self._advance()
 
-    def _on_neighbour_error(self, nbr: str, msg: JointState, info=None) -> None:
+    def _on_neighbour_error(self, nbr: str, msg: JointState, info) -> None:
         k = step_of_stamp(msg.header.stamp, self.period_s)
         topic = names.agent_topic(nbr, names.FORMATION_ERROR)
         if k < self.next_step - self.delay or k in self.inbox[nbr]:

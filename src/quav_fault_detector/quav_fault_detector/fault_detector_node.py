@@ -53,13 +53,13 @@ class FaultDetectorNode(LockstepNode):
                       'alarm': np.zeros((self.steps, 1), dtype=bool)}
         self._publish_alarm(None, stamp_of_step(0, self.period_s))
 
-    def _on_state(self, msg: Odometry, info=None) -> None:
+    def _on_state(self, msg: Odometry, info) -> None:
         state = checked_state(self, msg, info, self.next_step, self.states, self.steps)
         if state is not None:
             self.states[step_of_stamp(msg.header.stamp, self.period_s)] = state
             self._advance()
 
-    def _on_command(self, msg: WrenchStamped, info=None) -> None:
+    def _on_command(self, msg: WrenchStamped, info) -> None:
         k = step_of_stamp(msg.header.stamp, self.period_s)
         if not self.next_step <= k < self.steps or k in self.commands:
             self.rejections.reject('command_out_of_order', f'command stamped for step {k}')

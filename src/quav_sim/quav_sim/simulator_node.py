@@ -133,7 +133,7 @@ class SimulatorNode(LockstepNode):
 
     # -- lockstep ------------------------------------------------------------------------------
 
-    def _on_command(self, i: int, msg: WrenchStamped, info=None) -> None:
+    def _on_command(self, i: int, msg: WrenchStamped, info) -> None:
         """Accept the command of the step being waited for from the agent's controller only.
 
         Rejected (counted, never integrated): a stamp of another step, a sample of another

@@ -1,0 +1,69 @@
+"""A separate process that publishes malformed and foreign messages into a running system.
+
+    ROS_DOMAIN_ID=N python hostile_publisher.py SECONDS
+
+It follows /clock to learn the current step and, once the run is past step 1200, publishes for
+a few steps around it: NaN and absurd commands on /quav1/command, NaN and plausible-looking
+states on /quav2/state, NaN errors on /quav3/formation_error, and commands stamped far in the
+future on /quav4/command. It sends at most 300 samples per writer: the nodes recognise the
+genuine writer by its DDS sequence number (k + 1 for the sample of step k), which a foreign
+writer only matches if it has sent exactly k samples by then (the documented limit).
+"""
+
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from quav_msgs_py.converters import (command_to_wrench, errors_to_joint_state, stamp_of_step,
+                                     state_to_odometry, step_of_stamp)
+from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
+
+PERIOD = 0.001
+
+
+def main() -> int:
+    seconds = float(sys.argv[1])
+    rclpy.init()
+    node = rclpy.create_node('hostile')
+    now = {'step': None}
+    node.create_subscription(Clock, '/clock', lambda m: now.update(
+        step=step_of_stamp(m.clock, PERIOD)), TELEMETRY_QOS)
+    cmd1 = node.create_publisher(WrenchStamped, '/quav1/command', CONTROL_QOS)
+    cmd4 = node.create_publisher(WrenchStamped, '/quav4/command', CONTROL_QOS)
+    state2 = node.create_publisher(Odometry, '/quav2/state', CONTROL_QOS)
+    err3 = node.create_publisher(JointState, '/quav3/formation_error', CONTROL_QOS)
+    deadline = time.monotonic() + seconds
+    sent = 0
+    while time.monotonic() < deadline and sent < 300 * 7:
+        rclpy.spin_once(node, timeout_sec=0.02)
+        if now['step'] is None or now['step'] < 1200:
+            continue
+        for j in range(0, 40, 4):
+            k = now['step'] + j
+            stamp = stamp_of_step(k, PERIOD)
+            cmd1.publish(command_to_wrench('quav1', stamp, math.nan, np.zeros(3)))
+            cmd1.publish(command_to_wrench('quav1', stamp, 1e6, np.full(3, 1e3)))
+            cmd1.publish(command_to_wrench('quav1', stamp, 13.72, np.zeros(3)))
+            cmd4.publish(command_to_wrench('quav4', stamp_of_step(k + 10**6, PERIOD), 13.72,
+                                           np.zeros(3)))
+            bad = np.zeros(12)
+            bad[0] = math.nan
+            state2.publish(state_to_odometry('quav2', stamp, bad))
+            state2.publish(state_to_odometry('quav2', stamp, np.zeros(12)))
+            err3.publish(errors_to_joint_state(stamp, np.full((5, 3), math.nan)))
+            sent += 7
+    print(f'sent {sent}', flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
