@@ -27,6 +27,7 @@ from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.graph import CommunicationGraph
 from quav_msgs_py.lockstep_node import checked_state, LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
+from quav_msgs_py.state_layout import STATE_SIZE
 
 
 class ControllerNode(LockstepNode):
@@ -70,7 +71,9 @@ class ControllerNode(LockstepNode):
         self.own: dict[int, np.ndarray] = {}
         self.inbox: dict[str, dict[int, np.ndarray]] = {nbr: {} for nbr in self.neighbours}
         self.diverged: DivergenceError | None = None
-        self.trace = {'pos_ref_w_m': np.zeros((self.steps, 1, 3)),
+        # The state as received too: the run's summary survives the simulator's death.
+        self.trace = {'state': np.zeros((self.steps, 1, STATE_SIZE)),
+                      'pos_ref_w_m': np.zeros((self.steps, 1, 3)),
                       'euler_ref_rad': np.zeros((self.steps, 1, 3)),
                       'thrust_n': np.zeros((self.steps, 1)),
                       'torque_b_nm': np.zeros((self.steps, 1, 3)),
@@ -143,6 +146,7 @@ class ControllerNode(LockstepNode):
             thrust, torque = float('nan'), np.full(3, np.nan)
         self.command_pub.publish(command_to_wrench(self.agent, stamp, thrust, torque))
         tr = self.trace
+        tr['state'][k] = x
         tr['pos_ref_w_m'][k] = ctrl.reference_at(t)[0]
         tr['euler_ref_rad'][k] = ctrl.attitude_ref_rad
         tr['thrust_n'][k] = thrust

@@ -27,6 +27,7 @@ from quav_msgs_py import names
 from quav_msgs_py.config import resolve_delay, Scenario, scenario_to_dict
 from quav_msgs_py.errors import DivergenceError, QuavError
 from quav_sim.engine import RunResult, TRACE_FIELDS
+from quav_sim.faults import FaultSchedule
 
 LAYOUTS = ('per-node', 'per-agent', 'single')
 DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
@@ -147,6 +148,7 @@ class Launch:
     children: list[Child] = field(default_factory=list)
     interrupted: str | None = None
     failure: str | None = None
+    noticed_monotonic_s: float | None = None
 
     def start(self) -> None:
         """Write the run's files and start every process."""
@@ -215,6 +217,8 @@ class Launch:
                 self.interrupted = request
                 break
             if sim.proc.poll() is not None:
+                if sim.proc.returncode not in (0, 1, 3):
+                    self.noticed_monotonic_s = time.monotonic()
                 break
             dead = [c for c in self.children if c is not sim and c.proc.poll() not in (None, 0)]
             if dead:
@@ -223,6 +227,8 @@ class Launch:
                 line = c.last_log_line()
                 self.failure = (f'process {c.label} ({nodes}, pid {c.proc.pid}) {c.describe_exit()}'
                                 f' before the run ended' + (f': {line}' if line else ''))
+                self.noticed_monotonic_s = time.monotonic()
+                sys.stderr.write(f'run_formation.py: {self.failure}; stopping the rest\n')
                 break
             if on_progress is not None:
                 prog = self.progress()
@@ -274,17 +280,24 @@ class Launch:
                 with np.load(os.path.join(self.trace_dir, fname)) as data:
                     parts[fname[:-4]] = {k: data[k] for k in data.files}
         sim = parts.get(names.SIMULATOR_NODE)
-        steps = 0 if sim is None else int(sim['meta_steps_done'])
-        for key, part in parts.items():
-            if key != names.SIMULATOR_NODE:
-                steps = min(steps, int(part['meta_steps_done']))
-        trace = {'t_s': np.arange(steps) * sc.timing.control_period_s}
+        others = [p for k, p in parts.items() if k != names.SIMULATOR_NODE]
+        reached = [int(p['meta_steps_done']) for p in others]
+        if sim is not None:
+            reached.append(int(sim['meta_steps_done']))
+        steps = min(reached) if reached else 0
+        period = sc.timing.control_period_s
+        trace = {'t_s': np.arange(steps) * period}
         for name, (shape, dtype) in TRACE_FIELDS.items():
             trace[name] = np.zeros((steps, n) + shape, dtype=dtype)
         if sim is not None:
             for key in ('pos_w_m', 'vel_w_m_s', 'euler_rad', 'omega_b_rad_s', 'fault_k'):
                 trace[key] = sim[key][:steps]
             trace['t_s'] = sim['t_s'][:steps]
+        else:
+            # The simulator died: the states its controllers received, the scheduled faults.
+            schedule = FaultSchedule(sc)
+            trace['fault_k'] = np.array([schedule.factors(k * period) for k in range(steps)]
+                                        ).reshape(steps, n, 4)
         missing = []
         diverged = None
         for i, agent in enumerate(sc.agent_names):
@@ -294,7 +307,13 @@ class Launch:
                     missing.append(names.node_fqn(agent, node))
                     continue
                 for key, value in part.items():
-                    if not key.startswith('meta_'):
+                    if key == 'state':
+                        if sim is None:
+                            x = value[:steps, 0]
+                            trace['pos_w_m'][:, i], trace['vel_w_m_s'][:, i] = x[:, 0:3], x[:, 3:6]
+                            trace['euler_rad'][:, i] = x[:, 6:9]
+                            trace['omega_b_rad_s'][:, i] = x[:, 9:12]
+                    elif not key.startswith('meta_'):
                         trace[key][:, i] = value[:steps, 0]
                 reason = part.get('meta_diverged')
                 if reason is not None and json.loads(str(reason)) is not None:
@@ -311,6 +330,7 @@ class Launch:
                  'processes': len(self.children),
                  'total_wall_s': time.monotonic() - self.started,
                  'missing_trace_parts': missing, 'failure': self.failure,
+                 'failure_noticed_monotonic_s': self.noticed_monotonic_s,
                  'interrupted': self.interrupted}
         if sim is not None and steps:
             step_wall = sim['step_wall_s'][1:steps]

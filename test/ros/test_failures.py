@@ -1,0 +1,84 @@
+"""Failing processes: a killed node, a killed launcher, Ctrl-C at random moments."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from quav_sim.bag_reader import read_run
+from ros.conftest import free_domain, launcher, node_processes, wait_for_running
+
+REINDEX = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))), 'scripts', 'reindex_bag.py')
+
+
+def pid_of(domain: int, needle: bytes) -> int:
+    for pid in node_processes(domain):
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            if needle in f.read().replace(b'\0', b' ') + b' ':
+                return pid
+    raise AssertionError(f'no process with {needle!r}')
+
+
+@pytest.mark.parametrize('victim', ['simulator', 'quav2/fault_detector', 'recorder'])
+def test_killed_node_is_noticed_named_and_data_kept(tmp_path, victim):
+    domain = free_domain()
+    run_dir, bag, summary = tmp_path / 'run', tmp_path / 'bag', tmp_path / 's.json'
+    proc = launcher('--duration', '30', '--domain-id', str(domain), '--run-dir', str(run_dir),
+                    '--record', str(bag), '--summary', str(summary))
+    wait_for_running(str(run_dir))
+    time.sleep(2.0)
+    os.kill(pid_of(domain, f' {victim} '.encode()), signal.SIGKILL)
+    killed = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 1, err
+    assert victim in err and 'SIGKILL' in err
+    data = json.loads(summary.read_text())
+    assert data['failure_noticed_monotonic_s'] - killed < 2.0
+    assert data['duration_s'] > 0.0                 # what was reached is summarised
+    assert node_processes(domain) == []
+    if victim == 'recorder':
+        assert not (bag / 'metadata.yaml').exists()
+        fix = subprocess.run([sys.executable, REINDEX, str(bag)],
+                             capture_output=True, text=True, timeout=120)
+        assert fix.returncode == 0, fix.stderr
+    run = read_run(str(bag))
+    assert run.clock_s.size > 10
+
+
+def test_killed_launcher_leaves_no_node(tmp_path):
+    domain = free_domain()
+    run_dir = tmp_path / 'run'
+    proc = launcher('--duration', '30', '--domain-id', str(domain), '--run-dir', str(run_dir))
+    wait_for_running(str(run_dir))
+    assert len(node_processes(domain)) == 9
+    proc.kill()
+    proc.communicate(timeout=10)
+    deadline = time.monotonic() + 5.0
+    while node_processes(domain) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert node_processes(domain) == []
+
+
+def test_ctrl_c_at_random_moments(tmp_path):
+    rng = random.Random(20261213)
+    for attempt in range(20):
+        domain = free_domain()
+        bag = tmp_path / f'bag{attempt}'
+        proc = launcher('--duration', '30', '--domain-id', str(domain), '--layout', 'single',
+                        '--record', str(bag))
+        time.sleep(rng.uniform(0.3, 5.0))
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        assert time.monotonic() - sent < 5.0, attempt
+        assert proc.returncode == 130, (attempt, err)
+        assert node_processes(domain) == []
+        if bag.exists():                             # the recorder had started
+            assert (bag / 'metadata.yaml').exists(), attempt
+            read_run(str(bag))
