@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from quav_msgs_py import names
     from quav_msgs_py.converters import status_values
-    from quav_msgs_py.qos import LATCHED_QOS
+    from quav_msgs_py.qos import LATCHED_MANY_QOS
 
     level_names = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
     rclpy.init()
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         if topic not in subs:
             subs[topic] = node.create_subscription(
                 DiagnosticStatus, topic, lambda msg, topic=topic: on_alarm(topic, msg),
-                LATCHED_QOS)
+                LATCHED_MANY_QOS)  # a deep queue: no transition is overwritten
 
     suffix = '/' + names.FAULT_ALARM
     for agent in args.agents or []:

@@ -159,8 +159,13 @@ def test_bag_complete_after_ctrl_c_and_after_divergence(tmp_path, how):
         assert proc.returncode == 130, err
     else:
         proc = run_cli('--no-progress', '--duration', '3', '--layout', 'single', '--record',
-                       str(bag), '--set', 'controller.nussbaum.update=forward_euler')
+                       str(bag), '--set', 'controller.nussbaum.update=forward_euler',
+                       '--summary', str(tmp_path / 's.json'))
         assert proc.returncode == 3, proc.stderr
+        assert 'diverged at t = ' in proc.stderr
+        summary = json.loads((tmp_path / 's.json').read_text())
+        assert summary['diverged']['agent'].startswith('quav')
+        assert summary['duration_s'] == pytest.approx(summary['diverged']['t_s'])
     assert (bag / 'metadata.yaml').exists()
     data = read_run(str(bag))
     assert data.clock_s.size > 10
