@@ -147,12 +147,11 @@ def finish(result, args, windows) -> int:
 
 def run_in_process(engine, args, windows) -> int:
     bar = progress_bar(engine.scenario, not args.no_progress)
-    progress = None
-    if bar is not None:
-        def progress(t_s: float) -> None:
-            bar.update(t_s - bar.n)
+
+    def progress(t_s: float) -> None:
+        bar.update(t_s - bar.n)
     try:
-        result = engine.run(progress=progress)
+        result = engine.run(progress=progress if bar is not None else None)
     finally:
         if bar is not None:
             bar.close()

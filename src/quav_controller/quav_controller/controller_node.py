@@ -46,7 +46,8 @@ class ControllerNode(LockstepNode):
         self.controller = make_controller(sc, (i,))
         graph = CommunicationGraph(np.asarray(sc.graph.adjacency, dtype=float))
         self.neighbours = [sc.agent_names[j] for j in graph.neighbours(i)]
-        self.weights = [graph.neighbour_weights(i)[j] for j in graph.neighbours(i)]
+        weights = graph.neighbour_weights(i)
+        self.weights = [weights[j] for j in graph.neighbours(i)]
 
         self.error_pub = self.create_publisher(JointState, names.FORMATION_ERROR, CONTROL_QOS)
         self.command_pub = self.create_publisher(WrenchStamped, names.COMMAND, CONTROL_QOS)

@@ -53,11 +53,6 @@ def step_of_stamp(stamp: Time, period_s: float) -> int:
     return int(round(ns / period_ns(period_s)))
 
 
-def stamp_to_s(stamp: Time) -> float:
-    """Stamp as float seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def _set_xyz(vec, values) -> None:
     vec.x, vec.y, vec.z = float(values[0]), float(values[1]), float(values[2])
 

@@ -39,11 +39,6 @@ class CommunicationGraph:
     adjacency: np.ndarray
 
     @property
-    def n(self) -> int:
-        """Number of agents."""
-        return self.adjacency.shape[0]
-
-    @property
     def laplacian(self) -> np.ndarray:
         """(n, n) Laplacian L = B - C."""
         return laplacian(self.adjacency)

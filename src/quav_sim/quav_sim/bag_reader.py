@@ -62,10 +62,6 @@ class Series:
         keep = np.concatenate(([True], np.diff(t) > 0))
         return t[keep], v[keep]
 
-    def column(self, name: str) -> np.ndarray:
-        """One field over time."""
-        return self.arrays()[1][:, self.fields.index(name)]
-
 
 @dataclass
 class AgentData:
@@ -80,7 +76,6 @@ class AgentData:
         ['thrust', 'torque_x', 'torque_y', 'torque_z']))
     fault_truth: Series = field(default_factory=lambda: Series(list(FAULT_FIELDS)))
     alarm: dict[str, str] = field(default_factory=dict)
-    alarm_events: list[dict[str, str]] = field(default_factory=list)
 
 
 @dataclass
@@ -151,7 +146,6 @@ def read_run(bag: str) -> RunData:
             data.fault_truth.rows.append(list(msg.position))
         elif kind == names.FAULT_ALARM:
             data.alarm = _values(msg)
-            data.alarm_events.append(data.alarm)
         elif kind == names.STATE:
             p, o = msg.pose.pose.position, msg.pose.pose.orientation
             euler = quat_xyzw_to_euler(np.array([o.x, o.y, o.z, o.w]))

@@ -27,7 +27,7 @@ from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
 from quav_sim.faults import FaultSchedule
 from quav_sim.guard import check_command, check_state
-from quav_sim.plant import initial_state, QuadrotorFleet, saturate
+from quav_sim.plant import advance, initial_state, QuadrotorFleet
 
 # Trace arrays: name -> per-step shape after (n,). Documented in the README.
 TRACE_FIELDS: dict[str, tuple[tuple[int, ...], type]] = {
@@ -129,8 +129,8 @@ class InProcessEngine:
                 sample = det.step(t, x, cmd.thrust_n, cmd.torque_b_nm)
                 factors = self.faults.factors(t)
                 self._record(trace, k, t, x, cmd, sample, factors)
-                thrust, torque = saturate(cmd.thrust_n, cmd.torque_b_nm, sc.limits)
-                self.state = plant.step(x, thrust, torque, factors, period, self.substeps)
+                self.state = advance(plant, x, cmd.thrust_n, cmd.torque_b_nm, factors,
+                                     sc.limits, period, self.substeps)
                 if progress is not None and (k + 1) % progress_every == 0:
                     progress((k + 1) * period)
             else:

@@ -26,16 +26,12 @@ import yaml
 from quav_msgs_py import names
 from quav_msgs_py.config import resolve_delay, Scenario, scenario_to_dict
 from quav_msgs_py.errors import DivergenceError, QuavError
-from quav_sim.engine import RunResult, TRACE_FIELDS
+from quav_sim.engine import allocate_trace, RunResult
 from quav_sim.faults import FaultSchedule
 
 LAYOUTS = ('per-node', 'per-agent', 'single')
 DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
 GRACE_S = 3.0
-
-
-class LaunchError(QuavError):
-    """The distributed run could not be completed (a node died, hung or failed to start)."""
 
 
 def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
@@ -286,9 +282,8 @@ class Launch:
             reached.append(int(sim['meta_steps_done']))
         steps = min(reached) if reached else 0
         period = sc.timing.control_period_s
-        trace = {'t_s': np.arange(steps) * period}
-        for name, (shape, dtype) in TRACE_FIELDS.items():
-            trace[name] = np.zeros((steps, n) + shape, dtype=dtype)
+        trace = allocate_trace(steps, n)
+        trace['t_s'] = np.arange(steps) * period
         if sim is not None:
             for key in ('pos_w_m', 'vel_w_m_s', 'euler_rad', 'omega_b_rad_s', 'fault_k'):
                 trace[key] = sim[key][:steps]

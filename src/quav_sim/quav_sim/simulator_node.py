@@ -33,7 +33,7 @@ from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMET
 from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
 from quav_sim.faults import FaultSchedule
 from quav_sim.guard import check_command, check_state
-from quav_sim.plant import initial_state, QuadrotorFleet, saturate
+from quav_sim.plant import advance, initial_state, QuadrotorFleet
 
 LEVEL = {'waiting': DiagnosticStatus.OK, 'running': DiagnosticStatus.OK,
          'complete': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.ERROR,
@@ -184,9 +184,8 @@ class SimulatorNode(LockstepNode):
         tr['fault_k'][k] = self.factors
         tr['step_wall_s'][k] = now - self.step_wall
         self.step_wall = now
-        thrust, torque = saturate(self.thrust, self.torque, self.scenario.limits)
-        self.state = self.plant.step(x, thrust, torque, self.factors, self.period_s,
-                                     self.substeps)
+        self.state = advance(self.plant, x, self.thrust, self.torque, self.factors,
+                             self.scenario.limits, self.period_s, self.substeps)
         self.received[:] = False
         self.k += 1
         if self.k == self.steps:
