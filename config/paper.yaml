@@ -109,3 +109,5 @@ distributed:
   telemetry_period_s: 0.01      # [s sim] residual, controller state, reference
   clock_period_s: 0.01          # [s sim] /clock
   detector_max_lag_steps: 500   # the simulator waits when a detector lags more
+  busy_wait_s: 0.002            # [s wall] after a message, nodes poll (yielding the CPU) this
+                                #   long before they block: a blocked process wakes slowly

@@ -1,6 +1,10 @@
 """Desired roll, pitch and total thrust from a desired acceleration vector (eq 31)."""
 
+import math
+
 import numpy as np
+
+from quav_msgs_py.jit import kernel
 
 
 def extract_attitude(accel_cmd: np.ndarray, yaw_des_rad: np.ndarray, mass_kg: float
@@ -18,9 +22,28 @@ def extract_attitude(accel_cmd: np.ndarray, yaw_des_rad: np.ndarray, mass_kg: fl
     -------
     roll_des_rad, pitch_des_rad, thrust_n : (m,) arrays
     """
-    ux, uy, uz = accel_cmd[:, 0], accel_cmd[:, 1], accel_cmd[:, 2]
-    cpsi, spsi = np.cos(yaw_des_rad), np.sin(yaw_des_rad)
-    pitch = np.arctan((ux * cpsi + uy * spsi) / uz)
-    roll = np.arctan(np.cos(pitch) * (ux * spsi - uy * cpsi) / uz)
-    thrust = mass_kg * uz / (np.cos(roll) * np.cos(pitch))
-    return roll, pitch, thrust
+    m = np.shape(accel_cmd)[0]
+    attitude, thrust = np.empty((m, 3)), np.empty(m)
+    bad = desired_attitude(np.ascontiguousarray(accel_cmd, dtype=float),
+                           np.ascontiguousarray(yaw_des_rad, dtype=float), float(mass_kg),
+                           attitude, thrust)
+    if bad >= 0:
+        raise ValueError(f'Uz = {accel_cmd[bad][2]} of agent {bad} is not positive')
+    return attitude[:, 0], attitude[:, 1], thrust
+
+
+@kernel
+def desired_attitude(accel_cmd, yaw_des_rad, mass_kg, attitude, thrust):
+    """Eq 31 for float arrays into x3d = ``attitude`` [roll, pitch, yaw] (m, 3) [rad] and
+    ``thrust`` (m,) [N]; returns the first agent whose Uz is not positive (its outputs are
+    left unset), else -1."""
+    for i in range(accel_cmd.shape[0]):
+        if not accel_cmd[i, 2] > 0.0:
+            return i
+        ux, uy, uz = accel_cmd[i, 0], accel_cmd[i, 1], accel_cmd[i, 2]
+        cpsi, spsi = math.cos(yaw_des_rad[i]), math.sin(yaw_des_rad[i])
+        pitch = math.atan((ux * cpsi + uy * spsi) / uz)
+        roll = math.atan(math.cos(pitch) * (ux * spsi - uy * cpsi) / uz)
+        attitude[i, 0], attitude[i, 1], attitude[i, 2] = roll, pitch, yaw_des_rad[i]
+        thrust[i] = mass_kg * uz / (math.cos(roll) * math.cos(pitch))
+    return -1

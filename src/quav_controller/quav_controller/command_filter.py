@@ -6,6 +6,8 @@ depend on inputs up to step k-1 only, so they are known at the start of a step.
 
 import numpy as np
 
+from quav_msgs_py.jit import kernel
+
 
 def expm(mat: np.ndarray) -> np.ndarray:
     """Matrix exponential by scaling and squaring of a Taylor series (small dense matrices)."""
@@ -32,14 +34,22 @@ class CommandFilter:
                          [-wn * wn, -2.0 * zeta * wn, wn * wn],
                          [0.0, 0.0, 0.0]])
         disc = expm(cont * period_s)
-        self._a = disc[:2, :2]
-        self._b = disc[:2, 2]
+        self._a = np.ascontiguousarray(disc[:2, :2])
+        self._b = np.ascontiguousarray(disc[:2, 2])
         self.value = np.array(initial, dtype=float)
         self.rate = np.zeros_like(self.value)
 
     def update(self, command: np.ndarray) -> None:
         """Advance one period with ``command`` held; ``value`` and ``rate`` move to step k+1."""
-        a, b = self._a, self._b
-        value = a[0, 0] * self.value + a[0, 1] * self.rate + b[0] * command
-        self.rate = a[1, 0] * self.value + a[1, 1] * self.rate + b[1] * command
-        self.value = value
+        new_value, new_rate = np.empty_like(self.value), np.empty_like(self.rate)
+        _filter_update(self._a, self._b, self.value, self.rate,
+                       np.ascontiguousarray(command, dtype=float), new_value, new_rate)
+        self.value, self.rate = new_value, new_rate
+
+
+@kernel
+def _filter_update(a, b, value, rate, command, new_value, new_rate):
+    for i in range(value.shape[0]):
+        for j in range(value.shape[1]):
+            new_value[i, j] = a[0, 0] * value[i, j] + a[0, 1] * rate[i, j] + b[0] * command[i, j]
+            new_rate[i, j] = a[1, 0] * value[i, j] + a[1, 1] * rate[i, j] + b[1] * command[i, j]

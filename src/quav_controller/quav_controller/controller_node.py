@@ -20,9 +20,9 @@ from quav_controller.interface import E1, E3
 from quav_controller.neighbour_exchange import neighbour_sum
 from quav_msgs_py import names
 from quav_msgs_py.config import Scenario
-from quav_msgs_py.converters import (command_to_wrench, CONTROLLER_FIELDS, errors_to_joint_state,
-                                     joint_state_to_errors, named_values, reference_to_pose,
-                                     stamp_of_step, step_of_stamp)
+from quav_msgs_py.cdr_codec import CdrError
+from quav_msgs_py.converters import (CommandWire, CONTROLLER_FIELDS, decode_errors, ErrorsWire,
+                                     NamedValuesWire, ns_of_step, PoseWire, step_of_ns)
 from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.graph import CommunicationGraph
 from quav_msgs_py.lockstep_node import checked_state, LockstepNode, run_nodes
@@ -55,11 +55,13 @@ class ControllerNode(LockstepNode):
                                                    TELEMETRY_QOS)
         self.reference_pub = self.create_publisher(PoseStamped, names.REFERENCE, TELEMETRY_QOS)
         self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
-                                                  CONTROL_QOS)
+                                                  CONTROL_QOS, raw=True)
         self.error_subs = [self.create_subscription(
             JointState, names.agent_topic(nbr, names.FORMATION_ERROR),
-            lambda msg, info, nbr=nbr: self._on_neighbour_error(nbr, msg, info), CONTROL_QOS)
-            for nbr in self.neighbours]
+            lambda data, info, nbr=nbr: self._on_neighbour_error(nbr, data, info), CONTROL_QOS,
+            raw=True) for nbr in self.neighbours]
+        self.error_wire, self.command_wire = ErrorsWire(), CommandWire(self.agent)
+        self.telemetry_wire, self.reference_wire = NamedValuesWire(CONTROLLER_FIELDS), PoseWire()
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_pub, 2, 'command subscribers')
         self.expect_peers(self.error_pub, len(self.neighbours), 'formation_error subscribers')
@@ -81,15 +83,20 @@ class ControllerNode(LockstepNode):
                       'nussbaum_xi': np.zeros((self.steps, 1, 3)),
                       'nussbaum_zeta': np.zeros((self.steps, 1, 3))}
 
-    def _on_state(self, msg: Odometry, info) -> None:
-        state = checked_state(self, msg, info, self.next_step, self.pending, self.steps)
-        if state is not None:
-            self.pending[step_of_stamp(msg.header.stamp, self.period_s)] = state
+    def _on_state(self, data: bytes, info) -> None:
+        checked = checked_state(self, data, info, self.next_step, self.pending, self.steps)
+        if checked is not None:
+            self.pending[checked[0]] = checked[1]
             self._advance()
 
-    def _on_neighbour_error(self, nbr: str, msg: JointState, info) -> None:
-        k = step_of_stamp(msg.header.stamp, self.period_s)
+    def _on_neighbour_error(self, nbr: str, data: bytes, info) -> None:
         topic = names.agent_topic(nbr, names.FORMATION_ERROR)
+        try:
+            stamp_ns, errors = decode_errors(data)
+        except CdrError as exc:
+            self.rejections.reject('error_malformed', f'{topic}: {exc}')
+            return
+        k = step_of_ns(stamp_ns, self.period_s)
         if k < self.next_step - self.delay or k in self.inbox[nbr]:
             self.rejections.reject('error_out_of_order', f'{topic} stamped for step {k}')
             return
@@ -97,7 +104,6 @@ class ControllerNode(LockstepNode):
             self.rejections.reject('error_other_publisher', f'{topic}: a sample of step {k} '
                                    f'from a writer other than /{nbr}/controller')
             return
-        errors = joint_state_to_errors(msg)
         if not np.all(np.isfinite(errors)):
             self.rejections.reject('error_non_finite', f'{topic} step {k} is not finite')
             return
@@ -113,8 +119,8 @@ class ControllerNode(LockstepNode):
             if k not in self.own:
                 own = self.controller.local_errors(t, x)
                 self.own[k] = own
-                self.error_pub.publish(errors_to_joint_state(stamp_of_step(k, self.period_s),
-                                                             own[0]))
+                self.error_pub.publish(self.error_wire.encode(ns_of_step(k, self.period_s),
+                                                              own[0]))
             shared_step = k - self.delay
             if shared_step >= 0 and any(shared_step not in self.inbox[n] for n in self.neighbours):
                 return
@@ -132,8 +138,8 @@ class ControllerNode(LockstepNode):
 
     def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray, nsum: np.ndarray) -> None:
         """Command of step k from this agent's errors ``own`` (1, 5, 3) and neighbour sum."""
-        stamp = stamp_of_step(k, self.period_s)
-        self.last_stamp = stamp
+        stamp_ns = ns_of_step(k, self.period_s)
+        self.last_stamp_ns = stamp_ns
         ctrl = self.controller
         errors = own[0]
         try:
@@ -145,7 +151,7 @@ class ControllerNode(LockstepNode):
             self.diverged = exc
             self.get_logger().error(str(exc))
             thrust, torque = float('nan'), np.full(3, np.nan)
-        self.command_pub.publish(command_to_wrench(self.agent, stamp, thrust, torque))
+        self.command_pub.publish(self.command_wire.encode(stamp_ns, thrust, torque))
         tr = self.trace
         tr['state'][k] = x
         tr['pos_ref_w_m'][k] = ctrl.reference_at(t)[0]
@@ -155,11 +161,11 @@ class ControllerNode(LockstepNode):
         tr['nussbaum_xi'][k] = ctrl.nussbaum_xi
         tr['nussbaum_zeta'][k] = ctrl.nussbaum_zeta
         if k % self.telemetry_every == 0:
-            self.telemetry_pub.publish(named_values(stamp, CONTROLLER_FIELDS, np.concatenate(
+            self.telemetry_pub.publish(self.telemetry_wire.encode(stamp_ns, np.concatenate(
                 (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0],
                  errors[E1], errors[E3], [thrust], torque))))
-            self.reference_pub.publish(reference_to_pose(stamp, ctrl.reference_at(t)[0][0],
-                                                         ctrl.attitude_ref_rad[0]))
+            self.reference_pub.publish(self.reference_wire.encode(
+                stamp_ns, ctrl.reference_at(t)[0][0], ctrl.attitude_ref_rad[0]))
 
     def check_finished(self) -> None:
         if self.caught_up(self.next_step):

@@ -12,8 +12,7 @@ in-process engine). Each control step is two calls:
    advances the controller's internal states by one control period.
 """
 
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -21,9 +20,8 @@ E1, E1_DOT, E1_DDOT, E3, E3_DOT = range(5)
 ERROR_ROWS = 5
 
 
-@dataclass(frozen=True)
-class Command:
-    """Actuator command of ``m`` agents.
+class Command(NamedTuple):
+    """Actuator command of ``m`` agents (a NamedTuple: immutable and cheap to make).
 
     Attributes
     ----------

@@ -11,6 +11,7 @@ import numpy as np
 
 from quav_controller.interface import ERROR_ROWS
 from quav_msgs_py.graph import laplacian
+from quav_msgs_py.jit import kernel
 
 
 def neighbour_sum(weights: Sequence[float], errors: Sequence[np.ndarray]) -> np.ndarray:
@@ -39,8 +40,18 @@ class NeighbourTable:
 
     def sums(self, errors: np.ndarray) -> np.ndarray:
         """``(n, 5, 3)`` neighbour sums of the fleet's errors ``(n, 5, 3)``."""
-        acc = np.zeros_like(errors)
-        for slot in range(self.index.shape[1]):
-            term = self.weight[:, slot, None, None] * errors[self.index[:, slot]]
-            acc = np.where((slot < self.count)[:, None, None], acc + term, acc)
+        acc = np.zeros(errors.shape)
+        _table_sums(np.ascontiguousarray(errors, dtype=float), self.index, self.weight,
+                    self.count, acc)
         return acc
+
+
+@kernel
+def _table_sums(errors, index, weight, count, acc):
+    """``acc_i = (((0 + w_i0 e_i0) + w_i1 e_i1) + ...)``, as ``neighbour_sum`` adds."""
+    for i in range(errors.shape[0]):
+        for slot in range(count[i]):
+            j, w = index[i, slot], weight[i, slot]
+            for row in range(errors.shape[1]):
+                for c in range(errors.shape[2]):
+                    acc[i, row, c] = acc[i, row, c] + w * errors[j, row, c]

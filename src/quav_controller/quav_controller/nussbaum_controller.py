@@ -4,14 +4,17 @@ The unknown fault factors multiply the control direction; a Nussbaum gain Y(xi) 
 of the position loop and Y(zeta) on each axis of the attitude loop finds its magnitude and sign
 by itself. ``update='semi_implicit'`` advances xi and zeta first and uses Y of the new value in
 the same step (DESIGN 1.6); ``'forward_euler'`` uses the old value and is unstable at 1 ms.
+Y(s) = s^2 cos(s) is quav_controller.nussbaum's, inlined in the update kernel.
 """
+
+import math
 
 import numpy as np
 
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
-from quav_controller.nussbaum import nussbaum
 from quav_msgs_py.config import Scenario
+from quav_msgs_py.jit import kernel
 
 
 class NussbaumController(FormationControllerBase):
@@ -22,7 +25,7 @@ class NussbaumController(FormationControllerBase):
         gains = scenario.controller.nussbaum
         self.k11, self.k12 = np.array(gains.k11), np.array(gains.k12)
         self.k21, self.k22 = np.array(gains.k21), np.array(gains.k22)
-        self.gamma_xi, self.gamma_zeta = gains.gamma_xi, gains.gamma_zeta
+        self.gamma_xi, self.gamma_zeta = float(gains.gamma_xi), float(gains.gamma_zeta)
         self.semi_implicit = gains.update == 'semi_implicit'
         m = len(self.agent_names)
         self._xi = np.tile(np.array(gains.xi0, dtype=float), (m, 1))
@@ -38,20 +41,33 @@ class NussbaumController(FormationControllerBase):
         """Attitude-loop Nussbaum variables zeta after the last step, ``(m, 3)``."""
         return self._zeta
 
-    def _nussbaum_gain(self, var: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(new variable, gain Y used this step) for the configured discrete update."""
-        new = var + self.period_s * rate
-        return new, nussbaum(new if self.semi_implicit else var)
-
     def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """Thrust and torque of eqs 27, 31 and 40; advances xi, zeta and the filters."""
         u, vel_err = self._position_law(t_s, state, own_errors, neighbour_sum,
                                         self.k11, self.k12)
-        self._xi, gain_xi = self._nussbaum_gain(self._xi, self.gamma_xi * vel_err * u)
-        thrust, attitude_des = self._thrust_and_attitude(t_s, gain_xi * u)
+        self._xi, accel_cmd = self._update(self._xi, self.gamma_xi, vel_err, u)
+        thrust, attitude_des = self._thrust_and_attitude(t_s, accel_cmd)
         ua, rate_err, rate_des = self._attitude_law(state, own_errors, neighbour_sum,
                                                     self.k21, self.k22)
-        self._zeta, gain_zeta = self._nussbaum_gain(self._zeta, self.gamma_zeta * rate_err * ua)
+        self._zeta, ang_accel_cmd = self._update(self._zeta, self.gamma_zeta, rate_err, ua)
         self._commit(own_errors, attitude_des, rate_des)
-        return self._command(thrust, gain_zeta * ua)
+        return self._command(thrust, ang_accel_cmd)
+
+    def _update(self, var: np.ndarray, gamma: float, err: np.ndarray, u: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """(new Nussbaum variable, Y u) for the configured discrete update."""
+        new, out = np.empty_like(var), np.empty_like(var)
+        _nussbaum_update(var, gamma, err, u, self.period_s, self.semi_implicit, new, out)
+        return new, out
+
+
+@kernel
+def _nussbaum_update(var, gamma, err, u, period_s, semi_implicit, new, out):
+    """``new = var + h gamma err u`` and ``out = Y(.) u`` with Y of the new (semi-implicit)
+    or the old (forward Euler) variable."""
+    for i in range(var.shape[0]):
+        for c in range(var.shape[1]):
+            new[i, c] = var[i, c] + period_s * (gamma * err[i, c] * u[i, c])
+            s = new[i, c] if semi_implicit else var[i, c]
+            out[i, c] = (s * s * math.cos(s)) * u[i, c]

@@ -1,8 +1,11 @@
 """Desired trajectories of Table 2 with analytic derivatives, vectorised over agents."""
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
+
+from quav_msgs_py.jit import kernel
 
 
 @dataclass(frozen=True)
@@ -34,19 +37,25 @@ class CircleReference:
 
     def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position [m], velocity [m/s] and acceleration [m/s^2] at ``t_s``; each ``(m, 3)``."""
-        r = self.radius_m
-        ax = self.rate_x_rad_s * t_s + self.phase_rad
-        ay = self.rate_y_rad_s * t_s + self.phase_rad
-        cx, sy = np.cos(ax), np.sin(ay)
-        m = r.shape[0]
+        m = self.radius_m.shape[0]
         pos, vel, acc = np.empty((m, 3)), np.empty((m, 3)), np.zeros((m, 3))
-        pos[:, 0] = r * cx
-        pos[:, 1] = r * sy
-        pos[:, 2] = self.climb_rate_m_s * t_s
-        pos += self.center_w_m
-        vel[:, 0] = -r * self.rate_x_rad_s * np.sin(ax)
-        vel[:, 1] = r * self.rate_y_rad_s * np.cos(ay)
-        vel[:, 2] = self.climb_rate_m_s
-        acc[:, 0] = -r * self.rate_x_rad_s ** 2 * cx
-        acc[:, 1] = -r * self.rate_y_rad_s ** 2 * sy
+        _circle_at(float(t_s), self.center_w_m, self.radius_m, self.rate_x_rad_s,
+                   self.rate_y_rad_s, self.phase_rad, self.climb_rate_m_s, pos, vel, acc)
         return pos, vel, acc
+
+
+@kernel
+def _circle_at(t_s, center, radius, rate_x, rate_y, phase, climb, pos, vel, acc):
+    for i in range(radius.shape[0]):
+        r = radius[i]
+        ax = rate_x[i] * t_s + phase[i]
+        ay = rate_y[i] * t_s + phase[i]
+        cx, sy = math.cos(ax), math.sin(ay)
+        pos[i, 0] = r * cx + center[i, 0]
+        pos[i, 1] = r * sy + center[i, 1]
+        pos[i, 2] = climb[i] * t_s + center[i, 2]
+        vel[i, 0] = -r * rate_x[i] * math.sin(ax)
+        vel[i, 1] = r * rate_y[i] * math.cos(ay)
+        vel[i, 2] = climb[i]
+        acc[i, 0] = -r * rate_x[i] ** 2 * cx
+        acc[i, 1] = -r * rate_y[i] ** 2 * sy

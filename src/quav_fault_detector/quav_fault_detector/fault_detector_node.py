@@ -17,8 +17,9 @@ from sensor_msgs.msg import JointState
 
 from quav_fault_detector.detector import FaultDetector
 from quav_msgs_py import names
-from quav_msgs_py.converters import (named_values, RESIDUAL_FIELDS, stamp_of_step, status,
-                                     step_of_stamp, wrench_to_command)
+from quav_msgs_py.cdr_codec import CdrError
+from quav_msgs_py.converters import (decode_command, NamedValuesWire, ns_of_step,
+                                     RESIDUAL_FIELDS, status, step_of_ns, time_of_ns)
 from quav_msgs_py.lockstep_node import checked_state, LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_QOS, TELEMETRY_QOS
 
@@ -29,6 +30,7 @@ class FaultDetectorNode(LockstepNode):
     def __init__(self, namespace: str | None = None, **kwargs):
         super().__init__(names.DETECTOR_NODE, namespace=namespace, **kwargs)
         sc = self.load_scenario()
+        self.busy_wait_s = 0.0          # off the lockstep's critical path
         self.agent = self.agent_name(sc)
         self.period_s = sc.timing.control_period_s
         self.steps = sc.steps
@@ -38,9 +40,10 @@ class FaultDetectorNode(LockstepNode):
         self.residual_pub = self.create_publisher(JointState, names.RESIDUAL, TELEMETRY_QOS)
         self.alarm_pub = self.create_publisher(DiagnosticStatus, names.FAULT_ALARM, LATCHED_QOS)
         self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
-                                                  CONTROL_QOS)
+                                                  CONTROL_QOS, raw=True)
         self.command_sub = self.create_subscription(WrenchStamped, names.COMMAND,
-                                                    self._on_command, CONTROL_QOS)
+                                                    self._on_command, CONTROL_QOS, raw=True)
+        self.residual_wire = NamedValuesWire(RESIDUAL_FIELDS)
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_sub, 1, 'command publisher')
         self.follow_run_status()
@@ -51,16 +54,21 @@ class FaultDetectorNode(LockstepNode):
                       'threshold': np.zeros((self.steps, 1)),
                       'exceeded': np.zeros((self.steps, 1), dtype=bool),
                       'alarm': np.zeros((self.steps, 1), dtype=bool)}
-        self._publish_alarm(None, stamp_of_step(0, self.period_s))
+        self._publish_alarm(None, 0)
 
-    def _on_state(self, msg: Odometry, info) -> None:
-        state = checked_state(self, msg, info, self.next_step, self.states, self.steps)
-        if state is not None:
-            self.states[step_of_stamp(msg.header.stamp, self.period_s)] = state
+    def _on_state(self, data: bytes, info) -> None:
+        checked = checked_state(self, data, info, self.next_step, self.states, self.steps)
+        if checked is not None:
+            self.states[checked[0]] = checked[1]
             self._advance()
 
-    def _on_command(self, msg: WrenchStamped, info) -> None:
-        k = step_of_stamp(msg.header.stamp, self.period_s)
+    def _on_command(self, data: bytes, info) -> None:
+        try:
+            stamp_ns, thrust, torque = decode_command(data)
+        except CdrError as exc:
+            self.rejections.reject('command_malformed', str(exc))
+            return
+        k = step_of_ns(stamp_ns, self.period_s)
         if not self.next_step <= k < self.steps or k in self.commands:
             self.rejections.reject('command_out_of_order', f'command stamped for step {k}')
             return
@@ -68,7 +76,7 @@ class FaultDetectorNode(LockstepNode):
             self.rejections.reject('command_other_publisher', f'command of step {k} from a '
                                    'writer other than the controller')
             return
-        self.commands[k] = wrench_to_command(msg)
+        self.commands[k] = (thrust, torque)
         self._advance()
 
     def _advance(self) -> None:
@@ -83,19 +91,19 @@ class FaultDetectorNode(LockstepNode):
             tr['threshold'][k] = sample.threshold
             tr['exceeded'][k] = sample.exceeded
             tr['alarm'][k] = sample.alarm
-            stamp = stamp_of_step(k, self.period_s)
-            self.last_stamp = stamp
+            stamp_ns = ns_of_step(k, self.period_s)
+            self.last_stamp_ns = stamp_ns
             raised = bool(sample.alarm[0]) and not was_alarmed
             if k % self.telemetry_every == 0 or raised:
-                self.residual_pub.publish(named_values(stamp, RESIDUAL_FIELDS, np.concatenate(
+                self.residual_pub.publish(self.residual_wire.encode(stamp_ns, np.concatenate(
                     (sample.residual[0], sample.residual_norm, sample.threshold,
                      sample.exceeded.astype(float)))))
             if raised:
-                self._publish_alarm(sample, stamp)
+                self._publish_alarm(sample, stamp_ns)
             self.next_step = k + 1
         self.check_finished()
 
-    def _publish_alarm(self, sample, stamp) -> None:
+    def _publish_alarm(self, sample, stamp_ns: int) -> None:
         name = f'{self.agent}: actuator fault detector'
         if sample is None:
             msg = status(name, DiagnosticStatus.OK, 'no fault', self.agent,
@@ -108,7 +116,7 @@ class FaultDetectorNode(LockstepNode):
                           'threshold': float(sample.threshold[0])})
         self.alarm_pub.publish(msg)
         array = DiagnosticArray()
-        array.header.stamp = stamp
+        array.header.stamp = time_of_ns(stamp_ns)
         array.status = [msg]
         self.diagnostics_pub.publish(array)
 

@@ -13,6 +13,11 @@ Field meanings (also in the README's topic table):
 - ``sensor_msgs/JointState`` formation error: one "joint" per degree of freedom
   ``x y z roll pitch yaw``; position = e1 [m] and e3 [rad], velocity = e1' [m/s] and e3'
   [rad/s], effort = e1'' [m/s^2] for x y z (0 for the angles).
+
+The nodes publish and take the control-loop and telemetry messages serialized: the ``*Wire``
+encoders and ``decode_*`` functions below give the same messages through
+``quav_msgs_py.cdr_codec`` without building message objects; the message-object converters
+above say what each field holds and serve tests and tools.
 """
 
 import numpy as np
@@ -23,6 +28,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from quav_msgs_py import cdr_codec as cdr
 from quav_msgs_py.names import body_frame, WORLD_FRAME
 from quav_msgs_py.rigid_body import euler_to_quat_xyzw, quat_xyzw_to_euler, rotation_matrix
 from quav_msgs_py.state_layout import EULER, OMEGA, POS, STATE_SIZE, VEL
@@ -47,14 +53,47 @@ def stamp_of_step(step: int, period_s: float) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def time_of_ns(stamp_ns: int) -> Time:
+    """``builtin_interfaces/Time`` of ``stamp_ns`` [ns]."""
+    return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+
+
 def step_of_stamp(stamp: Time, period_s: float) -> int:
     """Control step whose sim time is ``stamp``."""
-    ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-    return int(round(ns / period_ns(period_s)))
+    return step_of_ns(stamp.sec * 1_000_000_000 + stamp.nanosec, period_s)
+
+
+def step_of_ns(stamp_ns: int, period_s: float) -> int:
+    """Control step whose sim time is ``stamp_ns`` [ns]."""
+    return int(round(stamp_ns / period_ns(period_s)))
+
+
+def ns_of_step(step: int, period_s: float) -> int:
+    """Sim time of control step ``step`` [ns]."""
+    return step * period_ns(period_s)
 
 
 def _set_xyz(vec, values) -> None:
     vec.x, vec.y, vec.z = float(values[0]), float(values[1]), float(values[2])
+
+
+def odometry_fields(states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orientation ``quat_xyzw`` and body-frame linear velocity of states ``(..., 12)``."""
+    euler = states[..., EULER]
+    body_vel = np.einsum('...ji,...j->...i', rotation_matrix(euler), states[..., VEL])
+    return euler_to_quat_xyzw(euler), body_vel
+
+
+def state_from_odometry_fields(position: np.ndarray, quat_xyzw: np.ndarray,
+                               body_vel: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """The state vector (12,) from Odometry's position, orientation, body twist."""
+    state = np.empty(STATE_SIZE)
+    state[POS] = position
+    euler = quat_xyzw_to_euler(quat_xyzw)
+    state[EULER] = euler
+    state[VEL] = rotation_matrix(euler) @ body_vel
+    state[OMEGA] = omega
+    return state
 
 
 def state_to_odometry(agent: str, stamp: Time, state: np.ndarray) -> Odometry:
@@ -63,12 +102,11 @@ def state_to_odometry(agent: str, stamp: Time, state: np.ndarray) -> Odometry:
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
     msg.child_frame_id = body_frame(agent)
-    euler = state[EULER]
+    q, body_vel = odometry_fields(state)
     _set_xyz(msg.pose.pose.position, state[POS])
-    q = euler_to_quat_xyzw(euler)
     o = msg.pose.pose.orientation
     o.x, o.y, o.z, o.w = float(q[0]), float(q[1]), float(q[2]), float(q[3])
-    _set_xyz(msg.twist.twist.linear, rotation_matrix(euler).T @ state[VEL])
+    _set_xyz(msg.twist.twist.linear, body_vel)
     _set_xyz(msg.twist.twist.angular, state[OMEGA])
     return msg
 
@@ -77,13 +115,9 @@ def odometry_to_state(msg: Odometry) -> np.ndarray:
     """Odometry as the state vector (12,) [world position, world velocity, euler, body rates]."""
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    state = np.empty(STATE_SIZE)
-    state[POS] = (p.x, p.y, p.z)
-    euler = quat_xyzw_to_euler(np.array([o.x, o.y, o.z, o.w]))
-    state[EULER] = euler
-    state[VEL] = rotation_matrix(euler) @ np.array([lin.x, lin.y, lin.z])
-    state[OMEGA] = (ang.x, ang.y, ang.z)
-    return state
+    return state_from_odometry_fields(np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w]),
+                                      np.array([lin.x, lin.y, lin.z]),
+                                      np.array([ang.x, ang.y, ang.z]))
 
 
 def command_to_wrench(agent: str, stamp: Time, thrust_n: float,
@@ -157,3 +191,98 @@ def status(name: str, level: int, message: str, hardware_id: str,
 def status_values(msg: DiagnosticStatus) -> dict[str, str]:
     """The key-value pairs of a DiagnosticStatus."""
     return {kv.key: kv.value for kv in msg.values}
+
+
+# -- the control loop's serialized form (quav_msgs_py.cdr_codec): same messages, no objects ----
+
+class StateWire:
+    """Encodes states (12,) as serialized Odometry samples of ``agent``."""
+
+    def __init__(self, agent: str):
+        self._enc = cdr.OdometryEncoder(WORLD_FRAME, body_frame(agent))
+
+    def encode(self, stamp_ns: int, state: np.ndarray, quat_xyzw: np.ndarray,
+               body_vel: np.ndarray) -> bytes:
+        """The sample of ``state`` with its ``odometry_fields`` already computed."""
+        v = self._enc.values
+        v[cdr.ODOM_POSITION] = state[POS]
+        v[cdr.ODOM_ORIENTATION] = quat_xyzw
+        v[cdr.ODOM_LINEAR] = body_vel
+        v[cdr.ODOM_ANGULAR] = state[OMEGA]
+        return self._enc.encode(stamp_ns)
+
+
+def decode_state(data: bytes) -> tuple[int, np.ndarray]:
+    """(stamp [ns], state (12,)) of a serialized Odometry sample."""
+    stamp_ns, v = cdr.decode_odometry(data)
+    return stamp_ns, state_from_odometry_fields(v[cdr.ODOM_POSITION], v[cdr.ODOM_ORIENTATION],
+                                                v[cdr.ODOM_LINEAR], v[cdr.ODOM_ANGULAR])
+
+
+class CommandWire:
+    """Encodes thrust and torque as serialized WrenchStamped samples of ``agent``."""
+
+    def __init__(self, agent: str):
+        self._enc = cdr.WrenchEncoder(body_frame(agent))
+
+    def encode(self, stamp_ns: int, thrust_n: float, torque_b_nm: np.ndarray) -> bytes:
+        """The sample of force [0, 0, T] and torque M."""
+        v = self._enc.values
+        v[2] = thrust_n
+        v[3:6] = torque_b_nm
+        return self._enc.encode(stamp_ns)
+
+
+def decode_command(data: bytes) -> tuple[int, float, np.ndarray]:
+    """(stamp [ns], thrust [N], torque (3,) [N m]) of a serialized WrenchStamped sample."""
+    stamp_ns, v = cdr.decode_wrench(data)
+    return stamp_ns, float(v[2]), v[3:6].copy()
+
+
+class ErrorsWire:
+    """Encodes shared errors (5, 3) as serialized JointState samples (see module docstring)."""
+
+    def __init__(self):
+        self._enc = cdr.JointStateEncoder('', ERROR_JOINTS, (6, 6, 6))
+
+    def encode(self, stamp_ns: int, errors: np.ndarray) -> bytes:
+        """The sample of ``errors`` [e1, e1', e1'', e3, e3']."""
+        enc = self._enc
+        enc.position[:3], enc.position[3:] = errors[0], errors[3]
+        enc.velocity[:3], enc.velocity[3:] = errors[1], errors[4]
+        enc.effort[:3] = errors[2]
+        return enc.encode(stamp_ns)
+
+
+def decode_errors(data: bytes) -> tuple[int, np.ndarray]:
+    """(stamp [ns], errors (5, 3)) of a serialized formation-error JointState sample."""
+    stamp_ns, pos, vel, eff = cdr.decode_joint_state(data)
+    if pos.size < 6 or vel.size < 6 or eff.size < 3:
+        raise cdr.CdrError('formation error needs 6 positions, 6 velocities, 3 efforts')
+    return stamp_ns, np.array([pos[0:3], vel[0:3], eff[0:3], pos[3:6], vel[3:6]])
+
+
+class NamedValuesWire:
+    """Encodes ``named_values`` samples (JointState, position only) with fixed names."""
+
+    def __init__(self, names: list[str]):
+        self._enc = cdr.JointStateEncoder('', names, (len(names), 0, 0))
+
+    def encode(self, stamp_ns: int, values) -> bytes:
+        """The sample of ``values`` (one per name)."""
+        self._enc.position[:] = values
+        return self._enc.encode(stamp_ns)
+
+
+class PoseWire:
+    """Encodes a position [m; world] and attitude [rad] as serialized PoseStamped samples."""
+
+    def __init__(self):
+        self._enc = cdr.PoseEncoder(WORLD_FRAME)
+
+    def encode(self, stamp_ns: int, pos_w_m: np.ndarray, euler_rad: np.ndarray) -> bytes:
+        """The sample of the pose."""
+        v = self._enc.values
+        v[0:3] = pos_w_m
+        v[3:7] = euler_to_quat_xyzw(euler_rad)
+        return self._enc.encode(stamp_ns)

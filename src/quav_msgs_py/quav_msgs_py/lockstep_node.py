@@ -8,7 +8,11 @@ the node has processed every step of it.
 """
 
 from contextlib import ExitStack
+import gc
+import json
 import os
+import resource
+import time
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -16,13 +20,13 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.subscription import Subscription
-from builtin_interfaces.msg import Time
 from std_msgs.msg import String
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from quav_msgs_py import names
 from quav_msgs_py.config import load_scenario, resolve_delay, Scenario
-from quav_msgs_py.converters import odometry_to_state, status, status_values, step_of_stamp
+from quav_msgs_py.cdr_codec import CdrError
+from quav_msgs_py.converters import decode_state, status, status_values, step_of_ns, time_of_ns
 from quav_msgs_py.errors import QuavError
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
@@ -68,13 +72,16 @@ class LockstepNode(Node):
             description="directory for this node's trace part (.npz) at the end; '' = none"))
         self.finished = False
         self.exit_code = 0
+        # Poll this long after a message before blocking (distributed.busy_wait_s, set by
+        # load_scenario); nodes off the lockstep's critical path set it back to 0.
+        self.busy_wait_s = 0.0
         self.run_status: dict[str, str] | None = None
         self._expected: list[tuple[object, int, str]] = []
         self._ready_pub = self.create_publisher(String, names.READY, LATCHED_QOS)
         self._ready_sent = False
         self._ready_timer = self.create_timer(0.02, self._check_ready)
         self.rejections = Rejections(self)
-        self.last_stamp = Time()        # sim time of the latest step this node handled
+        self.last_stamp_ns = 0          # sim time of the latest step this node handled [ns]
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                      TELEMETRY_QOS)
         self._rejection_timer = self.create_timer(0.5, self.publish_rejections)
@@ -86,7 +93,7 @@ class LockstepNode(Node):
         self.rejections.dirty = False
         fqn = self.get_fully_qualified_name()
         array = DiagnosticArray()
-        array.header.stamp = self.last_stamp
+        array.header.stamp = time_of_ns(self.last_stamp_ns)
         array.status = [status(f'{fqn}: rejected messages', DiagnosticStatus.WARN,
                                f'{sum(self.rejections.counts.values())} messages rejected', fqn,
                                dict(self.rejections.counts))]
@@ -110,7 +117,9 @@ class LockstepNode(Node):
         if not path:
             raise QuavError(f'{self.get_fully_qualified_name()}: parameter scenario_file is '
                             'not set')
-        return resolve_delay(load_scenario(path), distributed=True)
+        scenario = resolve_delay(load_scenario(path), distributed=True)
+        self.busy_wait_s = scenario.distributed.busy_wait_s
+        return scenario
 
     def agent_name(self, scenario: Scenario) -> str:
         """The agent this node serves: the ``agent`` parameter, else its namespace; it must
@@ -204,14 +213,20 @@ class LockstepNode(Node):
         os.replace(path + '.partial', path)
 
 
-def checked_state(node: LockstepNode, msg, info, next_step: int, pending: dict, steps: int):
-    """The state vector of a ``/<agent>/state`` sample, or None when it must not be used.
+def checked_state(node: LockstepNode, data: bytes, info, next_step: int, pending: dict,
+                  steps: int) -> tuple[int, np.ndarray] | None:
+    """(step, state vector) of a serialized ``/<agent>/state`` sample, or None when it must
+    not be used.
 
-    Rejected (counted): a step already handled or already received, a step past the run, a
-    sample from a writer other than the simulator, a non-finite state.
+    Rejected (counted): a malformed sample, a step already handled or already received, a
+    step past the run, a sample from a writer other than the simulator, a non-finite state.
     """
-    period = node.period_s
-    k = step_of_stamp(msg.header.stamp, period)
+    try:
+        stamp_ns, state = decode_state(data)
+    except CdrError as exc:
+        node.rejections.reject('state_malformed', str(exc))
+        return None
+    k = step_of_ns(stamp_ns, node.period_s)
     if k < next_step or k in pending or k >= steps:
         node.rejections.reject('state_out_of_order', f'state stamped for step {k} (next '
                                f'expected {next_step})')
@@ -220,14 +235,14 @@ def checked_state(node: LockstepNode, msg, info, next_step: int, pending: dict, 
         node.rejections.reject('state_other_publisher', f'state of step {k} from a writer '
                                'other than the simulator')
         return None
-    state = odometry_to_state(msg)
     if not np.all(np.isfinite(state)):
         node.rejections.reject('state_non_finite', f'state of step {k} is not finite')
         return None
-    return state
+    return k, state
 
 
-def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05) -> int:
+def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
+                        busy_wait_s: float = 0.0, counts: dict | None = None) -> int:
     """Spin ``nodes`` until all finish; return their worst exit code.
 
     A single-threaded loop over one wait set built once (the nodes create every entity in
@@ -235,6 +250,14 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05) -> i
     timer, calling the callbacks directly. Same semantics as SingleThreadedExecutor for these
     nodes (one thread, callbacks in arrival order per subscription), without rebuilding the
     wait set and the callback generators for every single callback.
+
+    For ``busy_wait_s`` after the last message the loop polls (a zero-timeout wait, then
+    ``sched_yield`` so that runnable processes go first) instead of blocking: a process that
+    blocks is woken by the middleware's listener thread and the scheduler, which costs far
+    more here than the poll. After that it blocks for up to ``timeout_s``.
+
+    ``counts`` (if given) receives ``wakeups`` (waits that found work), ``polls`` (waits that
+    found none) and ``messages_taken`` (messages delivered to this process's callbacks).
     """
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     subs = [s for n in nodes for s in n.subscriptions]
@@ -246,30 +269,45 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05) -> i
         stack.enter_context(context.handle)
         wait_set = _rclpy.WaitSet(len(subs), 0, len(timers), 0, 0, 0, context.handle)
         timeout_ns = int(timeout_s * 1e9)
+        busy_ns = int(busy_wait_s * 1e9)
+        wakeups = polls = taken_count = 0
+        last_work_ns = time.perf_counter_ns()
+        with_info = [s._callback_type == Subscription.CallbackType.WithMessageInfo for s in subs]
         while context.ok() and not all(n.finished for n in nodes):
             wait_set.clear_entities()
             for sub in subs:
                 wait_set.add_subscription(sub.handle)
             for tmr in timers:
                 wait_set.add_timer(tmr.handle)
-            wait_set.wait(timeout_ns)
+            polling = time.perf_counter_ns() - last_work_ns < busy_ns
+            wait_set.wait(0 if polling else timeout_ns)
             ready_subs = wait_set.get_ready_entities('subscription')
             ready_timers = wait_set.get_ready_entities('timer')
+            if not ready_subs and not ready_timers:
+                if polling:
+                    polls += 1
+                    os.sched_yield()
+                continue
+            wakeups += 1
             for tmr in timers:
                 if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
                     tmr.handle.call_timer()
                     tmr.callback()
-            for sub in subs:
+            for sub, info in zip(subs, with_info):
                 if sub.handle.pointer in ready_subs:
-                    with_info = sub._callback_type == Subscription.CallbackType.WithMessageInfo
                     while True:
                         taken = sub.handle.take_message(sub.msg_type, sub.raw)
                         if taken is None:
                             break
-                        if with_info:
+                        taken_count += 1
+                        if info:
                             sub.callback(taken[0], taken[1])
                         else:
                             sub.callback(taken[0])
+            if ready_subs:
+                last_work_ns = time.perf_counter_ns()
+        if counts is not None:
+            counts.update(wakeups=wakeups, polls=polls, messages_taken=taken_count)
     if not context.ok() and not all(n.finished for n in nodes):
         raise ExternalShutdownException()
     return max(n.exit_code for n in nodes)
@@ -284,10 +322,13 @@ def run_nodes(factories, args=None) -> int:
     rclpy.init(args=args)
     nodes: list[LockstepNode] = []
     code = 0
+    counts: dict = {}
     try:
         for make in factories:
             nodes.append(make())
-        code = spin_until_finished(nodes)
+        gc.freeze()   # nothing built so far needs the cyclic collector's scans
+        code = spin_until_finished(nodes, busy_wait_s=max(n.busy_wait_s for n in nodes),
+                                   counts=counts)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
     except QuavError as exc:
@@ -299,6 +340,27 @@ def run_nodes(factories, args=None) -> int:
                 node.on_shutdown()
             except Exception as exc:  # noqa: BLE001 - report and keep shutting down
                 print(f'error while shutting down {node.get_name()}: {exc}', flush=True)
+        write_process_stats(nodes, counts)
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def write_process_stats(nodes: list[LockstepNode], counts: dict) -> None:
+    """Write this process's CPU time, peak RSS and message counts to
+    ``<trace_dir>/process-<pid>.json`` (when the nodes have a trace_dir)."""
+    if not nodes:
+        return
+    trace_dir = nodes[0].get_parameter('trace_dir').value
+    if not trace_dir:
+        return
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    stats = {'pid': os.getpid(), 'nodes': [n.get_fully_qualified_name() for n in nodes],
+             'cpu_user_s': usage.ru_utime, 'cpu_system_s': usage.ru_stime,
+             'max_rss_mb': usage.ru_maxrss / 1024.0, **counts}
+    os.makedirs(trace_dir, exist_ok=True)
+    path = os.path.join(trace_dir, f'process-{os.getpid()}.json')
+    with open(path + '.partial', 'w', encoding='utf-8') as stream:
+        json.dump(stats, stream)
+    os.replace(path + '.partial', path)

@@ -13,6 +13,7 @@ Each control step k at ``t = k * period``, in the order the distributed system f
 
 from collections import deque
 from dataclasses import dataclass, field
+import gc
 import time
 from typing import Callable
 
@@ -112,8 +113,13 @@ class InProcessEngine:
         history: deque[np.ndarray] = deque(maxlen=delay + 1)
         zeros = np.zeros((n, ERROR_ROWS, 3))
         trace = allocate_trace(steps, n)
+        states = np.zeros((steps, n, 12))
         ctrl, det, plant = self.controller, self.detector, self.plant
         diverged = None
+        # The long-lived objects made so far (numba's and numpy's modules, the scenario) need
+        # no scanning by the cyclic collector: without this, its periodic full collections
+        # cost about 15 % of a step.
+        gc.freeze()
         start = time.perf_counter()
         k = 0
         try:
@@ -128,7 +134,8 @@ class InProcessEngine:
                 check_command(names, t, cmd.thrust_n, cmd.torque_b_nm, sc.guard)
                 sample = det.step(t, x, cmd.thrust_n, cmd.torque_b_nm)
                 factors = self.faults.factors(t)
-                self._record(trace, k, t, x, cmd, sample, factors)
+                states[k] = x
+                self._record(trace, k, t, cmd, sample, factors)
                 self.state = advance(plant, x, cmd.thrust_n, cmd.torque_b_nm, factors,
                                      sc.limits, period, self.substeps)
                 if progress is not None and (k + 1) % progress_every == 0:
@@ -138,16 +145,14 @@ class InProcessEngine:
         except DivergenceError as exc:
             diverged = exc
         wall = time.perf_counter() - start
+        trace['pos_w_m'], trace['vel_w_m_s'] = states[:, :, POS], states[:, :, VEL]
+        trace['euler_rad'], trace['omega_b_rad_s'] = states[:, :, EULER], states[:, :, OMEGA]
         return RunResult(scenario=sc, controller=self.controller_kind,
                          trace=trim_trace(trace, k), wall_s=wall, diverged=diverged)
 
-    def _record(self, trace, k, t, x, cmd, sample, factors) -> None:
+    def _record(self, trace, k, t, cmd, sample, factors) -> None:
         ctrl = self.controller
         trace['t_s'][k] = t
-        trace['pos_w_m'][k] = x[:, POS]
-        trace['vel_w_m_s'][k] = x[:, VEL]
-        trace['euler_rad'][k] = x[:, EULER]
-        trace['omega_b_rad_s'][k] = x[:, OMEGA]
         trace['pos_ref_w_m'][k] = ctrl.reference_at(t)[0]
         trace['euler_ref_rad'][k] = ctrl.attitude_ref_rad
         trace['thrust_n'][k] = cmd.thrust_n

@@ -1,43 +1,100 @@
-"""Divergence guard: stop a run whose state or command left the meaningful region."""
+"""Divergence guard: stop a run whose state or command left the meaningful region.
+
+The checks run in the order listed; the first check any agent fails is reported for the
+first agent that fails it.
+"""
+
+import functools
+import math
 
 import numpy as np
 
 from quav_msgs_py.errors import DivergenceError
-from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
+from quav_msgs_py.jit import kernel
+
+STATE_CHECKS = ('state is not finite', 'roll or pitch beyond {max_tilt_rad} rad',
+                'speed above {max_speed_m_s} m/s', 'position error above {max_position_error_m} m',
+                'body rate above {max_body_rate_rad_s} rad/s')
+COMMAND_CHECKS = ('command is not finite', 'thrust above {max_thrust_n} N',
+                  'torque above {max_torque_nm} N m')
+
+
+@kernel
+def state_violation(state, pos_ref_w_m, max_tilt_rad, max_speed_m_s, max_position_error_m,
+                    max_body_rate_rad_s):
+    """(check index, agent index) of the first violation, or (-1, -1)."""
+    n = state.shape[0]
+    for check in range(5):
+        for i in range(n):
+            if check == 0:
+                bad = False
+                for j in range(12):
+                    if not math.isfinite(state[i, j]):
+                        bad = True
+            elif check == 1:
+                bad = max(abs(state[i, 6]), abs(state[i, 7])) >= max_tilt_rad
+            elif check == 2:
+                bad = math.sqrt(state[i, 3] ** 2 + state[i, 4] ** 2
+                                + state[i, 5] ** 2) > max_speed_m_s
+            elif check == 3:
+                bad = math.sqrt((state[i, 0] - pos_ref_w_m[i, 0]) ** 2
+                                + (state[i, 1] - pos_ref_w_m[i, 1]) ** 2
+                                + (state[i, 2] - pos_ref_w_m[i, 2]) ** 2) > max_position_error_m
+            else:
+                bad = math.sqrt(state[i, 9] ** 2 + state[i, 10] ** 2
+                                + state[i, 11] ** 2) > max_body_rate_rad_s
+            if bad:
+                return check, i
+    return -1, -1
+
+
+@kernel
+def command_violation(thrust_n, torque_b_nm, max_thrust_n, max_torque_nm):
+    """(check index, agent index) of the first violation, or (-1, -1)."""
+    n = thrust_n.shape[0]
+    for check in range(3):
+        for i in range(n):
+            if check == 0:
+                bad = not (math.isfinite(thrust_n[i]) and math.isfinite(torque_b_nm[i, 0])
+                           and math.isfinite(torque_b_nm[i, 1])
+                           and math.isfinite(torque_b_nm[i, 2]))
+            elif check == 1:
+                bad = abs(thrust_n[i]) > max_thrust_n
+            else:
+                bad = max(abs(torque_b_nm[i, 0]), abs(torque_b_nm[i, 1]),
+                          abs(torque_b_nm[i, 2])) > max_torque_nm
+            if bad:
+                return check, i
+    return -1, -1
 
 
 def check_state(names: tuple[str, ...], t_s: float, state: np.ndarray, pos_ref_w_m: np.ndarray,
                 guard) -> None:
     """Raise DivergenceError for the first agent whose state is non-finite or out of bounds."""
-    checks = (
-        (~np.all(np.isfinite(state), axis=1), 'state is not finite'),
-        (np.max(np.abs(state[:, EULER][:, :2]), axis=1) >= guard.max_tilt_rad,
-         f'roll or pitch beyond {guard.max_tilt_rad} rad'),
-        (np.linalg.norm(state[:, VEL], axis=1) > guard.max_speed_m_s,
-         f'speed above {guard.max_speed_m_s} m/s'),
-        (np.linalg.norm(state[:, POS] - pos_ref_w_m, axis=1) > guard.max_position_error_m,
-         f'position error above {guard.max_position_error_m} m'),
-        (np.linalg.norm(state[:, OMEGA], axis=1) > guard.max_body_rate_rad_s,
-         f'body rate above {guard.max_body_rate_rad_s} rad/s'),
-    )
-    _raise_first(names, t_s, checks)
+    check, i = state_violation(state,
+                               pos_ref_w_m,
+                               *_bounds(guard)[:4])
+    if check >= 0:
+        raise DivergenceError(names[i], t_s, STATE_CHECKS[check].format(**_fields(guard)))
 
 
 def check_command(names: tuple[str, ...], t_s: float, thrust_n: np.ndarray,
                   torque_b_nm: np.ndarray, guard) -> None:
     """Raise DivergenceError for the first agent whose command is non-finite or absurd."""
-    checks = (
-        (~(np.isfinite(thrust_n) & np.all(np.isfinite(torque_b_nm), axis=1)),
-         'command is not finite'),
-        (np.abs(thrust_n) > guard.max_thrust_n, f'thrust above {guard.max_thrust_n} N'),
-        (np.max(np.abs(torque_b_nm), axis=1) > guard.max_torque_nm,
-         f'torque above {guard.max_torque_nm} N m'),
-    )
-    _raise_first(names, t_s, checks)
+    check, i = command_violation(thrust_n,
+                                 torque_b_nm,
+                                 *_bounds(guard)[4:])
+    if check >= 0:
+        raise DivergenceError(names[i], t_s, COMMAND_CHECKS[check].format(**_fields(guard)))
 
 
-def _raise_first(names: tuple[str, ...], t_s: float, checks) -> None:
-    for bad, what in checks:
-        if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
-            raise DivergenceError(names[k], t_s, what)
+@functools.lru_cache(maxsize=16)
+def _bounds(guard) -> tuple[float, ...]:
+    """The guard's bounds as floats, in the kernels' argument order."""
+    return tuple(float(getattr(guard, name)) for name in (
+        'max_tilt_rad', 'max_speed_m_s', 'max_position_error_m', 'max_body_rate_rad_s',
+        'max_thrust_n', 'max_torque_nm'))
+
+
+def _fields(guard) -> dict:
+    return {name: getattr(guard, name) for name in guard.__dataclass_fields__}

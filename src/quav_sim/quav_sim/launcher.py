@@ -12,6 +12,7 @@ import fcntl
 import json
 import os
 import random
+import resource
 import signal
 import subprocess
 import sys
@@ -266,6 +267,23 @@ class Launch:
                 c.proc.wait()
         self.lock.release()
 
+    def process_stats(self) -> list[dict]:
+        """CPU time, peak RSS and message counts of every node process that finished (from
+        its ``process-<pid>.json``), labelled, then the launcher's own as ``launcher``."""
+        labels = {c.proc.pid: c.label for c in self.children}
+        stats = []
+        for fname in sorted(os.listdir(self.trace_dir)):
+            if fname.startswith('process-') and fname.endswith('.json'):
+                with open(os.path.join(self.trace_dir, fname), encoding='utf-8') as stream:
+                    entry = json.load(stream)
+                entry['label'] = labels.get(entry['pid'], str(entry['pid']))
+                stats.append(entry)
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        stats.append({'label': 'launcher', 'pid': os.getpid(), 'nodes': [],
+                      'cpu_user_s': usage.ru_utime, 'cpu_system_s': usage.ru_stime,
+                      'max_rss_mb': usage.ru_maxrss / 1024.0})
+        return stats
+
     def collect(self, controller: str) -> RunResult:
         """Merge the nodes' trace parts into one trace, as the in-process engine lays it out."""
         sc = self.scenario
@@ -323,6 +341,7 @@ class Launch:
         wall = float(sim['meta_wall_s']) if sim is not None else time.monotonic() - self.started
         extra = {'layout': self.layout, 'domain_id': self.lock.domain_id,
                  'processes': len(self.children),
+                 'process_stats': self.process_stats(),
                  'total_wall_s': time.monotonic() - self.started,
                  'missing_trace_parts': missing, 'failure': self.failure,
                  'failure_noticed_monotonic_s': self.noticed_monotonic_s,

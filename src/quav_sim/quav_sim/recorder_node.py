@@ -36,6 +36,7 @@ class RecorderNode(LockstepNode):
             type=ParameterType.PARAMETER_BOOL,
             description='also record the full-rate control-loop topics'))
         sc = self.load_scenario()
+        self.busy_wait_s = 0.0          # off the lockstep's critical path
         bag_dir = self.get_parameter('bag_dir').value
         if not bag_dir:
             raise ValueError('parameter bag_dir is not set')

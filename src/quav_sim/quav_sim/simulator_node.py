@@ -25,8 +25,10 @@ from std_msgs.msg import String
 
 from quav_controller.reference import CircleReference
 from quav_msgs_py import names
-from quav_msgs_py.converters import (FAULT_FIELDS, named_values, stamp_of_step, state_to_odometry,
-                                     status, step_of_stamp, wrench_to_command)
+from quav_msgs_py import cdr_codec
+from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, named_values, ns_of_step,
+                                     odometry_fields, stamp_of_step, StateWire, status,
+                                     step_of_ns, time_of_ns)
 from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
@@ -72,6 +74,7 @@ class SimulatorNode(LockstepNode):
 
         self.state_pubs = [self.create_publisher(Odometry, names.agent_topic(a, names.STATE),
                                                  CONTROL_QOS) for a in self.agents]
+        self.state_wires = [StateWire(a) for a in self.agents]
         self.truth_pubs = [self.create_publisher(JointState,
                                                  names.agent_topic(a, names.FAULT_TRUTH),
                                                  LATCHED_QOS) for a in self.agents]
@@ -81,9 +84,10 @@ class SimulatorNode(LockstepNode):
         for i, agent in enumerate(self.agents):
             self.command_subs.append(self.create_subscription(
                 WrenchStamped, names.agent_topic(agent, names.COMMAND),
-                lambda msg, info, i=i: self._on_command(i, msg, info), CONTROL_QOS))
+                lambda data, info, i=i: self._on_command(i, data, info), CONTROL_QOS, raw=True))
             self.create_subscription(JointState, names.agent_topic(agent, names.RESIDUAL),
-                                     lambda msg, i=i: self._on_residual(i, msg), TELEMETRY_QOS)
+                                     lambda data, i=i: self._on_residual(i, data), TELEMETRY_QOS,
+                                     raw=True)
             self.expect_peers(self.state_pubs[i], 2, f'{names.agent_topic(agent, names.STATE)} '
                               'subscribers')
             self.expect_peers(self.command_subs[i], 1,
@@ -133,7 +137,7 @@ class SimulatorNode(LockstepNode):
 
     # -- lockstep ------------------------------------------------------------------------------
 
-    def _on_command(self, i: int, msg: WrenchStamped, info) -> None:
+    def _on_command(self, i: int, data: bytes, info) -> None:
         """Accept the command of the step being waited for from the agent's controller only.
 
         Rejected (counted, never integrated): a stamp of another step, a sample of another
@@ -143,8 +147,13 @@ class SimulatorNode(LockstepNode):
         """
         if self.phase != 'running':
             return
-        k = step_of_stamp(msg.header.stamp, self.period_s)
         topic = names.agent_topic(self.agents[i], names.COMMAND)
+        try:
+            stamp_ns, thrust, torque = decode_command(data)
+        except cdr_codec.CdrError as exc:
+            self.rejections.reject('command_malformed', f'{topic}: {exc}')
+            return
+        k = step_of_ns(stamp_ns, self.period_s)
         if k != self.k:
             self.rejections.reject('command_wrong_step', f'{topic} stamped for step {k} while '
                                    f'waiting for step {self.k}')
@@ -156,13 +165,17 @@ class SimulatorNode(LockstepNode):
         if self.received[i]:
             self.rejections.reject('command_duplicate', f'{topic}: second command for step {k}')
             return
-        self.thrust[i], self.torque[i] = wrench_to_command(msg)
+        self.thrust[i], self.torque[i] = thrust, torque
         self.received[i] = True
         self._try_advance()
 
-    def _on_residual(self, i: int, msg: JointState) -> None:
-        self.detector_step[i] = max(self.detector_step[i],
-                                    step_of_stamp(msg.header.stamp, self.period_s))
+    def _on_residual(self, i: int, data: bytes) -> None:
+        try:
+            step = step_of_ns(cdr_codec.stamp_ns_of(data), self.period_s)
+        except cdr_codec.CdrError as exc:
+            self.rejections.reject('residual_malformed', str(exc))
+            return
+        self.detector_step[i] = max(self.detector_step[i], step)
         if self.phase == 'running':
             self._try_advance()
 
@@ -206,12 +219,14 @@ class SimulatorNode(LockstepNode):
         except DivergenceError as exc:
             self._end('diverged', exc)
             return
-        stamp = stamp_of_step(k, self.period_s)
-        self.last_stamp = stamp
-        for i, agent in enumerate(self.agents):
-            self.state_pubs[i].publish(state_to_odometry(agent, stamp, self.state[i]))
+        stamp_ns = ns_of_step(k, self.period_s)
+        self.last_stamp_ns = stamp_ns
+        quats, body_vels = odometry_fields(self.state)
+        for i, wire in enumerate(self.state_wires):
+            self.state_pubs[i].publish(wire.encode(stamp_ns, self.state[i], quats[i],
+                                                   body_vels[i]))
         if k % self.clock_every == 0:
-            self.clock_pub.publish(Clock(clock=stamp))
+            self.clock_pub.publish(Clock(clock=time_of_ns(stamp_ns)))
 
     def _publish_truth(self) -> None:
         stamp = stamp_of_step(self.k, self.period_s)

@@ -1,0 +1,185 @@
+"""The bare lockstep ceiling: what rclpy and Fast DDS allow here with no computation at all.
+
+A simulator publishes a ``nav_msgs/Odometry`` to each of ``n`` agents and waits for every
+agent's ``geometry_msgs/WrenchStamped`` reply before the next step, exactly the exchange of
+the real lockstep minus the maths, the detectors, the neighbour errors and the telemetry.
+Both ends reuse one wait set and take serialized samples straight from the subscription, as
+``quav_msgs_py.lockstep_node.spin_until_finished`` does. ``layout`` is ``per-agent`` (a
+process per agent) or ``single`` (every node in one process).
+
+    python -m quav_sim.bare_lockstep --agents 4 --steps 3000 --layout per-agent
+"""
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+READY_TIMEOUT_S = 30.0
+
+
+def _wait_set_loop(context, subs, callback, done, timeout_ns: int = int(os.environ.get("BARE_TIMEOUT_NS", 50_000_000))) -> None:
+    """Wait on ``subs`` (raw) and call ``callback(index, data)`` until ``done()``."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+    while context.ok() and not done():
+        wait_set.clear_entities()
+        for sub in subs:
+            wait_set.add_subscription(sub.handle)
+        wait_set.wait(timeout_ns)
+        if timeout_ns == 0:
+            os.sched_yield()
+        ready = wait_set.get_ready_entities('subscription')
+        for i, sub in enumerate(subs):
+            if sub.handle.pointer in ready:
+                while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    callback(i, taken[0])
+
+
+def _nodes(agents: list[str], role: str):
+    """(simulator parts, agent parts) for the agents this process hosts."""
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from quav_msgs_py.qos import CONTROL_QOS
+    import rclpy
+    context = rclpy.get_default_context()
+    sim = None
+    if role in ('simulator', 'all'):
+        node = rclpy.create_node('bare_simulator')
+        pubs = [node.create_publisher(Odometry, f'/{a}/state', CONTROL_QOS) for a in agents]
+        subs = [node.create_subscription(WrenchStamped, f'/{a}/command', lambda m: None,
+                                         CONTROL_QOS, raw=True) for a in agents]
+        sim = (node, pubs, subs)
+    hosted = agents if role == 'all' else ([] if role == 'simulator' else [role])
+    agent_parts = []
+    for a in hosted:
+        node = rclpy.create_node('bare_agent', namespace=f'/{a}')
+        pub = node.create_publisher(WrenchStamped, f'/{a}/command', CONTROL_QOS)
+        sub = node.create_subscription(Odometry, f'/{a}/state', lambda m: None, CONTROL_QOS,
+                                       raw=True)
+        agent_parts.append((node, pub, sub))
+    return context, sim, agent_parts
+
+
+def run_process(agents: list[str], role: str, steps: int, result_file: str) -> None:
+    """One process of the bare lockstep: the simulator, one agent, or ``all``."""
+    import rclpy
+    from quav_msgs_py.converters import CommandWire, odometry_fields, StateWire
+    rclpy.init()
+    context, sim, agent_parts = _nodes(agents, role)
+    state_wires = [StateWire(a) for a in agents]
+    command_wires = {a: CommandWire(a) for a in agents}
+    state = np.zeros((len(agents), 12))
+    progress = {'step': 0, 'replies': 0, 'answered': 0}
+    stats = {}
+
+    def publish_states(k: int) -> None:
+        quats, vels = odometry_fields(state)
+        for i, (pub, wire) in enumerate(zip(sim[1], state_wires)):
+            pub.publish(wire.encode(k * 1_000_000, state[i], quats[i], vels[i]))
+
+    subs, handlers = [], []
+    if sim is not None:
+        subs += sim[2]
+        handlers += [('command', i) for i in range(len(agents))]
+    for j, (node, pub, sub) in enumerate(agent_parts):
+        subs.append(sub)
+        handlers.append(('state', j))
+
+    def on_message(index: int, data: bytes) -> None:
+        kind, j = handlers[index]
+        if kind == 'state':
+            node, pub, _ = agent_parts[j]
+            agent = node.get_namespace().strip('/')
+            stamp_ns = int.from_bytes(data[8:12], 'little') + 10**9 * int.from_bytes(
+                data[4:8], 'little')
+            pub.publish(command_wires[agent].encode(stamp_ns, 13.72, np.zeros(3)))
+            progress['answered'] += 1
+        else:
+            progress['replies'] += 1
+            if progress['replies'] == len(agents):
+                progress['replies'] = 0
+                progress['step'] += 1
+                if progress['step'] < steps:
+                    publish_states(progress['step'])
+
+    if sim is not None:
+        node = sim[0]
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while any(p.get_subscription_count() < 1 for p in sim[1]) or any(
+                s.get_publisher_count() < 1 for s in sim[2]):
+            if time.monotonic() > deadline:
+                raise SystemExit('bare lockstep: agents not discovered')
+            time.sleep(0.05)
+        time.sleep(0.5)
+        start = time.perf_counter()
+        cpu0 = time.process_time()
+        publish_states(0)
+        _wait_set_loop(context, subs, on_message, lambda: progress['step'] >= steps)
+        wall = time.perf_counter() - start
+        stats = {'steps': steps, 'wall_s': wall, 'step_ms': wall / steps * 1e3,
+                 'cpu_s': time.process_time() - cpu0}
+    else:
+        _wait_set_loop(context, subs, on_message,
+                       lambda: progress['answered'] >= steps * len(agent_parts))
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    stats.update(role=role, cpu_total_s=usage.ru_utime + usage.ru_stime,
+                 max_rss_mb=usage.ru_maxrss / 1024.0)
+    with open(result_file, 'w', encoding='utf-8') as stream:
+        json.dump(stats, stream)
+    rclpy.try_shutdown()
+
+
+def measure(n_agents: int, steps: int, layout: str, work_dir: str,
+            period_s: float = 0.001) -> dict:
+    """Run the bare lockstep once; returns its real-time factor at ``period_s`` and costs."""
+    agents = [f'quav{i + 1}' for i in range(n_agents)]
+    roles = ['all'] if layout == 'single' else ['simulator'] + agents
+    os.makedirs(work_dir, exist_ok=True)
+    procs = []
+    for role in roles:
+        out = os.path.join(work_dir, f'bare-{role}.json')
+        if os.path.exists(out):
+            os.remove(out)
+        procs.append((role, out, subprocess.Popen(
+            [sys.executable, '-m', 'quav_sim.bare_lockstep', '--role', role, '--agents',
+             str(n_agents), '--steps', str(steps), '--result', out],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
+    results = []
+    for role, out, proc in procs:
+        _, err = proc.communicate(timeout=600)
+        if proc.returncode != 0:
+            raise RuntimeError(f'bare lockstep {role} failed: {err.decode()[-500:]}')
+        with open(out, encoding='utf-8') as stream:
+            results.append(json.load(stream))
+    sim = next(r for r in results if 'wall_s' in r)
+    return {'agents': n_agents, 'layout': layout, 'steps': steps,
+            'step_ms': sim['step_ms'], 'rtf': period_s * 1e3 / sim['step_ms'],
+            'cpu_s': sum(r['cpu_total_s'] for r in results),
+            'rss_mb': sum(r['max_rss_mb'] for r in results)}
+
+
+def main() -> None:
+    """Command line: run one process (``--role``) or a whole measurement."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--agents', type=int, default=4)
+    parser.add_argument('--steps', type=int, default=3000)
+    parser.add_argument('--layout', choices=('per-agent', 'single'), default='per-agent')
+    parser.add_argument('--role', help='internal: the process to run')
+    parser.add_argument('--result', help='internal: where the process writes its figures')
+    parser.add_argument('--work-dir', default='/tmp/quav_bare_lockstep')
+    args = parser.parse_args()
+    agents = [f'quav{i + 1}' for i in range(args.agents)]
+    if args.role:
+        run_process(agents, args.role, args.steps, args.result)
+        return
+    print(json.dumps(measure(args.agents, args.steps, args.layout, args.work_dir)))
+
+
+if __name__ == '__main__':
+    main()
