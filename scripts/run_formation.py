@@ -72,6 +72,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # Distributed, this process only validates and launches: the simulator's process compiles
+    # the kernels (QUAV_JIT as the user set it), this one needs neither numba nor its memory.
+    user_jit = os.environ.get('QUAV_JIT', '1')
+    if not args.in_process:
+        os.environ['QUAV_JIT'] = '0'
+    args.user_jit = user_jit
     # Imported here so that --help and usage errors answer at once.
     from quav_msgs_py.config import load_scenario
     from quav_msgs_py.errors import ConfigError
@@ -174,7 +180,8 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     run_dir = args.run_dir or tempfile.mkdtemp(prefix='quav_run_')
     launch = Launch(scenario, layout=args.layout, run_dir=run_dir, domain_id=args.domain_id,
                     discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
-                    else args.discovery_range, bag_dir=args.record, record_all=args.record_all)
+                    else args.discovery_range, bag_dir=args.record, record_all=args.record_all,
+                    jit=args.user_jit)
     try:
         launch.start()
     except QuavError as exc:
@@ -207,4 +214,10 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        # Ctrl-C before the run's own handler is in place (while importing or loading):
+        # nothing was started yet.
+        sys.stderr.write('run_formation.py: interrupted before the run started\n')
+        sys.exit(EXIT_SIGNAL['SIGINT'])

@@ -19,6 +19,14 @@ echo "setup: installing pinned dependencies into $venv (about a minute; log: $lo
     "$venv/bin/python" -m pip install --no-deps -e "$root/src/$pkg"
   done
 } > "$log" 2>&1 || { echo "setup: installation failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
-"$venv/bin/python" -c 'import rclpy, numpy, rosbags, quav_sim.engine' \
+"$venv/bin/python" -c 'import rclpy, numpy, rosbags, numba, quav_sim.engine' \
   || { echo "setup: the installed packages do not import" >&2; exit 1; }
+# Compile the numeric kernels once (numba caches them beside the sources): later runs start
+# in about a second instead of spending ~15 s compiling.
+echo "setup: compiling the numeric kernels (about 20 s, once)" >&2
+for controller in nussbaum pid afo; do
+  "$venv/bin/python" "$root/scripts/run_formation.py" --in-process --no-progress \
+    --config "$root/config/paper.yaml" --controller "$controller" --duration 0.01 >> "$log" 2>&1 \
+    || { echo "setup: compiling the kernels failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
+done
 echo "$stamp_src" > "$venv/.quav-stamp"

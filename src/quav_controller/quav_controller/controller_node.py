@@ -104,7 +104,7 @@ class ControllerNode(LockstepNode):
             self.rejections.reject('error_other_publisher', f'{topic}: a sample of step {k} '
                                    f'from a writer other than /{nbr}/controller')
             return
-        if not np.all(np.isfinite(errors)):
+        if not np.isfinite(errors).all():
             self.rejections.reject('error_non_finite', f'{topic} step {k} is not finite')
             return
         self.inbox[nbr][k] = errors

@@ -30,7 +30,8 @@ class FaultDetectorNode(LockstepNode):
     def __init__(self, namespace: str | None = None, **kwargs):
         super().__init__(names.DETECTOR_NODE, namespace=namespace, **kwargs)
         sc = self.load_scenario()
-        self.busy_wait_s = 0.0          # off the lockstep's critical path
+        self.busy_wait_s = 0.0          # off the lockstep's critical path: batches instead
+        self.batch_period_s = sc.distributed.off_path_batch_s
         self.agent = self.agent_name(sc)
         self.period_s = sc.timing.control_period_s
         self.steps = sc.steps

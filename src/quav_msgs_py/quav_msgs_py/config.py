@@ -242,7 +242,8 @@ class Distributed:
     telemetry_period_s: float = spec(0.01, check='positive', unit='s (sim)')
     clock_period_s: float = spec(0.01, check='positive', unit='s (sim)')
     detector_max_lag_steps: int = spec(500, check='positive', unit='control steps')
-    busy_wait_s: float = spec(0.002, check='nonnegative', unit='s (wall)')
+    busy_wait_s: float = spec(0.0, check='nonnegative', unit='s (wall)')
+    off_path_batch_s: float = spec(0.005, check='nonnegative', unit='s (wall)')
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -20,6 +20,8 @@ encoders and ``decode_*`` functions below give the same messages through
 above say what each field holds and serve tests and tools.
 """
 
+import math
+
 import numpy as np
 
 from builtin_interfaces.msg import Time
@@ -213,10 +215,29 @@ class StateWire:
 
 
 def decode_state(data: bytes) -> tuple[int, np.ndarray]:
-    """(stamp [ns], state (12,)) of a serialized Odometry sample."""
+    """(stamp [ns], state (12,)) of a serialized Odometry sample.
+
+    The same conversion as ``odometry_to_state`` written with ``math`` on scalars (numpy's
+    per-call cost dominates on one 4-vector): quaternion to ZYX Euler angles as
+    ``rigid_body.quat_xyzw_to_euler``, world velocity ``R(euler) v_body`` as
+    ``rigid_body.rotation_matrix``; test_cdr_codec checks the two agree.
+    """
     stamp_ns, v = cdr.decode_odometry(data)
-    return stamp_ns, state_from_odometry_fields(v[cdr.ODOM_POSITION], v[cdr.ODOM_ORIENTATION],
-                                                v[cdr.ODOM_LINEAR], v[cdr.ODOM_ANGULAR])
+    x, y, z, w = v[3], v[4], v[5], v[6]
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    u, vv, ww = v[43], v[44], v[45]
+    state = np.empty(STATE_SIZE)
+    state[0:3] = v[0:3]
+    state[3] = cy * cp * u + (cy * sp * sr - sy * cr) * vv + (cy * sp * cr + sy * sr) * ww
+    state[4] = sy * cp * u + (sy * sp * sr + cy * cr) * vv + (sy * sp * cr - cy * sr) * ww
+    state[5] = -sp * u + cp * sr * vv + cp * cr * ww
+    state[6], state[7], state[8] = roll, pitch, yaw
+    state[9:12] = v[46:49]
+    return stamp_ns, state
 
 
 class CommandWire:

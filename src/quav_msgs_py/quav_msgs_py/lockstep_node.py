@@ -75,6 +75,9 @@ class LockstepNode(Node):
         # Poll this long after a message before blocking (distributed.busy_wait_s, set by
         # load_scenario); nodes off the lockstep's critical path set it back to 0.
         self.busy_wait_s = 0.0
+        # Nodes off the critical path take their messages in batches this far apart [s] when
+        # no node of their process needs to answer at once (0: answer at once).
+        self.batch_period_s = 0.0
         self.run_status: dict[str, str] | None = None
         self._expected: list[tuple[object, int, str]] = []
         self._ready_pub = self.create_publisher(String, names.READY, LATCHED_QOS)
@@ -235,14 +238,15 @@ def checked_state(node: LockstepNode, data: bytes, info, next_step: int, pending
         node.rejections.reject('state_other_publisher', f'state of step {k} from a writer '
                                'other than the simulator')
         return None
-    if not np.all(np.isfinite(state)):
+    if not np.isfinite(state).all():
         node.rejections.reject('state_non_finite', f'state of step {k} is not finite')
         return None
     return k, state
 
 
 def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
-                        busy_wait_s: float = 0.0, counts: dict | None = None) -> int:
+                        busy_wait_s: float = 0.0, batch_period_s: float = 0.0,
+                        counts: dict | None = None) -> int:
     """Spin ``nodes`` until all finish; return their worst exit code.
 
     A single-threaded loop over one wait set built once (the nodes create every entity in
@@ -255,6 +259,9 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     ``sched_yield`` so that runnable processes go first) instead of blocking: a process that
     blocks is woken by the middleware's listener thread and the scheduler, which costs far
     more here than the poll. After that it blocks for up to ``timeout_s``.
+
+    With ``batch_period_s`` the loop sleeps that long after each round of work, so that the
+    messages of several steps are taken in one wake-up (processes off the critical path).
 
     ``counts`` (if given) receives ``wakeups`` (waits that found work), ``polls`` (waits that
     found none) and ``messages_taken`` (messages delivered to this process's callbacks).
@@ -306,6 +313,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                             sub.callback(taken[0])
             if ready_subs:
                 last_work_ns = time.perf_counter_ns()
+                if batch_period_s > 0.0:
+                    time.sleep(batch_period_s)
         if counts is not None:
             counts.update(wakeups=wakeups, polls=polls, messages_taken=taken_count)
     if not context.ok() and not all(n.finished for n in nodes):
@@ -327,8 +336,9 @@ def run_nodes(factories, args=None) -> int:
         for make in factories:
             nodes.append(make())
         gc.freeze()   # nothing built so far needs the cyclic collector's scans
-        code = spin_until_finished(nodes, busy_wait_s=max(n.busy_wait_s for n in nodes),
-                                   counts=counts)
+        code = spin_until_finished(
+            nodes, busy_wait_s=max(n.busy_wait_s for n in nodes),
+            batch_period_s=min(n.batch_period_s for n in nodes), counts=counts)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
     except QuavError as exc:

@@ -24,6 +24,7 @@ from quav_controller.interface import ERROR_ROWS
 from quav_controller.neighbour_exchange import NeighbourTable
 from quav_fault_detector.detector import FaultDetector
 from quav_msgs_py.config import resolve_delay, Scenario
+from quav_msgs_py import jit
 from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
 from quav_sim.faults import FaultSchedule
@@ -81,8 +82,26 @@ def trim_trace(trace: dict[str, np.ndarray], steps: int) -> dict[str, np.ndarray
     return {k: v[:steps] for k, v in trace.items()}
 
 
+_WARMED: set[str] = set()
+
+
+def warm_up_kernels(scenario: Scenario, controller: str | None = None) -> None:
+    """Load (or compile) the compiled kernels of a run by stepping a throwaway engine twice.
+
+    Numba loads compiled code at a function's first call, about 2 s for the kernels of a run:
+    without this, step 0 of a run would carry it. Once per controller kind and process; does
+    nothing when quav_msgs_py.jit is disabled.
+    """
+    kind = controller or scenario.controller.type
+    if not jit.ENABLED or kind in _WARMED:
+        return
+    _WARMED.add(kind)
+    InProcessEngine(scenario, kind).run(duration_s=2 * scenario.timing.control_period_s)
+
+
 class InProcessEngine:
-    """Runs ``scenario`` with the controller ``controller`` (default: the scenario's)."""
+    """Runs ``scenario`` with the controller ``controller`` (default: the scenario's); its
+    constructor loads the compiled kernels (``warm_up_kernels``)."""
 
     def __init__(self, scenario: Scenario, controller: str | None = None):
         scenario = resolve_delay(scenario, distributed=False)
@@ -99,6 +118,7 @@ class InProcessEngine:
         self.detector = FaultDetector(scenario, indices)
         self.neighbours = NeighbourTable(np.asarray(scenario.graph.adjacency))
         self.state = initial_state(scenario.agents)
+        warm_up_kernels(scenario, self.controller_kind)
 
     def run(self, duration_s: float | None = None,
             progress: Callable[[float], None] | None = None,

@@ -11,27 +11,31 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from quav_controller.controller_node import ControllerNode
-from quav_fault_detector.fault_detector_node import FaultDetectorNode
 from quav_msgs_py import names
 from quav_msgs_py.lockstep_node import run_nodes
-from quav_sim.recorder_node import RecorderNode
-from quav_sim.simulator_node import SimulatorNode
-
-KINDS = {names.CONTROLLER_NODE: ControllerNode, names.DETECTOR_NODE: FaultDetectorNode}
 
 
 def factory(spec: str):
-    """A callable building the node ``spec``: 'simulator' or '<agent>/<node>'."""
+    """A callable building the node ``spec``: 'simulator' or '<agent>/<node>'.
+
+    Each node kind is imported only when a process hosts it (the recorder's rosbags and the
+    simulator's compiled kernels cost memory in every process otherwise).
+    """
     if spec == names.SIMULATOR_NODE:
+        from quav_sim.simulator_node import SimulatorNode
         return SimulatorNode
     if spec == names.RECORDER_NODE:
+        from quav_sim.recorder_node import RecorderNode
         return RecorderNode
     agent, _, kind = spec.partition('/')
-    if kind not in KINDS or not agent:
-        raise SystemExit(f'node_host: unknown node {spec!r}: expected simulator, recorder, '
-                         f'<agent>/{names.CONTROLLER_NODE} or <agent>/{names.DETECTOR_NODE}')
-    return lambda: KINDS[kind](namespace=f'/{agent}')
+    if kind == names.CONTROLLER_NODE and agent:
+        from quav_controller.controller_node import ControllerNode
+        return lambda: ControllerNode(namespace=f'/{agent}')
+    if kind == names.DETECTOR_NODE and agent:
+        from quav_fault_detector.fault_detector_node import FaultDetectorNode
+        return lambda: FaultDetectorNode(namespace=f'/{agent}')
+    raise SystemExit(f'node_host: unknown node {spec!r}: expected simulator, recorder, '
+                     f'<agent>/{names.CONTROLLER_NODE} or <agent>/{names.DETECTOR_NODE}')
 
 
 def main(args=None) -> None:

@@ -36,7 +36,8 @@ class RecorderNode(LockstepNode):
             type=ParameterType.PARAMETER_BOOL,
             description='also record the full-rate control-loop topics'))
         sc = self.load_scenario()
-        self.busy_wait_s = 0.0          # off the lockstep's critical path
+        self.busy_wait_s = 0.0          # off the lockstep's critical path: batches instead
+        self.batch_period_s = sc.distributed.off_path_batch_s
         bag_dir = self.get_parameter('bag_dir').value
         if not bag_dir:
             raise ValueError('parameter bag_dir is not set')

@@ -35,6 +35,7 @@ from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMET
 from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
 from quav_sim.faults import FaultSchedule
 from quav_sim.guard import check_command, check_state
+from quav_sim.engine import warm_up_kernels
 from quav_sim.plant import advance, initial_state, QuadrotorFleet
 
 LEVEL = {'waiting': DiagnosticStatus.OK, 'running': DiagnosticStatus.OK,
@@ -66,6 +67,7 @@ class SimulatorNode(LockstepNode):
         self.faults = FaultSchedule(sc)
         self.reference = CircleReference.from_agents(sc.agents)
         self.state = initial_state(sc.agents)
+        warm_up_kernels(sc)      # before readiness: step 0 must not load compiled code
         dist = sc.distributed
         self.clock_every = max(1, int(round(dist.clock_period_s / self.period_s)))
         self.max_lag = dist.detector_max_lag_steps

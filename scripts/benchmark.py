@@ -1,0 +1,369 @@
+#!/usr/bin/env python3
+"""Measure quav-ftc's speed on this machine and write BENCHMARKS.md (tables and a plot).
+
+    benchmark.py [--quick] [--runs N] [--out BENCHMARKS.md] [--work-dir DIR]
+                 [--only inprocess,scaling,ceiling,distributed,period5,dscaling]
+
+Every figure is the median of ``--runs`` runs (default 3), each in a fresh process started the
+way a user starts it (``run_formation.py``):
+
+- in-process engine, paper scenario (60 s at 1 ms), each controller: wall time, real-time
+  factor (RTF = simulated / wall time of the stepping);
+- in-process engine, ring fleets of 4 to 256 agents (``quav_sim.fleet_scaling``);
+- the bare lockstep ceiling (``quav_sim.bare_lockstep``): the same exchange with no maths;
+- distributed paper scenario in each layout with recording on: RTF, per-step wall latency
+  p50 / p99, CPU and peak RSS of each process and in total, deliveries per step, and the RTF
+  as a fraction of the bare ceiling;
+- the same at a 5 ms control period (config/paper_5ms.yaml);
+- distributed ring fleets of 4, 8 and 16 agents (per-agent, 1 kHz).
+
+``--quick`` runs every part once on tiny durations (a smoke test of the benchmark itself, not
+a measurement) and writes into the work directory unless ``--out`` is given.
+"""
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, 'scripts'))
+RUN = os.path.join(ROOT, 'scripts', 'run_formation.py')
+PAPER = os.path.join(ROOT, 'config', 'paper.yaml')
+PAPER_5MS = os.path.join(ROOT, 'config', 'paper_5ms.yaml')
+PARTS = ('inprocess', 'scaling', 'ceiling', 'distributed', 'period5', 'dscaling')
+LAYOUTS = ('per-node', 'per-agent', 'single')
+
+FULL = {'paper_s': 60.0, 'scaling_agents': (4, 8, 16, 32, 64, 128, 256), 'scaling_s': 10.0,
+        'ceiling_steps': 5000, 'dscaling_agents': (4, 8, 16), 'dscaling_s': 5.0}
+QUICK = {'paper_s': 0.3, 'scaling_agents': (4, 8), 'scaling_s': 0.2, 'ceiling_steps': 200,
+         'dscaling_agents': (4,), 'dscaling_s': 0.2}
+
+
+def log(message: str) -> None:
+    """Progress on stderr, with the time."""
+    sys.stderr.write(time.strftime('[%H:%M:%S] ') + message + '\n')
+    sys.stderr.flush()
+
+
+def run_formation(args: list[str], work: str, tag: str) -> dict:
+    """One run_formation.py run; returns its summary (raises with its output on failure)."""
+    summary = os.path.join(work, f'{tag}.json')
+    cmd = [sys.executable, RUN, '--no-progress', '--summary', summary, *args]
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+    if proc.returncode != 0:
+        raise RuntimeError(f'{" ".join(cmd)} exited {proc.returncode}:\n{proc.stderr[-2000:]}')
+    with open(summary, encoding='utf-8') as stream:
+        result = json.load(stream)
+    result['total_wall_s'] = time.perf_counter() - start
+    return result
+
+
+def median(values) -> float:
+    """Median of the values that are not None."""
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else float('nan')
+
+
+def scaled_config(n: int, base: str, work: str) -> str:
+    """A scenario file with ``n`` agents on a ring (quav_sim.fleet_scaling)."""
+    import yaml
+    from quav_msgs_py.config import load_scenario, scenario_to_dict
+    from quav_sim.fleet_scaling import ring_fleet
+    path = os.path.join(work, f'ring{n}-{os.path.basename(base)}')
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(scenario_to_dict(ring_fleet(load_scenario(base), n)), stream,
+                       sort_keys=False)
+    return path
+
+
+def in_process(config: str, duration_s: float, runs: int, work: str, tag: str,
+               extra: list[str] = ()) -> dict:
+    """Median wall time and RTF of in-process runs."""
+    walls = []
+    for r in range(runs):
+        s = run_formation(['--in-process', '--config', config, '--duration', str(duration_s),
+                           *extra], work, f'{tag}-{r}')
+        walls.append(s['wall_s'])
+    wall = median(walls)
+    return {'duration_s': duration_s, 'wall_s': wall, 'rtf': duration_s / wall,
+            'walls_s': walls}
+
+
+def distributed(config: str, layout: str, duration_s: float, runs: int, work: str, tag: str,
+                record: bool = True) -> dict:
+    """Median figures of distributed runs (recording on unless ``record`` is False)."""
+    rows = []
+    for r in range(runs):
+        run_dir = os.path.join(work, f'{tag}-{r}')
+        args = ['--config', config, '--layout', layout, '--duration', str(duration_s),
+                '--run-dir', run_dir]
+        if record:
+            args += ['--record', os.path.join(run_dir, 'bag')]
+        s = run_formation(args, work, f'{tag}-{r}')
+        stats = s.get('process_stats', [])
+        steps = max(1, int(s.get('steps_done', 0)))
+        taken = sum(p.get('messages_taken', 0) for p in stats)
+        rows.append({'wall_s': s['wall_s'], 'rtf': duration_s / s['wall_s'],
+                     'p50_ms': s.get('step_wall_p50_ms'), 'p99_ms': s.get('step_wall_p99_ms'),
+                     'cpu_s': sum(p['cpu_user_s'] + p['cpu_system_s'] for p in stats),
+                     'rss_mb': sum(p['max_rss_mb'] for p in stats),
+                     'deliveries_per_step': taken / steps,
+                     'processes': {p['label']: {'cpu_s': p['cpu_user_s'] + p['cpu_system_s'],
+                                                'rss_mb': p['max_rss_mb']} for p in stats},
+                     'total_wall_s': s['total_wall_s']})
+    out = {key: median(r[key] for r in rows) for key in
+           ('wall_s', 'rtf', 'p50_ms', 'p99_ms', 'cpu_s', 'rss_mb', 'deliveries_per_step')}
+    labels = rows[0]['processes'].keys()
+    out['processes'] = {lb: {k: median(r['processes'].get(lb, {}).get(k) for r in rows)
+                             for k in ('cpu_s', 'rss_mb')} for lb in labels}
+    out['rtfs'] = [r['rtf'] for r in rows]
+    out['duration_s'] = duration_s
+    out['layout'] = layout
+    return out
+
+
+def ceiling(n: int, layout: str, steps: int, runs: int, work: str) -> dict:
+    """Median bare lockstep step time [ms] and its 1 kHz RTF."""
+    from quav_sim.bare_lockstep import measure
+    from quav_sim.launcher import DomainLock
+    results = []
+    for r in range(runs):
+        lock = DomainLock()
+        env_before = dict(os.environ)
+        os.environ.update(ROS_DOMAIN_ID=str(lock.domain_id),
+                          ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        try:
+            results.append(measure(n, steps, layout, os.path.join(work, f'bare-{n}-{layout}')))
+        finally:
+            os.environ.clear()
+            os.environ.update(env_before)
+            lock.release()
+    step_ms = median(r['step_ms'] for r in results)
+    return {'agents': n, 'layout': layout, 'steps': steps, 'step_ms': step_ms,
+            'rtf_1khz': 1.0 / step_ms, 'rss_mb': median(r['rss_mb'] for r in results)}
+
+
+def machine() -> dict:
+    """What the figures were measured on."""
+    import numba
+    import numpy
+    model = ''
+    try:
+        with open('/proc/cpuinfo', encoding='utf-8') as stream:
+            model = next((ln.split(':', 1)[1].strip() for ln in stream
+                          if ln.startswith('model name')), '')
+    except OSError:
+        pass
+    from importlib.metadata import version
+    return {'cores': os.cpu_count(), 'cpu': model, 'python': platform.python_version(),
+            'numpy': numpy.__version__, 'numba': numba.__version__,
+            'rclpy': version('ros-jazzy-rclpy'), 'date': time.strftime('%Y-%m-%d %H:%M UTC',
+                                                                        time.gmtime())}
+
+
+def collect(parts: tuple[str, ...], sizes: dict, runs: int, work: str) -> dict:
+    """Run the requested parts; returns everything measured."""
+    res: dict = {'machine': machine(), 'runs': runs, 'sizes': sizes}
+    d = sizes['paper_s']
+    if 'inprocess' in parts:
+        res['inprocess'] = {}
+        for ctrl in ('nussbaum', 'pid', 'afo'):
+            log(f'in-process paper scenario, {ctrl}, {runs} x {d:g} s')
+            res['inprocess'][ctrl] = in_process(PAPER, d, runs, work, f'ip-{ctrl}',
+                                                ['--controller', ctrl])
+    if 'scaling' in parts:
+        res['scaling'] = {}
+        for n in sizes['scaling_agents']:
+            log(f'in-process ring of {n} agents, {runs} x {sizes["scaling_s"]:g} s')
+            res['scaling'][n] = in_process(scaled_config(n, PAPER, work), sizes['scaling_s'],
+                                           runs, work, f'scale-{n}')
+    if 'ceiling' in parts:
+        res['ceiling'] = {}
+        for n, layout in [(4, 'per-agent'), (4, 'single')] + [
+                (n, 'per-agent') for n in sizes['dscaling_agents'] if n != 4]:
+            log(f'bare lockstep ceiling, {n} agents, {layout}, {runs} x '
+                f'{sizes["ceiling_steps"]} steps')
+            res['ceiling'][f'{n}-{layout}'] = ceiling(n, layout, sizes['ceiling_steps'], runs,
+                                                      work)
+    if 'distributed' in parts:
+        res['distributed'] = {}
+        for layout in LAYOUTS:
+            log(f'distributed paper scenario, {layout}, recording, {runs} x {d:g} s')
+            res['distributed'][layout] = distributed(PAPER, layout, d, runs, work, f'd-{layout}')
+    if 'period5' in parts:
+        res['period5'] = {}
+        for layout in LAYOUTS:
+            log(f'distributed paper scenario at 5 ms, {layout}, recording, {runs} x {d:g} s')
+            res['period5'][layout] = distributed(PAPER_5MS, layout, d, runs, work,
+                                                 f'd5-{layout}')
+    if 'dscaling' in parts:
+        res['dscaling'] = {}
+        for n in sizes['dscaling_agents']:
+            log(f'distributed ring of {n} agents, per-agent, recording, {runs} x '
+                f'{sizes["dscaling_s"]:g} s')
+            res['dscaling'][n] = distributed(scaled_config(n, PAPER, work), 'per-agent',
+                                             sizes['dscaling_s'], runs, work, f'ds-{n}')
+    return res
+
+
+def _fraction(rtf: float, ceiling_rtf: float | None) -> str:
+    return f'{rtf / ceiling_rtf:.2f}' if ceiling_rtf else '-'
+
+
+def markdown(res: dict, plot_name: str | None) -> str:
+    """BENCHMARKS.md text."""
+    m = res['machine']
+    lines = ['# Benchmarks', '',
+             f'Measured by `scripts/benchmark.py` on {m["date"]}: {m["cores"]} cores '
+             f'({m["cpu"] or "unknown CPU"}), Python {m["python"]}, numpy {m["numpy"]}, '
+             f'numba {m["numba"]}, rclpy {m["rclpy"]}. Every figure is the median of '
+             f'{res["runs"]} runs; RTF = simulated time / wall time of the stepping '
+             '(start-up excluded). Rerun with `.venv/bin/python scripts/benchmark.py`.', '']
+    if plot_name:
+        lines += [f'![real-time factors]({plot_name})', '']
+    ceil = res.get('ceiling', {})
+    ceil4 = ceil.get('4-per-agent', {}).get('rtf_1khz')
+    if 'inprocess' in res:
+        lines += ['## In-process engine, paper scenario (60 s, 1 ms)', '',
+                  '| controller | wall [s] | RTF |', '|---|---:|---:|']
+        for ctrl, r in res['inprocess'].items():
+            lines.append(f'| {ctrl} | {r["wall_s"]:.2f} | {r["rtf"]:.2f} |')
+        lines.append('')
+    if 'scaling' in res:
+        lines += [f'## In-process engine, ring fleets ({res["sizes"]["scaling_s"]:g} s, 1 ms)',
+                  '', '| agents | wall [s] | RTF |', '|---:|---:|---:|']
+        for n, r in res['scaling'].items():
+            lines.append(f'| {n} | {r["wall_s"]:.2f} | {r["rtf"]:.2f} |')
+        lines.append('')
+    if ceil:
+        lines += ['## Bare lockstep ceiling (no maths, one Odometry out and one WrenchStamped '
+                  'back per agent and step)', '',
+                  '| agents | layout | step [ms] | RTF at 1 kHz | RSS total [MB] |',
+                  '|---:|---|---:|---:|---:|']
+        for r in ceil.values():
+            lines.append(f'| {r["agents"]} | {r["layout"]} | {r["step_ms"]:.3f} | '
+                         f'{r["rtf_1khz"]:.2f} | {r["rss_mb"]:.0f} |')
+        lines.append('')
+    for key, title, period_ms in (('distributed', 'paper scenario at 1 kHz', 1.0),
+                                  ('period5', 'paper scenario at 5 ms (config/paper_5ms.yaml)',
+                                   5.0)):
+        if key not in res:
+            continue
+        lines += [f'## Distributed, {title}, recording on', '',
+                  '| layout | RTF | of ceiling | step p50 [ms] | step p99 [ms] | CPU [s] | '
+                  'RSS [MB] | deliveries / step |', '|---|---:|---:|---:|---:|---:|---:|---:|']
+        for layout, r in res[key].items():
+            c = ceil.get('4-single' if layout == 'single' else '4-per-agent', {})
+            c_rtf = c.get('step_ms') and period_ms / c['step_ms']
+            lines.append(f'| {layout} | {r["rtf"]:.3f} | {_fraction(r["rtf"], c_rtf)} | '
+                         f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["cpu_s"]:.0f} | '
+                         f'{r["rss_mb"]:.0f} | {r["deliveries_per_step"]:.1f} |')
+        lines += ['', 'CPU [s] and peak RSS [MB] of each process:', '',
+                  '| layout | process | CPU [s] | RSS [MB] |', '|---|---|---:|---:|']
+        for layout, r in res[key].items():
+            for label, p in r['processes'].items():
+                lines.append(f'| {layout} | {label} | {p["cpu_s"]:.1f} | {p["rss_mb"]:.0f} |')
+        lines.append('')
+    if 'dscaling' in res:
+        lines += [f'## Distributed ring fleets, per-agent, 1 kHz, recording on '
+                  f'({res["sizes"]["dscaling_s"]:g} s)', '',
+                  '| agents | RTF | of ceiling | step p50 [ms] | step p99 [ms] | RSS [MB] | '
+                  'deliveries / step |', '|---:|---:|---:|---:|---:|---:|---:|']
+        for n, r in res['dscaling'].items():
+            c = ceil.get(f'{n}-per-agent', {}).get('rtf_1khz')
+            lines.append(f'| {n} | {r["rtf"]:.3f} | {_fraction(r["rtf"], c)} | '
+                         f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["rss_mb"]:.0f} | '
+                         f'{r["deliveries_per_step"]:.1f} |')
+        lines.append('')
+    if ceil4:
+        lines += [f'The bare ceiling of 4 agents in separate processes is {ceil4:.2f}x real '
+                  'time at 1 kHz here.', '']
+    return '\n'.join(lines)
+
+
+def plot(res: dict, path: str) -> None:
+    """Bar chart of the RTFs and the scaling curves."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    labels, values = [], []
+    for ctrl, r in res.get('inprocess', {}).items():
+        labels.append(f'in-process\n{ctrl}')
+        values.append(r['rtf'])
+    for key, tag in (('distributed', '1 kHz'), ('period5', '5 ms')):
+        for layout, r in res.get(key, {}).items():
+            labels.append(f'{layout}\n{tag}')
+            values.append(r['rtf'])
+    for name, r in res.get('ceiling', {}).items():
+        if name.startswith('4-'):
+            labels.append(f'bare {name[2:]}\n1 kHz')
+            values.append(r['rtf_1khz'])
+    ax1.bar(range(len(values)), values, color='tab:blue')
+    ax1.axhline(1.0, color='k', lw=0.8, ls='--')
+    ax1.set_xticks(range(len(values)), labels, fontsize=7)
+    ax1.set_yscale('log')
+    ax1.set_ylabel('real-time factor')
+    ax1.set_title('paper scenario (4 agents)')
+    if 'scaling' in res:
+        ns = list(res['scaling'])
+        ax2.plot(ns, [res['scaling'][n]['rtf'] for n in ns], 'o-', label='in-process')
+    if 'dscaling' in res:
+        ns = list(res['dscaling'])
+        ax2.plot(ns, [res['dscaling'][n]['rtf'] for n in ns], 's-', label='distributed per-agent')
+    ax2.axhline(1.0, color='k', lw=0.8, ls='--')
+    ax2.set_xscale('log', base=2)
+    ax2.set_yscale('log')
+    ax2.set_xlabel('agents (ring graph)')
+    ax2.set_ylabel('real-time factor at 1 kHz')
+    ax2.set_title('scaling')
+    ax2.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--quick', action='store_true', help='tiny smoke run of every part')
+    parser.add_argument('--runs', type=int, help='runs per figure (default 3, quick 1)')
+    parser.add_argument('--out', help='markdown file (default BENCHMARKS.md; quick: in the '
+                        'work directory)')
+    parser.add_argument('--work-dir', help='where runs leave their files (default: a new '
+                        'temporary directory)')
+    parser.add_argument('--only', help='comma-separated parts: ' + ','.join(PARTS))
+    args = parser.parse_args()
+    parts = tuple(args.only.split(',')) if args.only else PARTS
+    unknown = [p for p in parts if p not in PARTS]
+    if unknown:
+        parser.error(f'--only: unknown part(s) {", ".join(unknown)}; expected {", ".join(PARTS)}')
+    runs = args.runs or (1 if args.quick else 3)
+    if runs < 1:
+        parser.error('--runs: at least 1')
+    work = args.work_dir or tempfile.mkdtemp(prefix='quav_benchmark_')
+    os.makedirs(work, exist_ok=True)
+    out = args.out or (os.path.join(work, 'BENCHMARKS.md') if args.quick
+                       else os.path.join(ROOT, 'BENCHMARKS.md'))
+    log(f'benchmark: parts {",".join(parts)}, {runs} run(s) each, files in {work}')
+    res = collect(parts, QUICK if args.quick else FULL, runs, work)
+    out_dir = os.path.dirname(os.path.abspath(out))
+    stem = os.path.splitext(os.path.basename(out))[0].lower()
+    with open(os.path.join(out_dir, f'{stem}.json'), 'w', encoding='utf-8') as stream:
+        json.dump(res, stream, indent=1, default=str)
+    plot_name = f'{stem}.png'
+    plot(res, os.path.join(out_dir, plot_name))
+    with open(out, 'w', encoding='utf-8') as stream:
+        stream.write(markdown(res, plot_name))
+    log(f'benchmark: wrote {out}, {stem}.json and {plot_name}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""scripts/benchmark.py --quick: every part of the benchmark runs and reports (not a speed)."""
+
+import json
+import os
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def test_quick_benchmark_writes_tables_plot_and_figures(tmp_path):
+    out = tmp_path / 'BENCH.md'
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'benchmark.py'),
+                           '--quick', '--out', str(out), '--work-dir', str(tmp_path / 'work')],
+                          capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    text = out.read_text()
+    for heading in ('In-process engine, paper scenario', 'ring fleets', 'Bare lockstep ceiling',
+                    'Distributed, paper scenario at 1 kHz', 'at 5 ms',
+                    'Distributed ring fleets'):
+        assert heading in text, heading
+    for layout in ('per-node', 'per-agent', 'single'):
+        assert f'| {layout} |' in text
+    assert (tmp_path / 'bench.png').stat().st_size > 10_000
+    res = json.loads((tmp_path / 'bench.json').read_text())
+    assert res['machine']['cores'] == os.cpu_count()
+    for layout, row in res['distributed'].items():
+        assert row['rtf'] > 0 and row['rss_mb'] > 0, layout
+        assert row['deliveries_per_step'] > 8, layout      # 4 states + 4 commands at least
+        assert 'simulator' in row['processes'] or 'all' in row['processes']
+    assert res['ceiling']['4-per-agent']['step_ms'] > 0
+    assert set(res['inprocess']) == {'nussbaum', 'pid', 'afo'}
+
+
+def test_unknown_part_is_a_usage_error():
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'benchmark.py'),
+                           '--only', 'nonsense'], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and 'nonsense' in proc.stderr
