@@ -279,13 +279,19 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
         busy_ns = int(busy_wait_s * 1e9)
         wakeups = polls = taken_count = 0
         last_work_ns = time.perf_counter_ns()
-        with_info = [s._callback_type == Subscription.CallbackType.WithMessageInfo for s in subs]
+        # Everything the loop needs per entity, looked up once (handles, pointers, callbacks).
+        sub_handles = [s.handle for s in subs]
+        timer_handles = [t.handle for t in timers]
+        sub_of = {s.handle.pointer: (s.handle, s.msg_type, s.raw, s.callback,
+                                     s._callback_type == Subscription.CallbackType.WithMessageInfo)
+                  for s in subs}
+        timer_of = {t.handle.pointer: (t.handle, t.callback) for t in timers}
         while context.ok() and not all(n.finished for n in nodes):
             wait_set.clear_entities()
-            for sub in subs:
-                wait_set.add_subscription(sub.handle)
-            for tmr in timers:
-                wait_set.add_timer(tmr.handle)
+            for handle in sub_handles:
+                wait_set.add_subscription(handle)
+            for handle in timer_handles:
+                wait_set.add_timer(handle)
             polling = time.perf_counter_ns() - last_work_ns < busy_ns
             wait_set.wait(0 if polling else timeout_ns)
             ready_subs = wait_set.get_ready_entities('subscription')
@@ -296,21 +302,19 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                     os.sched_yield()
                 continue
             wakeups += 1
-            for tmr in timers:
-                if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
-                    tmr.handle.call_timer()
-                    tmr.callback()
-            for sub, info in zip(subs, with_info):
-                if sub.handle.pointer in ready_subs:
-                    while True:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                        if taken is None:
-                            break
-                        taken_count += 1
-                        if info:
-                            sub.callback(taken[0], taken[1])
-                        else:
-                            sub.callback(taken[0])
+            for pointer in ready_timers:
+                handle, callback = timer_of[pointer]
+                if handle.is_timer_ready():
+                    handle.call_timer()
+                    callback()
+            for pointer in ready_subs:
+                handle, msg_type, raw, callback, info = sub_of[pointer]
+                while (taken := handle.take_message(msg_type, raw)) is not None:
+                    taken_count += 1
+                    if info:
+                        callback(taken[0], taken[1])
+                    else:
+                        callback(taken[0])
             if ready_subs:
                 last_work_ns = time.perf_counter_ns()
                 if batch_period_s > 0.0:
