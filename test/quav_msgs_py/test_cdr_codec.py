@@ -52,6 +52,15 @@ def test_state_wire_equals_the_message_converters():
         np.testing.assert_allclose(state, x, atol=1e-12)
 
 
+def test_fleet_odometry_fields_match_the_single_state_form():
+    states = np.array([random_state() for _ in range(6)])
+    quat, vel = odometry_fields(states)
+    for i, x in enumerate(states):
+        q1, v1 = odometry_fields(x)
+        np.testing.assert_allclose(quat[i], q1, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(vel[i], v1, rtol=0, atol=1e-14)
+
+
 def test_command_wire_equals_the_message_converter():
     torque = RNG.normal(size=3)
     wire = CommandWire('quav2').encode(3_001_000_000, 13.5, torque)

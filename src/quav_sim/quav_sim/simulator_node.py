@@ -68,6 +68,7 @@ class SimulatorNode(LockstepNode):
         self.reference = CircleReference.from_agents(sc.agents)
         self.state = initial_state(sc.agents)
         warm_up_kernels(sc)      # before readiness: step 0 must not load compiled code
+        odometry_fields(self.state)
         dist = sc.distributed
         self.clock_every = max(1, int(round(dist.clock_period_s / self.period_s)))
         self.max_lag = dist.detector_max_lag_steps
@@ -207,7 +208,8 @@ class SimulatorNode(LockstepNode):
             self._end('complete')
             return
         new_factors = self.faults.factors(self.k * self.period_s)
-        changed = not np.array_equal(new_factors, self.factors)
+        changed = new_factors is not self.factors and not np.array_equal(new_factors,
+                                                                          self.factors)
         self.factors = new_factors
         if changed:
             self._publish_truth()
