@@ -169,8 +169,18 @@ def machine() -> dict:
 
 
 def collect(parts: tuple[str, ...], sizes: dict, runs: int, work: str) -> dict:
-    """Run the requested parts; returns everything measured."""
+    """Run the requested parts; returns everything measured. What is measured so far is also
+    in ``<work>/partial.json`` after each figure, so that a failure loses nothing."""
     res: dict = {'machine': machine(), 'runs': runs, 'sizes': sizes}
+    return _collect(res, parts, sizes, runs, work)
+
+
+def _save_partial(res: dict, work: str) -> None:
+    with open(os.path.join(work, 'partial.json'), 'w', encoding='utf-8') as stream:
+        json.dump(res, stream, indent=1, default=str)
+
+
+def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: str) -> dict:
     d = sizes['paper_s']
     if 'inprocess' in parts:
         res['inprocess'] = {}
@@ -178,12 +188,14 @@ def collect(parts: tuple[str, ...], sizes: dict, runs: int, work: str) -> dict:
             log(f'in-process paper scenario, {ctrl}, {runs} x {d:g} s')
             res['inprocess'][ctrl] = in_process(PAPER, d, runs, work, f'ip-{ctrl}',
                                                 ['--controller', ctrl])
+            _save_partial(res, work)
     if 'scaling' in parts:
         res['scaling'] = {}
         for n in sizes['scaling_agents']:
             log(f'in-process ring of {n} agents, {runs} x {sizes["scaling_s"]:g} s')
             res['scaling'][n] = in_process(scaled_config(n, PAPER, work), sizes['scaling_s'],
                                            runs, work, f'scale-{n}')
+            _save_partial(res, work)
     if 'ceiling' in parts:
         res['ceiling'] = {}
         for n, layout in [(4, 'per-agent'), (4, 'single')] + [
@@ -192,17 +204,20 @@ def collect(parts: tuple[str, ...], sizes: dict, runs: int, work: str) -> dict:
                 f'{sizes["ceiling_steps"]} steps')
             res['ceiling'][f'{n}-{layout}'] = ceiling(n, layout, sizes['ceiling_steps'], runs,
                                                       work)
+            _save_partial(res, work)
     if 'distributed' in parts:
         res['distributed'] = {}
         for layout in LAYOUTS:
             log(f'distributed paper scenario, {layout}, recording, {runs} x {d:g} s')
             res['distributed'][layout] = distributed(PAPER, layout, d, runs, work, f'd-{layout}')
+            _save_partial(res, work)
     if 'period5' in parts:
         res['period5'] = {}
         for layout in LAYOUTS:
             log(f'distributed paper scenario at 5 ms, {layout}, recording, {runs} x {d:g} s')
             res['period5'][layout] = distributed(PAPER_5MS, layout, d, runs, work,
                                                  f'd5-{layout}')
+            _save_partial(res, work)
     if 'dscaling' in parts:
         res['dscaling'] = {}
         for n in sizes['dscaling_agents']:
@@ -210,6 +225,7 @@ def collect(parts: tuple[str, ...], sizes: dict, runs: int, work: str) -> dict:
                 f'{sizes["dscaling_s"]:g} s')
             res['dscaling'][n] = distributed(scaled_config(n, PAPER, work), 'per-agent',
                                              sizes['dscaling_s'], runs, work, f'ds-{n}')
+            _save_partial(res, work)
     return res
 
 
@@ -312,12 +328,11 @@ def plot(res: dict, path: str) -> None:
     ax1.set_yscale('log')
     ax1.set_ylabel('real-time factor')
     ax1.set_title('paper scenario (4 agents)')
-    if 'scaling' in res:
-        ns = list(res['scaling'])
-        ax2.plot(ns, [res['scaling'][n]['rtf'] for n in ns], 'o-', label='in-process')
-    if 'dscaling' in res:
-        ns = list(res['dscaling'])
-        ax2.plot(ns, [res['dscaling'][n]['rtf'] for n in ns], 's-', label='distributed per-agent')
+    for key, style, label in (('scaling', 'o-', 'in-process'),
+                              ('dscaling', 's-', 'distributed per-agent')):
+        if key in res:
+            rows = sorted((int(n), r['rtf']) for n, r in res[key].items())
+            ax2.plot([n for n, _ in rows], [v for _, v in rows], style, label=label)
     ax2.axhline(1.0, color='k', lw=0.8, ls='--')
     ax2.set_xscale('log', base=2)
     ax2.set_yscale('log')
@@ -338,7 +353,8 @@ def main() -> int:
                         'work directory)')
     parser.add_argument('--work-dir', help='where runs leave their files (default: a new '
                         'temporary directory)')
-    parser.add_argument('--only', help='comma-separated parts: ' + ','.join(PARTS))
+    parser.add_argument('--only', help='comma-separated parts: ' + ','.join(PARTS) + ' (the '
+                        "other parts of an earlier run's JSON beside --out are kept)")
     args = parser.parse_args()
     parts = tuple(args.only.split(',')) if args.only else PARTS
     unknown = [p for p in parts if p not in PARTS]
@@ -355,7 +371,16 @@ def main() -> int:
     res = collect(parts, QUICK if args.quick else FULL, runs, work)
     out_dir = os.path.dirname(os.path.abspath(out))
     stem = os.path.splitext(os.path.basename(out))[0].lower()
-    with open(os.path.join(out_dir, f'{stem}.json'), 'w', encoding='utf-8') as stream:
+    json_path = os.path.join(out_dir, f'{stem}.json')
+    if args.only and os.path.exists(json_path):
+        # Remeasure some parts, keep the others of the previous run.
+        with open(json_path, encoding='utf-8') as stream:
+            previous = json.load(stream)
+        if previous.get('sizes') == res['sizes'] and previous.get('runs') == runs:
+            previous.update({k: v for k, v in res.items() if k in parts or k == 'machine'})
+            res = previous
+            log(f'benchmark: kept the other parts of the previous {json_path}')
+    with open(json_path, 'w', encoding='utf-8') as stream:
         json.dump(res, stream, indent=1, default=str)
     plot_name = f'{stem}.png'
     plot(res, os.path.join(out_dir, plot_name))

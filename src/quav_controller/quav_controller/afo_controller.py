@@ -9,14 +9,15 @@ projected onto ``[k_min, 1]``. Observer gains are the detector's Q1, Q2; the ada
 are ``controller.afo.gamma_thrust`` and ``gamma_torque``.
 """
 
+import math
+
 import numpy as np
 
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
-from quav_msgs_py.state_layout import EULER
 from quav_fault_detector.observer import AuxiliaryStateObserver
 from quav_msgs_py.config import Scenario
-from quav_msgs_py.rigid_body import thrust_direction
+from quav_msgs_py.jit import kernel
 
 
 class AfoController(FormationControllerBase):
@@ -46,28 +47,65 @@ class AfoController(FormationControllerBase):
             return
         residual = self.observer.residual(state)
         accel_nominal, ang_accel_cmd = self._regressor
-        h = self.period_s
-        self.thrust_factor = np.clip(
-            self.thrust_factor
-            + h * self.gamma_thrust * np.sum(residual[:, :3] * accel_nominal, axis=1),
-            self.k_min, 1.0)
-        self.torque_factor = np.clip(
-            self.torque_factor + h * self.gamma_torque * residual[:, 3:] * ang_accel_cmd,
-            self.k_min, 1.0)
+        thrust_factor, torque_factor = np.empty_like(self.thrust_factor), np.empty_like(
+            self.torque_factor)
+        _adapt_factors(residual, accel_nominal, ang_accel_cmd, self.thrust_factor,
+                       self.torque_factor, self.period_s, self.gamma_thrust, self.gamma_torque,
+                       self.k_min, thrust_factor, torque_factor)
+        self.thrust_factor, self.torque_factor = thrust_factor, torque_factor
 
     def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """Adapt k_hat from the observer residual, then command with Y = 1/k_hat."""
         self._adapt(state)
         u, _ = self._position_law(t_s, state, own_errors, neighbour_sum, self.k11, self.k12)
-        thrust, attitude_des = self._thrust_and_attitude(t_s, u / self.thrust_factor[:, None])
+        thrust, attitude_des = self._thrust_and_attitude(t_s, _divide_rows(u, self.thrust_factor))
         ua, _, rate_des = self._attitude_law(state, own_errors, neighbour_sum,
                                              self.k21, self.k22)
         ang_accel_cmd = ua / self.torque_factor
         cmd = self._command(thrust, ang_accel_cmd)
         self.observer.propagate(state, cmd.thrust_n, cmd.torque_b_nm,
                                 self.thrust_factor, self.torque_factor)
-        accel_nominal = (thrust / self.mass_kg)[:, None] * thrust_direction(state[:, EULER])
+        accel_nominal = np.empty_like(u)
+        _nominal_accel(state, thrust, self.mass_kg, accel_nominal)
         self._regressor = (accel_nominal, ang_accel_cmd)
         self._commit(own_errors, attitude_des, rate_des)
         return cmd
+
+
+@kernel
+def _divide_rows(u, factor):
+    out = np.empty_like(u)
+    for i in range(u.shape[0]):
+        for c in range(u.shape[1]):
+            out[i, c] = u[i, c] / factor[i]
+    return out
+
+
+@kernel
+def _adapt_factors(residual, accel_nominal, ang_accel_cmd, thrust_factor, torque_factor, h,
+                   gamma_thrust, gamma_torque, k_min, new_thrust, new_torque):
+    """The projected gradient updates of k1_hat and k_hat_a (module docstring)."""
+    for i in range(residual.shape[0]):
+        acc = 0.0
+        for c in range(3):
+            acc += residual[i, c] * accel_nominal[i, c]
+        new_thrust[i] = min(max(thrust_factor[i] + h * gamma_thrust * acc, k_min), 1.0)
+        for c in range(3):
+            new_torque[i, c] = min(max(
+                torque_factor[i, c] + h * gamma_torque * residual[i, 3 + c] * ang_accel_cmd[i, c],
+                k_min), 1.0)
+
+
+@kernel
+def _nominal_accel(state, thrust_n, mass_kg, out):
+    """(T/m) o(euler), o of quav_msgs_py.rigid_body.thrust_direction."""
+    for i in range(state.shape[0]):
+        cphi, sphi = math.cos(state[i, 6]), math.sin(state[i, 6])
+        cth, sth = math.cos(state[i, 7]), math.sin(state[i, 7])
+        cpsi, spsi = math.cos(state[i, 8]), math.sin(state[i, 8])
+        a = thrust_n[i] / mass_kg
+        cphi_sth = cphi * sth
+        out[i, 0] = a * (cphi_sth * cpsi + sphi * spsi)
+        out[i, 1] = a * (cphi_sth * spsi - sphi * cpsi)
+        out[i, 2] = a * (cphi * cth)

@@ -15,6 +15,7 @@ import numpy as np
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
 from quav_msgs_py.config import Scenario
+from quav_msgs_py.jit import kernel
 
 
 def pid_gains(k_a: np.ndarray, k_b: np.ndarray, integral_pole_ratio: float
@@ -43,12 +44,35 @@ class PidController(FormationControllerBase):
              neighbour_sum: np.ndarray) -> Command:
         """PID thrust and torque; advances the integrators and the filters."""
         _, _, acc_ref = self.reference_at(t_s)
-        e_pos, e_pos_dot = self._synchronised_position(own_errors, neighbour_sum)
-        self._int_pos = self._int_pos + self.period_s * e_pos
-        accel = acc_ref - self.kp * e_pos - self.kd * e_pos_dot - self.ki * self._int_pos
-        thrust, attitude_des = self._thrust_and_attitude(t_s, accel - self.gravity_w_m_s2)
-        e_att, e_att_dot = self._synchronised_attitude(own_errors, neighbour_sum)
-        self._int_att = self._int_att + self.period_s * e_att
-        ang_accel = -self.kpa * e_att - self.kda * e_att_dot - self.kia * self._int_att
+        m = acc_ref.shape[0]
+        self._int_pos, accel = self._pid(own_errors, neighbour_sum, 0, self.x1, self.omega2,
+                                         self._int_pos, acc_ref, self.kp, self.kd, self.ki,
+                                         self.gravity_m_s2)
+        thrust, attitude_des = self._thrust_and_attitude(t_s, accel)
+        self._int_att, ang_accel = self._pid(own_errors, neighbour_sum, 3, self.x2, self.omega4,
+                                             self._int_att, np.zeros((m, 3)), self.kpa,
+                                             self.kda, self.kia, 0.0)
         self._commit(own_errors, attitude_des, None)
         return self._command(thrust, ang_accel)
+
+    def _pid(self, own, nsum, row, weight, omega, integral, base, kp, kd, ki, lift):
+        new_integral, out = np.empty_like(integral), np.empty_like(integral)
+        _pid_law(own, nsum, row, weight, omega, integral, self.period_s, base, kp, kd, ki, lift,
+                 new_integral, out)
+        return new_integral, out
+
+
+@kernel
+def _pid_law(own, nsum, row, weight, omega, integral, period_s, base, kp, kd, ki, lift,
+             new_integral, out):
+    """For error rows ``row`` (E1 or E3) and ``row + 1``: the synchronised error
+    ``E = weight e + omega sum`` (eqs 22-23, 35-36), its integral advanced one period, and
+    ``out = base - Kp E - Kd E' - Ki int E`` plus ``lift`` on z (gravity, for R U = a - G)."""
+    for i in range(own.shape[0]):
+        for c in range(3):
+            e = weight[i, 0] * own[i, row, c] + omega * nsum[i, row, c]
+            e_dot = weight[i, 0] * own[i, row + 1, c] + omega * nsum[i, row + 1, c]
+            new_integral[i, c] = integral[i, c] + period_s * e
+            out[i, c] = base[i, c] - kp[c] * e - kd[c] * e_dot - ki[c] * new_integral[i, c]
+            if c == 2:
+                out[i, c] = out[i, c] + lift

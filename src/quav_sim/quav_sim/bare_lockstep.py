@@ -75,11 +75,11 @@ def run_process(agents: list[str], role: str, steps: int, result_file: str) -> N
     state_wires = [StateWire(a) for a in agents]
     command_wires = {a: CommandWire(a) for a in agents}
     state = np.zeros((len(agents), 12))
+    quats, vels = odometry_fields(state)       # once: the bare loop does no maths per step
     progress = {'step': 0, 'replies': 0, 'answered': 0}
     stats = {}
 
     def publish_states(k: int) -> None:
-        quats, vels = odometry_fields(state)
         for i, (pub, wire) in enumerate(zip(sim[1], state_wires)):
             pub.publish(wire.encode(k * 1_000_000, state[i], quats[i], vels[i]))
 
@@ -132,7 +132,9 @@ def run_process(agents: list[str], role: str, steps: int, result_file: str) -> N
                  max_rss_mb=usage.ru_maxrss / 1024.0)
     with open(result_file, 'w', encoding='utf-8') as stream:
         json.dump(stats, stream)
-    rclpy.try_shutdown()
+    # The figures are out; a Fast DDS teardown that hangs (seen here, rarely) must not hold
+    # the measurement up.
+    os._exit(0)
 
 
 def measure(n_agents: int, steps: int, layout: str, work_dir: str,
@@ -149,14 +151,22 @@ def measure(n_agents: int, steps: int, layout: str, work_dir: str,
         procs.append((role, out, subprocess.Popen(
             [sys.executable, '-m', 'quav_sim.bare_lockstep', '--role', role, '--agents',
              str(n_agents), '--steps', str(steps), '--result', out],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            env=dict(os.environ, QUAV_JIT='0'))))
     results = []
-    for role, out, proc in procs:
-        _, err = proc.communicate(timeout=600)
-        if proc.returncode != 0:
-            raise RuntimeError(f'bare lockstep {role} failed: {err.decode()[-500:]}')
-        with open(out, encoding='utf-8') as stream:
-            results.append(json.load(stream))
+    deadline = time.monotonic() + 600.0
+    try:
+        for role, out, proc in procs:
+            _, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+            if proc.returncode != 0:
+                raise RuntimeError(f'bare lockstep {role} failed: {err.decode()[-500:]}')
+            with open(out, encoding='utf-8') as stream:
+                results.append(json.load(stream))
+    finally:
+        for _, _, proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     sim = next(r for r in results if 'wall_s' in r)
     return {'agents': n_agents, 'layout': layout, 'steps': steps,
             'step_ms': sim['step_ms'], 'rtf': period_s * 1e3 / sim['step_ms'],
