@@ -113,7 +113,8 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
         rows.append({'wall_s': s['wall_s'], 'rtf': duration_s / s['wall_s'],
                      'p50_ms': s.get('step_wall_p50_ms'), 'p99_ms': s.get('step_wall_p99_ms'),
                      'cpu_s': sum(p['cpu_user_s'] + p['cpu_system_s'] for p in stats),
-                     'rss_mb': sum(p['max_rss_mb'] for p in stats),
+                     # all processes at once (sampled by the launcher), else the sum of peaks
+                     'rss_mb': s.get('rss_total_peak_mb') or sum(p['max_rss_mb'] for p in stats),
                      'deliveries_per_step': taken / steps,
                      'processes': {p['label']: {'cpu_s': p['cpu_user_s'] + p['cpu_system_s'],
                                                 'rss_mb': p['max_rss_mb']} for p in stats},

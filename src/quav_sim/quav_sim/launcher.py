@@ -147,6 +147,7 @@ class Launch:
     interrupted: str | None = None
     failure: str | None = None
     noticed_monotonic_s: float | None = None
+    rss_peak_mb: float = 0.0        # largest RSS of all processes at once (sampled), launcher in
 
     def start(self) -> None:
         """Write the run's files and start every process."""
@@ -235,6 +236,7 @@ class Launch:
                 prog = self.progress()
                 if prog is not None:
                     on_progress(*prog)
+            self._sample_rss()
             time.sleep(0.05)
         if self.failure is None and self.interrupted is None:
             # The simulator is done: the others finish on the run status by themselves.
@@ -250,6 +252,22 @@ class Launch:
         if self.failure is None and self.interrupted is None and sim.proc.returncode not in (0, 3):
             line = sim.last_log_line()
             self.failure = f'the simulator {sim.describe_exit()}' + (f': {line}' if line else '')
+
+    def _sample_rss(self) -> None:
+        """Every half second: the RSS of every live process of the run, summed (Linux)."""
+        now = time.monotonic()
+        if now - getattr(self, '_rss_sampled_at', 0.0) < 0.5:
+            return
+        self._rss_sampled_at = now
+        page_mb = os.sysconf('SC_PAGE_SIZE') / 2**20
+        total = 0.0
+        for pid in [os.getpid()] + [c.proc.pid for c in self.children if c.proc.poll() is None]:
+            try:
+                with open(f'/proc/{pid}/statm', encoding='ascii') as stream:
+                    total += int(stream.read().split()[1]) * page_mb
+            except (OSError, ValueError, IndexError):
+                pass
+        self.rss_peak_mb = max(self.rss_peak_mb, total)
 
     def stop(self) -> None:
         """SIGINT every live child, SIGKILL what is left after the grace period."""
@@ -346,6 +364,7 @@ class Launch:
         extra = {'layout': self.layout, 'domain_id': self.lock.domain_id,
                  'processes': len(self.children),
                  'process_stats': self.process_stats(),
+                 'rss_total_peak_mb': self.rss_peak_mb,
                  'total_wall_s': time.monotonic() - self.started,
                  'missing_trace_parts': missing, 'failure': self.failure,
                  'failure_noticed_monotonic_s': self.noticed_monotonic_s,
