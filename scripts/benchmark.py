@@ -108,7 +108,7 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
             args += ['--record', os.path.join(run_dir, 'bag')]
         s = run_formation(args, work, f'{tag}-{r}')
         stats = s.get('process_stats', [])
-        steps = max(1, int(s.get('steps_done', 0)))
+        steps = max(1, round(s['duration_s'] / s['control_period_s']))
         taken = sum(p.get('messages_taken', 0) for p in stats)
         rows.append({'wall_s': s['wall_s'], 'rtf': duration_s / s['wall_s'],
                      'p50_ms': s.get('step_wall_p50_ms'), 'p99_ms': s.get('step_wall_p99_ms'),
@@ -302,6 +302,10 @@ def markdown(res: dict, plot_name: str | None) -> str:
     if ceil4:
         lines += [f'The bare ceiling of 4 agents in separate processes is {ceil4:.2f}x real '
                   'time at 1 kHz here.', '']
+    lines += ['RSS [MB] of a distributed run is the largest sum over its processes at one '
+              'time (sampled by the launcher), or the sum of their peaks where a run has no '
+              'sample. What sets these figures, and what each speed-up bought: README.md, '
+              'section Speed.', '']
     return '\n'.join(lines)
 
 
@@ -323,9 +327,11 @@ def plot(res: dict, path: str) -> None:
         if name.startswith('4-'):
             labels.append(f'bare {name[2:]}\n1 kHz')
             values.append(r['rtf_1khz'])
-    ax1.bar(range(len(values)), values, color='tab:blue')
+    colors = ['tab:gray' if lb.startswith('bare') else 'tab:blue' for lb in labels]
+    ax1.bar(range(len(values)), values, color=colors)
     ax1.axhline(1.0, color='k', lw=0.8, ls='--')
-    ax1.set_xticks(range(len(values)), labels, fontsize=7)
+    ax1.set_xticks(range(len(values)), [lb.replace('\n', ', ') for lb in labels], fontsize=7,
+                   rotation=40, ha='right')
     ax1.set_yscale('log')
     ax1.set_ylabel('real-time factor')
     ax1.set_title('paper scenario (4 agents)')

@@ -7,6 +7,8 @@ the unstamped status topics. Complete MCAP chunks reach the disk at least once a
 killed recorder loses at most the last second; ``scripts/reindex_bag.py`` rebuilds the metadata.
 """
 
+from contextlib import contextmanager
+import signal
 import struct
 import sys
 import time
@@ -22,6 +24,17 @@ from quav_sim.bag_writer import BagWriter
 
 FLUSH_PERIOD_S = 1.0
 QUIET_AFTER_END_S = 0.5
+
+
+@contextmanager
+def signals_deferred():
+    """Hold SIGINT and SIGTERM back for the duration (they are delivered at the end)."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 class RecorderNode(LockstepNode):
@@ -68,8 +81,11 @@ class RecorderNode(LockstepNode):
         """Open the bag once every publisher is known, with their offered QoS."""
         offered = {spec.name: self.get_publishers_info_by_topic(spec.name)
                    for spec in self.topics}
-        self.writer.open(self.topics, offered, self.custom_data)
-        self.opened = True
+        # A Ctrl-C in the middle would leave a half-open bag that on_shutdown cannot close:
+        # it is delivered once the bag is open.
+        with signals_deferred():
+            self.writer.open(self.topics, offered, self.custom_data)
+            self.opened = True
         for k, data in self.pending:
             self._write(k, data)
         self.pending.clear()
@@ -81,7 +97,8 @@ class RecorderNode(LockstepNode):
 
     def _on_message(self, k: int, data: bytes) -> None:
         if self.opened:
-            self._write(k, data)
+            with signals_deferred():    # never a half-written record
+                self._write(k, data)
         else:
             self.pending.append((k, data))
 
@@ -96,7 +113,8 @@ class RecorderNode(LockstepNode):
 
     def _flush(self) -> None:
         if self.opened:
-            self.writer.flush()
+            with signals_deferred():
+                self.writer.flush()
 
     def _check_end(self) -> None:
         if self.steps_in_run() is None:
