@@ -79,8 +79,11 @@ class RecorderNode(LockstepNode):
 
     def _open(self) -> None:
         """Open the bag once every publisher is known, with their offered QoS."""
-        offered = {spec.name: self.get_publishers_info_by_topic(spec.name)
-                   for spec in self.topics}
+        try:
+            offered = {spec.name: self.get_publishers_info_by_topic(spec.name)
+                       for spec in self.topics}
+        except Exception:  # noqa: BLE001 - the context is gone (Ctrl-C before the bag opened)
+            offered = {}   # the bag gets each topic's own QoS and is complete all the same
         # A Ctrl-C in the middle would leave a half-open bag that on_shutdown cannot close:
         # it is delivered once the bag is open.
         with signals_deferred():
