@@ -9,8 +9,6 @@ projected onto ``[k_min, 1]``. Observer gains are the detector's Q1, Q2; the ada
 are ``controller.afo.gamma_thrust`` and ``gamma_torque``.
 """
 
-import math
-
 import numpy as np
 
 from quav_controller.formation_base import FormationControllerBase
@@ -18,6 +16,7 @@ from quav_controller.interface import Command
 from quav_fault_detector.observer import AuxiliaryStateObserver
 from quav_msgs_py.config import Scenario
 from quav_msgs_py.jit import kernel
+from quav_msgs_py.rigid_body import thrust_axis
 
 
 class AfoController(FormationControllerBase):
@@ -101,11 +100,6 @@ def _adapt_factors(residual, accel_nominal, ang_accel_cmd, thrust_factor, torque
 def _nominal_accel(state, thrust_n, mass_kg, out):
     """(T/m) o(euler), o of quav_msgs_py.rigid_body.thrust_direction."""
     for i in range(state.shape[0]):
-        cphi, sphi = math.cos(state[i, 6]), math.sin(state[i, 6])
-        cth, sth = math.cos(state[i, 7]), math.sin(state[i, 7])
-        cpsi, spsi = math.cos(state[i, 8]), math.sin(state[i, 8])
         a = thrust_n[i] / mass_kg
-        cphi_sth = cphi * sth
-        out[i, 0] = a * (cphi_sth * cpsi + sphi * spsi)
-        out[i, 1] = a * (cphi_sth * spsi - sphi * cpsi)
-        out[i, 2] = a * (cphi * cth)
+        ox, oy, oz = thrust_axis(state[i, 6], state[i, 7], state[i, 8])
+        out[i, 0], out[i, 1], out[i, 2] = a * ox, a * oy, a * oz

@@ -9,12 +9,11 @@ change of the model terms (attitude and body rates moving during the step). o an
 of quav_msgs_py.rigid_body written out per agent (a kernel, see quav_msgs_py.jit).
 """
 
-import math
-
 import numpy as np
 
 from quav_msgs_py.errors import ConfigError
 from quav_msgs_py.jit import kernel
+from quav_msgs_py.rigid_body import gyroscopic_terms, thrust_axis
 from quav_msgs_py.state_layout import OMEGA, VEL
 
 
@@ -97,21 +96,17 @@ def _propagate(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, vel_h
     """New estimates into ``new_vel``, ``new_omega``: forward Euler of the observer, o and f
     of rigid_body."""
     m = state.shape[0]
-    jx, jy, jz = inertia_kg_m2[0], inertia_kg_m2[1], inertia_kg_m2[2]
     accel, ang_accel = np.empty(3), np.empty(3)
     for i in range(m):
-        cphi, sphi = math.cos(state[i, 6]), math.sin(state[i, 6])
-        cth, sth = math.cos(state[i, 7]), math.sin(state[i, 7])
-        cpsi, spsi = math.cos(state[i, 8]), math.sin(state[i, 8])
         a = thrust_factor[i] * thrust_n[i] / mass_kg
-        cphi_sth = cphi * sth
-        accel[0] = a * (cphi_sth * cpsi + sphi * spsi)
-        accel[1] = a * (cphi_sth * spsi - sphi * cpsi)
-        accel[2] = a * (cphi * cth) + gravity_z
-        p, q, r = state[i, 9], state[i, 10], state[i, 11]
-        ang_accel[0] = (jy - jz) / jx * q * r + torque_factor[i, 0] * torque_b_nm[i, 0] / jx
-        ang_accel[1] = (jz - jx) / jy * r * p + torque_factor[i, 1] * torque_b_nm[i, 1] / jy
-        ang_accel[2] = (jx - jy) / jz * p * q + torque_factor[i, 2] * torque_b_nm[i, 2] / jz
+        ox, oy, oz = thrust_axis(state[i, 6], state[i, 7], state[i, 8])
+        accel[0] = a * ox
+        accel[1] = a * oy
+        accel[2] = a * oz + gravity_z
+        fx, fy, fz = gyroscopic_terms(state[i, 9], state[i, 10], state[i, 11], inertia_kg_m2)
+        ang_accel[0] = fx + torque_factor[i, 0] * torque_b_nm[i, 0] / inertia_kg_m2[0]
+        ang_accel[1] = fy + torque_factor[i, 1] * torque_b_nm[i, 1] / inertia_kg_m2[1]
+        ang_accel[2] = fz + torque_factor[i, 2] * torque_b_nm[i, 2] / inertia_kg_m2[2]
         for c in range(3):
             new_vel[i, c] = vel_hat[i, c] + h * (
                 accel[c] + q1[c] * (state[i, 3 + c] - vel_hat[i, c]))

@@ -7,7 +7,11 @@ body +z. Euler angles are ZYX (yaw psi, then pitch theta, then roll phi) and are
 Every function broadcasts over leading dimensions: ``euler_rad`` may be ``(3,)`` or ``(n, 3)``.
 """
 
+import math
+
 import numpy as np
+
+from quav_msgs_py.jit import kernel
 
 
 def thrust_direction(euler_rad: np.ndarray) -> np.ndarray:
@@ -32,6 +36,23 @@ def thrust_direction(euler_rad: np.ndarray) -> np.ndarray:
     out[..., 1] = cphi_sth * s[..., 2] - sphi * c[..., 2]
     out[..., 2] = cphi * c[..., 1]
     return out
+
+
+@kernel
+def thrust_axis(roll_rad, pitch_rad, yaw_rad):
+    """``thrust_direction`` of one attitude, as three floats (for the per-agent kernels)."""
+    cphi, sphi = math.cos(roll_rad), math.sin(roll_rad)
+    cth, sth = math.cos(pitch_rad), math.sin(pitch_rad)
+    cpsi, spsi = math.cos(yaw_rad), math.sin(yaw_rad)
+    cphi_sth = cphi * sth
+    return cphi_sth * cpsi + sphi * spsi, cphi_sth * spsi - sphi * cpsi, cphi * cth
+
+
+@kernel
+def gyroscopic_terms(p, q, r, inertia_kg_m2):
+    """``gyroscopic_accel`` of one body rate (p, q, r), as three floats."""
+    jx, jy, jz = inertia_kg_m2[0], inertia_kg_m2[1], inertia_kg_m2[2]
+    return (jy - jz) / jx * q * r, (jz - jx) / jy * r * p, (jx - jy) / jz * p * q
 
 
 def euler_rate_matrix(euler_rad: np.ndarray) -> np.ndarray:

@@ -10,34 +10,33 @@ import math
 import numpy as np
 
 from quav_msgs_py.jit import kernel
+from quav_msgs_py.rigid_body import gyroscopic_terms, thrust_axis
 
 
 @kernel
 def fleet_derivative(state, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2,
                      inertia_kg_m2, out):
     """Write the state derivative of every agent into ``out`` (n, 12) (DESIGN 1.1)."""
-    jx, jy, jz = inertia_kg_m2[0], inertia_kg_m2[1], inertia_kg_m2[2]
     for i in range(state.shape[0]):
         phi, theta, psi = state[i, 6], state[i, 7], state[i, 8]
         p, q, r = state[i, 9], state[i, 10], state[i, 11]
         cphi, sphi = math.cos(phi), math.sin(phi)
-        cth, sth = math.cos(theta), math.sin(theta)
-        cpsi, spsi = math.cos(psi), math.sin(psi)
         accel = factors[i, 0] * thrust_n[i] / mass_kg
-        cphi_sth = cphi * sth
+        ox, oy, oz = thrust_axis(phi, theta, psi)
         out[i, 0] = state[i, 3]
         out[i, 1] = state[i, 4]
         out[i, 2] = state[i, 5]
-        out[i, 3] = accel * (cphi_sth * cpsi + sphi * spsi)
-        out[i, 4] = accel * (cphi_sth * spsi - sphi * cpsi)
-        out[i, 5] = accel * (cphi * cth) - gravity_m_s2
+        out[i, 3] = accel * ox
+        out[i, 4] = accel * oy
+        out[i, 5] = accel * oz - gravity_m_s2
         q_s_r_c = q * sphi + r * cphi
         out[i, 6] = p + q_s_r_c * math.tan(theta)
         out[i, 7] = q * cphi - r * sphi
-        out[i, 8] = q_s_r_c / cth
-        out[i, 9] = (jy - jz) / jx * q * r + factors[i, 1] * torque_b_nm[i, 0] / jx
-        out[i, 10] = (jz - jx) / jy * r * p + factors[i, 2] * torque_b_nm[i, 1] / jy
-        out[i, 11] = (jx - jy) / jz * p * q + factors[i, 3] * torque_b_nm[i, 2] / jz
+        out[i, 8] = q_s_r_c / math.cos(theta)
+        fx, fy, fz = gyroscopic_terms(p, q, r, inertia_kg_m2)
+        out[i, 9] = fx + factors[i, 1] * torque_b_nm[i, 0] / inertia_kg_m2[0]
+        out[i, 10] = fy + factors[i, 2] * torque_b_nm[i, 1] / inertia_kg_m2[1]
+        out[i, 11] = fz + factors[i, 3] * torque_b_nm[i, 2] / inertia_kg_m2[2]
 
 
 @kernel
