@@ -11,9 +11,8 @@ import numpy as np
 
 from quav_controller.attitude_extraction import desired_attitude
 from quav_controller.command_filter import CommandFilter
-from quav_controller.interface import Command, E1, E1_DDOT, E1_DOT, E3, E3_DOT
+from quav_controller.interface import Command, E1_DOT
 from quav_controller.reference import CircleReference
-from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
 from quav_msgs_py.config import Scenario
 from quav_msgs_py.errors import ConfigError, DivergenceError
 from quav_msgs_py.graph import laplacian
@@ -95,20 +94,6 @@ class FormationControllerBase:
         return out
 
     # -- pieces for the subclasses ------------------------------------------------------------
-
-    def _synchronised_position(self, own: np.ndarray, nsum: np.ndarray
-                               ) -> tuple[np.ndarray, np.ndarray]:
-        """E1 and its derivative (eqs 22-23)."""
-        e_sync = self.x1 * own[:, E1] + self.omega2 * nsum[:, E1]
-        e_sync_dot = self.x1 * own[:, E1_DOT] + self.omega2 * nsum[:, E1_DOT]
-        return e_sync, e_sync_dot
-
-    def _synchronised_attitude(self, own: np.ndarray, nsum: np.ndarray
-                               ) -> tuple[np.ndarray, np.ndarray]:
-        """E3 and its derivative (eqs 35-36)."""
-        e_sync = self.x2 * own[:, E3] + self.omega4 * nsum[:, E3]
-        e_sync_dot = self.x2 * own[:, E3_DOT] + self.omega4 * nsum[:, E3_DOT]
-        return e_sync, e_sync_dot
 
     def _position_law(self, t_s: float, state: np.ndarray, own: np.ndarray, nsum: np.ndarray,
                       k11: np.ndarray, k12: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

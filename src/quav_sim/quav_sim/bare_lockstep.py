@@ -109,7 +109,6 @@ def run_process(agents: list[str], role: str, steps: int, result_file: str) -> N
                     publish_states(progress['step'])
 
     if sim is not None:
-        node = sim[0]
         deadline = time.monotonic() + READY_TIMEOUT_S
         while any(p.get_subscription_count() < 1 for p in sim[1]) or any(
                 s.get_publisher_count() < 1 for s in sim[2]):
