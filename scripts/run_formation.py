@@ -72,11 +72,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    # Distributed, this process only validates and launches: the simulator's process compiles
-    # the kernels (QUAV_JIT as the user set it), this one needs neither numba nor its memory.
-    user_jit = os.environ.get('QUAV_JIT', '1')
+    # Distributed, this process only validates and launches: the node processes run the
+    # kernels (QUAV_JIT as the user set it), this one never needs numba nor its memory.
+    user_jit = os.environ.get('QUAV_JIT')
     if not args.in_process:
-        os.environ['QUAV_JIT'] = '0'
+        os.environ['QUAV_JIT'] = '0' if user_jit == '0' else 'aot'
     args.user_jit = user_jit
     # Imported here so that --help and usage errors answer at once.
     from quav_msgs_py.config import load_scenario

@@ -6,10 +6,21 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
 python="${PYTHON:-python3}"
 stamp_src=$(cat "$root/requirements.txt" "$root"/src/*/setup.py | sha256sum | cut -d' ' -f1)
+log="$root/.venv-setup.log"
+# Build the numeric kernels ahead of time (quav_msgs_py.jit) when they are missing or older
+# than their sources: a quick check (~0.3 s) when they are current.
+build_kernels() {
+  if "$venv/bin/python" "$root/scripts/build_kernels.py" --check 2>/dev/null; then
+    return 0
+  fi
+  echo "setup: building the numeric kernels (about 40 s, again after a kernel changes)" >&2
+  "$venv/bin/python" "$root/scripts/build_kernels.py" >> "$log" 2>&1 \
+    || { echo "setup: building the kernels failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
+}
 if [ -f "$venv/.quav-stamp" ] && [ "$(cat "$venv/.quav-stamp")" = "$stamp_src" ]; then
+  build_kernels
   exit 0
 fi
-log="$root/.venv-setup.log"
 echo "setup: installing pinned dependencies into $venv (about a minute; log: $log)" >&2
 {
   "$python" -m venv "$venv"
@@ -21,12 +32,5 @@ echo "setup: installing pinned dependencies into $venv (about a minute; log: $lo
 } > "$log" 2>&1 || { echo "setup: installation failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
 "$venv/bin/python" -c 'import rclpy, numpy, rosbags, numba, quav_sim.engine' \
   || { echo "setup: the installed packages do not import" >&2; exit 1; }
-# Compile the numeric kernels once (numba caches them beside the sources): later runs start
-# in about a second instead of spending ~15 s compiling.
-echo "setup: compiling the numeric kernels (about 20 s, once)" >&2
-for controller in nussbaum pid afo; do
-  "$venv/bin/python" "$root/scripts/run_formation.py" --in-process --no-progress \
-    --config "$root/config/paper.yaml" --controller "$controller" --duration 0.01 >> "$log" 2>&1 \
-    || { echo "setup: compiling the kernels failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
-done
+build_kernels
 echo "$stamp_src" > "$venv/.quav-stamp"

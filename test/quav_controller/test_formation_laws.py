@@ -87,24 +87,24 @@ def test_plant_derivative_matches_rigid_body_forms():
     np.testing.assert_allclose(out, want, atol=1e-13)
 
 
-@pytest.mark.skipif(not jit.ENABLED, reason='numba not available or QUAV_JIT=0')
+@pytest.mark.skipif(not jit.compiled(), reason='kernels interpreted (QUAV_JIT=0 or no numba)')
 def test_compiled_kernels_equal_plain_python():
     state, own, nsum = inputs()
     thrust, torque = RNG.uniform(10, 20, M), RNG.normal(size=(M, 3)) * 0.1
     factors = np.ones((M, 4))
     a, b = np.empty((M, 12)), np.empty((M, 12))
     fleet_rk4(state, thrust, torque, factors, 1.4, 9.8, INERTIA, 1e-3, 2, a)
-    fleet_rk4.py_func(state, thrust, torque, factors, 1.4, 9.8, INERTIA, 1e-3, 2, b)
+    jit.python_function(fleet_rk4)(state, thrust, torque, factors, 1.4, 9.8, INERTIA, 1e-3, 2, b)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
     var, err, u = RNG.normal(size=(M, 3)), RNG.normal(size=(M, 3)), RNG.normal(size=(M, 3))
     outs = [(np.empty((M, 3)), np.empty((M, 3))) for _ in range(2)]
     _nussbaum_update(var, 1.0, err, u, 1e-3, True, *outs[0])
-    _nussbaum_update.py_func(var, 1.0, err, u, 1e-3, True, *outs[1])
+    jit.python_function(_nussbaum_update)(var, 1.0, err, u, 1e-3, True, *outs[1])
     np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-15)
     vel_hat, omega_hat = RNG.normal(size=(M, 3)), RNG.normal(size=(M, 3))
     prop = [(np.empty((M, 3)), np.empty((M, 3))) for _ in range(2)]
     args = (state, thrust, torque, np.ones(M), np.ones((M, 3)), vel_hat, omega_hat, 1.4, -9.8,
             INERTIA, np.full(3, 40.0), np.full(3, 50.0), 1e-3)
     _propagate(*args, *prop[0])
-    _propagate.py_func(*args, *prop[1])
+    jit.python_function(_propagate)(*args, *prop[1])
     np.testing.assert_allclose(prop[0], prop[1], rtol=0, atol=1e-15)

@@ -90,10 +90,10 @@ def warm_up_kernels(scenario: Scenario, controller: str | None = None) -> None:
 
     Numba loads compiled code at a function's first call, about 2 s for the kernels of a run:
     without this, step 0 of a run would carry it. Once per controller kind and process; does
-    nothing when quav_msgs_py.jit is disabled.
+    nothing when the kernels are built ahead of time or interpreted (quav_msgs_py.jit).
     """
     kind = controller or scenario.controller.type
-    if not jit.ENABLED or kind in _WARMED:
+    if not jit.needs_warm_up() or kind in _WARMED:
         return
     _WARMED.add(kind)
     InProcessEngine(scenario, kind).run(duration_s=2 * scenario.timing.control_period_s)

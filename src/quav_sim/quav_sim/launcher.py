@@ -142,7 +142,7 @@ class Launch:
     discovery_range: str | None = 'LOCALHOST'
     bag_dir: str | None = None
     record_all: bool = False
-    jit: str = '1'                  # QUAV_JIT of the simulator's process (quav_msgs_py.jit)
+    jit: str | None = None          # QUAV_JIT the user set (quav_msgs_py.jit); None: not set
     children: list[Child] = field(default_factory=list)
     interrupted: str | None = None
     failure: str | None = None
@@ -184,9 +184,11 @@ class Launch:
         self.started = time.monotonic()
         for label, nodes in process_groups(self.layout, sc.agent_names, bool(self.bag_dir)):
             log_path = os.path.join(self.log_dir, f'{label}.log')
-            # numba (quav_msgs_py.jit) costs ~120 MB a process: only the simulator's, which
-            # integrates the whole fleet, compiles its kernels; one agent's maths runs as is.
-            child_env = dict(env, QUAV_JIT=self.jit if names.SIMULATOR_NODE in nodes else '0')
+            # Kernels built ahead of time everywhere (quav_msgs_py.jit); without them, numba
+            # (~120 MB a process) only in the simulator's, which integrates the whole fleet,
+            # and one agent's maths interpreted elsewhere. QUAV_JIT as the user set it wins.
+            child_env = dict(env, QUAV_JIT=self.jit or (
+                '1' if names.SIMULATOR_NODE in nodes else 'aot'))
             with open(log_path, 'wb') as log:
                 proc = subprocess.Popen(
                     [sys.executable, '-m', 'quav_sim.node_host_node', *nodes,

@@ -1,0 +1,87 @@
+"""How the kernels are compiled (quav_msgs_py.jit): the ahead-of-time module is used only when it
+matches the sources, and a process using it never imports numba."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from quav_msgs_py import jit
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def backend_of_fresh_process(mode: str) -> dict:
+    code = ('import json, sys; import quav_sim.engine, quav_controller.controller_node; '
+            'from quav_msgs_py import jit; '
+            'print(json.dumps({"backend": jit.BACKEND, "numba": "numba" in sys.modules}))')
+    out = subprocess.run([sys.executable, '-c', code], env=dict(os.environ, QUAV_JIT=mode),
+                         capture_output=True, text=True, timeout=120, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(jit.aot_staleness() is not None,
+                    reason=f'kernels not built ahead of time: {jit.aot_staleness()}')
+def test_built_kernels_load_without_numba():
+    assert backend_of_fresh_process('1') == {'backend': 'aot', 'numba': False}
+    assert backend_of_fresh_process('aot') == {'backend': 'aot', 'numba': False}
+
+
+def test_interpreted_kernels_on_request():
+    assert backend_of_fresh_process('0') == {'backend': 'python', 'numba': False}
+
+
+def test_bad_mode_is_refused():
+    out = subprocess.run([sys.executable, '-c', 'import quav_msgs_py.jit'],
+                         env=dict(os.environ, QUAV_JIT='fast'), capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode != 0 and "QUAV_JIT='fast'" in out.stderr
+
+
+def test_a_changed_source_makes_the_build_stale(tmp_path, monkeypatch):
+    source = tmp_path / 'kernels.py'
+    source.write_text('x = 1\n')
+    manifest = {'python': sys.version.split()[0], 'numpy': np.__version__,
+                'sources': {str(source): jit._file_sha(str(source))}, 'exports': {}}
+    path = tmp_path / 'manifest.json'
+    path.write_text(json.dumps(manifest))
+    monkeypatch.setattr(jit, 'AOT_MANIFEST', str(path))
+    assert jit.aot_staleness() is None
+    source.write_text('x = 2\n')
+    assert 'changed since they were built' in jit.aot_staleness()
+    source.unlink()
+    assert 'changed since they were built' in jit.aot_staleness()
+    monkeypatch.setattr(jit, 'AOT_MANIFEST', str(tmp_path / 'none.json'))
+    assert jit.aot_staleness() == jit.NOT_BUILT
+
+
+def test_every_kernel_is_in_the_build():
+    manifest_path = jit.AOT_MANIFEST
+    if not os.path.exists(manifest_path):
+        pytest.skip('kernels not built ahead of time')
+    import quav_sim.engine  # noqa: F401 - imports every kernel module
+    import quav_msgs_py.converters  # noqa: F401
+    with open(manifest_path, encoding='utf-8') as stream:
+        exports = json.load(stream)['exports']
+    assert set(jit.REGISTRY) <= set(exports)
+
+
+def test_all_backends_give_the_same_run(tmp_path):
+    """The paper scenario's first 50 ms, run with the kernels interpreted, compiled by numba
+    and (when built) ahead of time: the same trace to rounding."""
+    traces = {}
+    for mode in ('0', 'numba', '1'):
+        out = tmp_path / f'trace-{mode}.npz'
+        subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'run_formation.py'),
+                        '--in-process', '--no-progress', '--duration', '0.05', '--trace',
+                        str(out)], env=dict(os.environ, QUAV_JIT=mode), check=True,
+                       capture_output=True, timeout=300)
+        traces[mode] = dict(np.load(out))
+    for mode in ('numba', '1'):
+        for key, want in traces['0'].items():
+            if want.dtype.kind == 'f':
+                np.testing.assert_allclose(traces[mode][key], want, rtol=0, atol=1e-12,
+                                           err_msg=f'{key} with QUAV_JIT={mode}')
