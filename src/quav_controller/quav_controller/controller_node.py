@@ -1,8 +1,9 @@
 """Controller node of one agent: a thin adapter over a quav_controller FormationController.
 
-On ``state`` stamped k it computes and publishes its shared errors (``formation_error``), then,
-as soon as every neighbour's errors of step k - d are in (d = timing.neighbour_delay_steps;
-none are needed before step d), its ``command`` stamped k. Telemetry (``controller_state``:
+On ``state`` stamped k it computes its shared errors (``formation_error``) and, as soon as every
+neighbour's errors of step k - d are in (d = timing.neighbour_delay_steps; none are needed
+before step d), its ``command`` stamped k; the errors go out before the command when d = 0,
+right after it otherwise. Telemetry (``controller_state``:
 Nussbaum variables and attitude reference; ``reference``) goes out every
 ``distributed.telemetry_period_s``.
 """
@@ -60,6 +61,10 @@ class ControllerNode(LockstepNode):
             JointState, names.agent_topic(nbr, names.FORMATION_ERROR),
             lambda data, info, nbr=nbr: self._on_neighbour_error(nbr, data, info), CONTROL_QOS,
             raw=True) for nbr in self.neighbours]
+        # A neighbour's errors are needed with the next state: they wake this process only
+        # while a step waits for them.
+        self.quiet_subscriptions = list(self.error_subs)
+        self.waiting_for_neighbours = False
         self.error_wire, self.command_wire = ErrorsWire(), CommandWire(self.agent)
         self.telemetry_wire, self.reference_wire = NamedValuesWire(CONTROLLER_FIELDS), PoseWire()
         self.expect_peers(self.state_sub, 1, 'state publisher')
@@ -110,8 +115,16 @@ class ControllerNode(LockstepNode):
         self.inbox[nbr][k] = errors
         self._advance()
 
+    def needs_quiet(self) -> bool:
+        return self.waiting_for_neighbours
+
     def _advance(self) -> None:
-        """Do every step whose inputs are all in, in order."""
+        """Do every step whose inputs are all in, in order.
+
+        With d = 0 the errors of step k go out before its command (the neighbours' commands
+        of step k need them); with d >= 1 after it, so that the simulator, which waits for the
+        command, gets it first (the neighbours need these errors only at step k + d).
+        """
         while self.next_step in self.pending and self.diverged is None:
             k = self.next_step
             t = k * self.period_s
@@ -119,22 +132,30 @@ class ControllerNode(LockstepNode):
             if k not in self.own:
                 own = self.controller.local_errors(t, x)
                 self.own[k] = own
-                self.error_pub.publish(self.error_wire.encode(ns_of_step(k, self.period_s),
-                                                              own[0]))
+                if self.delay == 0:
+                    self._publish_errors(k, own)
             shared_step = k - self.delay
             if shared_step >= 0 and any(shared_step not in self.inbox[n] for n in self.neighbours):
+                self.waiting_for_neighbours = True
                 return
+            self.waiting_for_neighbours = False
             if shared_step >= 0:
                 nsum = neighbour_sum(self.weights,
                                      [self.inbox[n][shared_step] for n in self.neighbours])
             else:
                 nsum = np.zeros_like(self.own[k][0])
-            self._step(k, t, x, self.own.pop(k), nsum)
+            own = self.own.pop(k)
+            self._step(k, t, x, own, nsum)
+            if self.delay > 0:
+                self._publish_errors(k, own)
             del self.pending[k]
             for box in self.inbox.values():
                 box.pop(shared_step, None)
             self.next_step = k + 1
         self.check_finished()
+
+    def _publish_errors(self, k: int, own: np.ndarray) -> None:
+        self.error_pub.publish(self.error_wire.encode(ns_of_step(k, self.period_s), own[0]))
 
     def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray, nsum: np.ndarray) -> None:
         """Command of step k from this agent's errors ``own`` (1, 5, 3) and neighbour sum."""

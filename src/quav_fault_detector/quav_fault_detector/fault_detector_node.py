@@ -32,6 +32,7 @@ class FaultDetectorNode(LockstepNode):
         sc = self.load_scenario()
         self.busy_wait_s = 0.0          # off the lockstep's critical path: batches instead
         self.batch_period_s = sc.distributed.off_path_batch_s
+        self.off_critical_path = True
         self.agent = self.agent_name(sc)
         self.period_s = sc.timing.control_period_s
         self.steps = sc.steps

@@ -78,6 +78,13 @@ class LockstepNode(Node):
         # Nodes off the critical path take their messages in batches this far apart [s] when
         # no node of their process needs to answer at once (0: answer at once).
         self.batch_period_s = 0.0
+        # Off the critical path (detectors, recorder): in a process with a node on it, this
+        # node's subscriptions never wake the process; they are drained at every wake-up.
+        self.off_critical_path = False
+        # Subscriptions whose messages are needed only with another one (a neighbour's errors
+        # with the next state): they wake the process only while ``needs_quiet()`` says the
+        # node is stuck waiting for them, and are drained at every wake-up.
+        self.quiet_subscriptions: list[Subscription] = []
         self.run_status: dict[str, str] | None = None
         self._expected: list[tuple[object, int, str]] = []
         self._ready_pub = self.create_publisher(String, names.READY, LATCHED_QOS)
@@ -88,6 +95,10 @@ class LockstepNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                      TELEMETRY_QOS)
         self._rejection_timer = self.create_timer(0.5, self.publish_rejections)
+
+    def needs_quiet(self) -> bool:
+        """True while the node cannot go on without a message of ``quiet_subscriptions``."""
+        return False
 
     def publish_rejections(self) -> None:
         """Publish the rejection counts on /diagnostics when they changed."""
@@ -255,6 +266,13 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     nodes (one thread, callbacks in arrival order per subscription), without rebuilding the
     wait set and the callback generators for every single callback.
 
+    Fewer wake-ups (each costs the middleware's listener thread, the scheduler and a round of
+    this loop): a node's ``quiet_subscriptions`` are left out of the wait while the node does
+    not need them (``needs_quiet``), and the subscriptions of nodes ``off_critical_path`` are
+    left out while a node on the critical path shares the process and has not finished. Both
+    are drained at every wake-up (and at least every ``timeout_s``), before the subscriptions
+    that woke the process, so nothing is lost or reordered within a subscription.
+
     For ``busy_wait_s`` after the last message the loop polls (a zero-timeout wait, then
     ``sched_yield`` so that runnable processes go first) instead of blocking: a process that
     blocks is woken by the middleware's listener thread and the scheduler, which costs far
@@ -270,6 +288,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     subs = [s for n in nodes for s in n.subscriptions]
     timers = [t for n in nodes for t in n.timers]
     context = nodes[0].context
+    critical = [n for n in nodes if not n.off_critical_path]
+    off_path = [n for n in nodes if n.off_critical_path]
     with ExitStack() as stack:
         for entity in subs + timers:
             stack.enter_context(entity.handle)
@@ -280,22 +300,50 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
         wakeups = polls = taken_count = 0
         last_work_ns = time.perf_counter_ns()
         # Everything the loop needs per entity, looked up once (handles, pointers, callbacks).
-        sub_handles = [s.handle for s in subs]
+        entry = {s.handle.pointer: (s.handle, s.msg_type, s.raw, s.callback,
+                                    s._callback_type == Subscription.CallbackType.WithMessageInfo)
+                 for s in subs}
+        quiet_ids = {id(s) for n in nodes for s in n.quiet_subscriptions}
+        off_path_ids = {id(s) for n in off_path for s in n.subscriptions}
+        loud = [s.handle for s in subs if id(s) not in quiet_ids | off_path_ids]
+        quiet = [(n, [s.handle for s in n.quiet_subscriptions if id(s) not in off_path_ids])
+                 for n in nodes if n.quiet_subscriptions]
+        off_path_handles = [s.handle for s in subs if id(s) in off_path_ids]
+        drained = [entry[h.pointer] for h in off_path_handles] + [
+            entry[h.pointer] for _, handles in quiet for h in handles]
         timer_handles = [t.handle for t in timers]
-        sub_of = {s.handle.pointer: (s.handle, s.msg_type, s.raw, s.callback,
-                                     s._callback_type == Subscription.CallbackType.WithMessageInfo)
-                  for s in subs}
         timer_of = {t.handle.pointer: (t.handle, t.callback) for t in timers}
+
+        def take_all(handle, msg_type, raw, callback, info) -> int:
+            taken_here = 0
+            while (taken := handle.take_message(msg_type, raw)) is not None:
+                taken_here += 1
+                if info:
+                    callback(taken[0], taken[1])
+                else:
+                    callback(taken[0])
+            return taken_here
+
         while context.ok() and not all(n.finished for n in nodes):
             wait_set.clear_entities()
-            for handle in sub_handles:
+            for handle in loud:
                 wait_set.add_subscription(handle)
+            for node, handles in quiet:
+                if node.needs_quiet():
+                    for handle in handles:
+                        wait_set.add_subscription(handle)
+            off_path_quiet = any(not n.finished for n in critical)
+            if not off_path_quiet:
+                for handle in off_path_handles:
+                    wait_set.add_subscription(handle)
             for handle in timer_handles:
                 wait_set.add_timer(handle)
             polling = time.perf_counter_ns() - last_work_ns < busy_ns
             wait_set.wait(0 if polling else timeout_ns)
             ready_subs = wait_set.get_ready_entities('subscription')
             ready_timers = wait_set.get_ready_entities('timer')
+            for args in drained:
+                taken_count += take_all(*args)
             if not ready_subs and not ready_timers:
                 if polling:
                     polls += 1
@@ -308,13 +356,7 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                     handle.call_timer()
                     callback()
             for pointer in ready_subs:
-                handle, msg_type, raw, callback, info = sub_of[pointer]
-                while (taken := handle.take_message(msg_type, raw)) is not None:
-                    taken_count += 1
-                    if info:
-                        callback(taken[0], taken[1])
-                    else:
-                        callback(taken[0])
+                taken_count += take_all(*entry[pointer])
             if ready_subs:
                 last_work_ns = time.perf_counter_ns()
                 if batch_period_s > 0.0:

@@ -51,6 +51,7 @@ class RecorderNode(LockstepNode):
         sc = self.load_scenario()
         self.busy_wait_s = 0.0          # off the lockstep's critical path: batches instead
         self.batch_period_s = sc.distributed.off_path_batch_s
+        self.off_critical_path = True
         bag_dir = self.get_parameter('bag_dir').value
         if not bag_dir:
             raise ValueError('parameter bag_dir is not set')

@@ -88,9 +88,10 @@ class SimulatorNode(LockstepNode):
             self.command_subs.append(self.create_subscription(
                 WrenchStamped, names.agent_topic(agent, names.COMMAND),
                 lambda data, info, i=i: self._on_command(i, data, info), CONTROL_QOS, raw=True))
-            self.create_subscription(JointState, names.agent_topic(agent, names.RESIDUAL),
-                                     lambda data, i=i: self._on_residual(i, data), TELEMETRY_QOS,
-                                     raw=True)
+            # The detectors' progress matters only when one lags too far: quiet until then.
+            self.quiet_subscriptions.append(self.create_subscription(
+                JointState, names.agent_topic(agent, names.RESIDUAL),
+                lambda data, i=i: self._on_residual(i, data), TELEMETRY_QOS, raw=True))
             self.expect_peers(self.state_pubs[i], 2, f'{names.agent_topic(agent, names.STATE)} '
                               'subscribers')
             self.expect_peers(self.command_subs[i], 1,
@@ -106,7 +107,10 @@ class SimulatorNode(LockstepNode):
         self.thrust = np.zeros(n)
         self.torque = np.zeros((n, 3))
         self.received = np.zeros(n, dtype=bool)
+        self.received_count = 0
         self.detector_step = np.full(n, -1)
+        self.slowest_detector_step = -1
+        self.waiting_for_detectors = False
         self.factors = self.faults.factors(0.0)
         self.started_wall = time.monotonic()
         self.step_wall = self.started_wall
@@ -170,6 +174,7 @@ class SimulatorNode(LockstepNode):
             return
         self.thrust[i], self.torque[i] = thrust, torque
         self.received[i] = True
+        self.received_count += 1
         self._try_advance()
 
     def _on_residual(self, i: int, data: bytes) -> None:
@@ -178,12 +183,20 @@ class SimulatorNode(LockstepNode):
         except cdr_codec.CdrError as exc:
             self.rejections.reject('residual_malformed', str(exc))
             return
-        self.detector_step[i] = max(self.detector_step[i], step)
+        if step > self.detector_step[i]:
+            self.detector_step[i] = step
+            self.slowest_detector_step = int(self.detector_step.min())
         if self.phase == 'running':
             self._try_advance()
 
+    def needs_quiet(self) -> bool:
+        return self.waiting_for_detectors
+
     def _try_advance(self) -> None:
-        if not self.received.all() or np.any(self.k - self.detector_step > self.max_lag):
+        if self.received_count < len(self.agents):
+            return
+        self.waiting_for_detectors = self.k - self.slowest_detector_step > self.max_lag
+        if self.waiting_for_detectors:
             return
         k, t = self.k, self.k * self.period_s
         try:
@@ -203,6 +216,7 @@ class SimulatorNode(LockstepNode):
         self.state = advance(self.plant, x, self.thrust, self.torque, self.factors,
                              self.scenario.limits, self.period_s, self.substeps)
         self.received[:] = False
+        self.received_count = 0
         self.k += 1
         if self.k == self.steps:
             self._end('complete')
