@@ -117,3 +117,33 @@ def test_a_short_formation_error_is_refused():
     msg.position = [0.0]
     with pytest.raises(cdr.CdrError):
         decode_errors(serialize_message(msg))
+
+
+def test_remembered_layouts_never_misread_a_sample():
+    """The decoders remember the offsets of each sample length's layout: samples of one
+    length but other strings, names or field counts (memo misses) and of the same layout
+    with new values (memo hits), in random order, all decode as rclpy reads them."""
+    layouts = [('ab', ['x', 'yyy'], (2, 1, 0)), ('ab', ['x', 'yyy'], (1, 2, 0)),
+               ('ba', ['xxx', 'y'], (2, 1, 0)), ('abcd', ['x'], (2, 1, 0)),
+               ('', [], (3, 0, 0)), ('', [], (0, 3, 0)), ('', [], (0, 0, 3))]
+    for _ in range(300):
+        frame, names, lengths = layouts[RNG.integers(len(layouts))]
+        msg = JointState()
+        msg.header.frame_id, msg.name = frame, names
+        msg.header.stamp.sec = int(RNG.integers(1000))
+        fields = [list(RNG.normal(size=n)) for n in lengths]
+        msg.position, msg.velocity, msg.effort = fields
+        stamp, *decoded = cdr.decode_joint_state(serialize_message(msg))
+        assert stamp == msg.header.stamp.sec * 1_000_000_000
+        assert [list(d) for d in decoded] == fields
+        odom = state_to_odometry(FRAMES[RNG.integers(len(FRAMES))], time_of_ns(5),
+                                 random_state())
+        odom.header.frame_id = FRAMES[RNG.integers(len(FRAMES))]
+        _, values = cdr.decode_odometry(serialize_message(odom))
+        assert values[0] == odom.pose.pose.position.x
+        assert values[46] == odom.twist.twist.angular.x
+        wrench = command_to_wrench(FRAMES[RNG.integers(len(FRAMES))], time_of_ns(5),
+                                   float(RNG.normal()), RNG.normal(size=3))
+        wrench.header.frame_id = FRAMES[RNG.integers(len(FRAMES))]
+        _, thrust, torque = decode_command(serialize_message(wrench))
+        assert thrust == wrench.wrench.force.z and torque[2] == wrench.wrench.torque.z

@@ -65,13 +65,6 @@ def _skip_string(data: bytes, offset: int) -> int:
     return end
 
 
-def _doubles(data: bytes, offset: int, count: int) -> np.ndarray:
-    start = HEADER_SIZE + _align(offset, 8)
-    if start + 8 * count > len(data):
-        raise CdrError(f'truncated sample: {count} doubles expected')
-    return np.frombuffer(data, dtype='<f8', count=count, offset=start)
-
-
 class _Encoder:
     """A fixed-layout sample: a prefix (header with strings) and a block of doubles.
 
@@ -104,12 +97,62 @@ class OdometryEncoder(_Encoder):
         super().__init__(prefix + _string(child_frame_id), ODOMETRY_DOUBLES)
 
 
+class _LayoutMemo:
+    """The offsets of the last sample layouts seen, by sample length.
+
+    A layout is fixed by the bytes before the first block of doubles (the frame ids, joint
+    names and the first sequence count: everything but the stamp) and by the later count
+    fields; a sample of the same length whose bytes there are equal has its doubles at the
+    same offsets, so the strings need not be walked again.
+    """
+
+    def __init__(self):
+        self._by_length: dict[int, tuple] = {}
+
+    def find(self, data: bytes):
+        """The remembered offsets of ``data``'s layout, or None."""
+        memo = self._by_length.get(len(data))
+        if memo is None:
+            return None
+        head_end, head, counts, offsets = memo
+        if data[12:head_end] != head:
+            return None
+        for at, count_bytes in counts:
+            if data[at:at + 4] != count_bytes:
+                return None
+        return offsets
+
+    def remember(self, data: bytes, head_end: int, count_at: tuple, offsets) -> None:
+        """Remember the layout of a sample just parsed in full."""
+        if len(self._by_length) > 64:       # a stream of ever-new layouts: start afresh
+            self._by_length.clear()
+        self._by_length[len(data)] = (head_end, data[12:head_end],
+                                      tuple((at, data[at:at + 4]) for at in count_at), offsets)
+
+
+_ODOMETRY_LAYOUTS = _LayoutMemo()
+_WRENCH_LAYOUTS = _LayoutMemo()
+_JOINT_STATE_LAYOUTS = _LayoutMemo()
+
+
+def odometry_doubles_at(data: bytes) -> tuple[int, int]:
+    """(stamp [ns], byte offset in ``data`` of the 85 doubles) of a serialized Odometry."""
+    stamp_ns = stamp_ns_of(data)
+    start = _ODOMETRY_LAYOUTS.find(data)
+    if start is None:
+        offset = _skip_string(data, 8)          # header.frame_id
+        offset = _skip_string(data, offset)     # child_frame_id
+        start = HEADER_SIZE + _align(offset, 8)
+        if start + 8 * ODOMETRY_DOUBLES > len(data):
+            raise CdrError(f'truncated sample: {ODOMETRY_DOUBLES} doubles expected')
+        _ODOMETRY_LAYOUTS.remember(data, start, (), start)
+    return stamp_ns, start
+
+
 def decode_odometry(data: bytes) -> tuple[int, np.ndarray]:
     """(stamp [ns], the 85 doubles of pose, covariance, twist, covariance) of an Odometry."""
-    stamp_ns = stamp_ns_of(data)
-    offset = _skip_string(data, 8)          # header.frame_id
-    offset = _skip_string(data, offset)     # child_frame_id
-    return stamp_ns, _doubles(data, offset, ODOMETRY_DOUBLES)
+    stamp_ns, start = odometry_doubles_at(data)
+    return stamp_ns, np.frombuffer(data, dtype='<f8', count=ODOMETRY_DOUBLES, offset=start)
 
 
 class WrenchEncoder(_Encoder):
@@ -119,10 +162,22 @@ class WrenchEncoder(_Encoder):
         super().__init__(_header_prefix(frame_id), WRENCH_DOUBLES)
 
 
+def wrench_doubles_at(data: bytes) -> tuple[int, int]:
+    """(stamp [ns], byte offset in ``data`` of force and torque) of a serialized WrenchStamped."""
+    stamp_ns = stamp_ns_of(data)
+    start = _WRENCH_LAYOUTS.find(data)
+    if start is None:
+        start = HEADER_SIZE + _align(_skip_string(data, 8), 8)
+        if start + 8 * WRENCH_DOUBLES > len(data):
+            raise CdrError(f'truncated sample: {WRENCH_DOUBLES} doubles expected')
+        _WRENCH_LAYOUTS.remember(data, start, (), start)
+    return stamp_ns, start
+
+
 def decode_wrench(data: bytes) -> tuple[int, np.ndarray]:
     """(stamp [ns], [force xyz, torque xyz]) of a WrenchStamped."""
-    stamp_ns = stamp_ns_of(data)
-    return stamp_ns, _doubles(data, _skip_string(data, 8), WRENCH_DOUBLES)
+    stamp_ns, start = wrench_doubles_at(data)
+    return stamp_ns, np.frombuffer(data, dtype='<f8', count=WRENCH_DOUBLES, offset=start)
 
 
 class PoseEncoder(_Encoder):
@@ -175,9 +230,13 @@ class JointStateEncoder:
         return bytes(self._buf)
 
 
-def decode_joint_state(data: bytes) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-    """(stamp [ns], position, velocity, effort) of a JointState (names skipped)."""
+def joint_state_doubles_at(data: bytes) -> tuple[int, tuple]:
+    """(stamp [ns], ((offset, count) of position, velocity, effort)) of a serialized
+    JointState: byte offsets in ``data`` (names skipped)."""
     stamp_ns = stamp_ns_of(data)
+    fields = _JOINT_STATE_LAYOUTS.find(data)
+    if fields is not None:
+        return stamp_ns, fields
     offset = _align(_skip_string(data, 8), 4)
     if HEADER_SIZE + offset + 4 > len(data):
         raise CdrError('truncated JointState')
@@ -185,15 +244,28 @@ def decode_joint_state(data: bytes) -> tuple[int, np.ndarray, np.ndarray, np.nda
     offset += 4
     for _ in range(count):
         offset = _skip_string(data, offset)
-    fields = []
+    fields, count_at = [], []
     for _ in range(3):
         offset = _align(offset, 4)
         if HEADER_SIZE + offset + 4 > len(data):
             raise CdrError('truncated JointState')
+        count_at.append(HEADER_SIZE + offset)
         (count,) = _UINT32.unpack_from(data, HEADER_SIZE + offset)
         offset += 4
-        values = _doubles(data, offset, count) if count else np.empty(0)
         if count:
-            offset = _align(offset, 8) + 8 * count
-        fields.append(values)
-    return (stamp_ns, *fields)
+            offset = _align(offset, 8)
+            if HEADER_SIZE + offset + 8 * count > len(data):
+                raise CdrError(f'truncated sample: {count} doubles expected')
+        fields.append((HEADER_SIZE + offset, count))
+        offset += 8 * count
+    fields = tuple(fields)
+    # The head runs to the end of the position count; the later counts are checked apart.
+    _JOINT_STATE_LAYOUTS.remember(data, count_at[0] + 4, tuple(count_at[1:]), fields)
+    return stamp_ns, fields
+
+
+def decode_joint_state(data: bytes) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """(stamp [ns], position, velocity, effort) of a JointState (names skipped)."""
+    stamp_ns, fields = joint_state_doubles_at(data)
+    return (stamp_ns, *(np.frombuffer(data, dtype='<f8', count=n, offset=at) if n
+                        else np.empty(0) for at, n in fields))

@@ -21,6 +21,7 @@ above say what each field holds and serve tests and tools.
 """
 
 import math
+import struct
 
 import numpy as np
 
@@ -242,6 +243,13 @@ class StateWire:
         return self._enc.encode(stamp_ns)
 
 
+_POSE = struct.Struct('<7d')            # position xyz, orientation xyzw
+_TWIST = struct.Struct('<6d')           # linear xyz, angular xyz
+_TWIST_AT = 8 * cdr.ODOM_LINEAR.start   # bytes from the pose to the twist
+_WRENCH = struct.Struct('<6d')
+_SIX, _THREE = struct.Struct('<6d'), struct.Struct('<3d')
+
+
 def decode_state(data: bytes) -> tuple[int, np.ndarray]:
     """(stamp [ns], state (12,)) of a serialized Odometry sample.
 
@@ -250,22 +258,20 @@ def decode_state(data: bytes) -> tuple[int, np.ndarray]:
     ``rigid_body.quat_xyzw_to_euler``, world velocity ``R(euler) v_body`` as
     ``rigid_body.rotation_matrix``; test_cdr_codec checks the two agree.
     """
-    stamp_ns, v = cdr.decode_odometry(data)
-    x, y, z, w = v[3], v[4], v[5], v[6]
+    stamp_ns, start = cdr.odometry_doubles_at(data)
+    px, py, pz, x, y, z, w = _POSE.unpack_from(data, start)
+    u, vv, ww, p, q, r = _TWIST.unpack_from(data, start + _TWIST_AT)
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
-    u, vv, ww = v[43], v[44], v[45]
-    state = np.empty(STATE_SIZE)
-    state[0:3] = v[0:3]
-    state[3] = cy * cp * u + (cy * sp * sr - sy * cr) * vv + (cy * sp * cr + sy * sr) * ww
-    state[4] = sy * cp * u + (sy * sp * sr + cy * cr) * vv + (sy * sp * cr - cy * sr) * ww
-    state[5] = -sp * u + cp * sr * vv + cp * cr * ww
-    state[6], state[7], state[8] = roll, pitch, yaw
-    state[9:12] = v[46:49]
-    return stamp_ns, state
+    return stamp_ns, np.array((
+        px, py, pz,
+        cy * cp * u + (cy * sp * sr - sy * cr) * vv + (cy * sp * cr + sy * sr) * ww,
+        sy * cp * u + (sy * sp * sr + cy * cr) * vv + (sy * sp * cr - cy * sr) * ww,
+        -sp * u + cp * sr * vv + cp * cr * ww,
+        roll, pitch, yaw, p, q, r))
 
 
 class CommandWire:
@@ -284,8 +290,9 @@ class CommandWire:
 
 def decode_command(data: bytes) -> tuple[int, float, np.ndarray]:
     """(stamp [ns], thrust [N], torque (3,) [N m]) of a serialized WrenchStamped sample."""
-    stamp_ns, v = cdr.decode_wrench(data)
-    return stamp_ns, float(v[2]), v[3:6].copy()
+    stamp_ns, start = cdr.wrench_doubles_at(data)
+    _, _, thrust, mx, my, mz = _WRENCH.unpack_from(data, start)
+    return stamp_ns, thrust, np.array((mx, my, mz))
 
 
 class ErrorsWire:
@@ -305,10 +312,13 @@ class ErrorsWire:
 
 def decode_errors(data: bytes) -> tuple[int, np.ndarray]:
     """(stamp [ns], errors (5, 3)) of a serialized formation-error JointState sample."""
-    stamp_ns, pos, vel, eff = cdr.decode_joint_state(data)
-    if pos.size < 6 or vel.size < 6 or eff.size < 3:
+    stamp_ns, ((pos_at, n_pos), (vel_at, n_vel), (eff_at, n_eff)) = \
+        cdr.joint_state_doubles_at(data)
+    if n_pos < 6 or n_vel < 6 or n_eff < 3:
         raise cdr.CdrError('formation error needs 6 positions, 6 velocities, 3 efforts')
-    return stamp_ns, np.array([pos[0:3], vel[0:3], eff[0:3], pos[3:6], vel[3:6]])
+    p, v = _SIX.unpack_from(data, pos_at), _SIX.unpack_from(data, vel_at)
+    return stamp_ns, np.array((p[0:3], v[0:3], _THREE.unpack_from(data, eff_at), p[3:6],
+                               v[3:6]))
 
 
 class NamedValuesWire:
