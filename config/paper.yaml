@@ -113,3 +113,7 @@ distributed:
                                 #   long before they block; pays only with a core per process
   off_path_batch_s: 0.005       # [s wall] processes with only detectors or the recorder
                                 #   take their messages in batches this far apart
+  cpu_scheduling: batch         # batch: node processes run as SCHED_BATCH (a woken node waits
+                                #   for the running one's time slice instead of preempting
+                                #   it: fewer context switches when nodes outnumber cores);
+                                #   normal: the default policy (SCHED_OTHER)

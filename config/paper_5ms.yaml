@@ -115,3 +115,4 @@ distributed:
                                 #   long before they block; pays only with a core per process
   off_path_batch_s: 0.005       # [s wall] processes with only detectors or the recorder
                                 #   take their messages in batches this far apart
+  cpu_scheduling: batch         # SCHED_BATCH node processes (see paper.yaml)

@@ -98,7 +98,7 @@ class OdometryEncoder(_Encoder):
 
 
 class _LayoutMemo:
-    """The offsets of the last sample layouts seen, by sample length.
+    """The offsets of the sample layouts seen, by sample length.
 
     A layout is fixed by the bytes before the first block of doubles (the frame ids, joint
     names and the first sequence count: everything but the stamp) and by the later count
@@ -106,28 +106,27 @@ class _LayoutMemo:
     same offsets, so the strings need not be walked again.
     """
 
-    def __init__(self):
-        self._by_length: dict[int, tuple] = {}
+    def __init__(self, per_length: int = 16):
+        self._by_length: dict[int, list[tuple]] = {}
+        self._per_length = per_length
 
     def find(self, data: bytes):
         """The remembered offsets of ``data``'s layout, or None."""
-        memo = self._by_length.get(len(data))
-        if memo is None:
-            return None
-        head_end, head, counts, offsets = memo
-        if data[12:head_end] != head:
-            return None
-        for at, count_bytes in counts:
-            if data[at:at + 4] != count_bytes:
-                return None
-        return offsets
+        for head_end, head, counts, offsets in self._by_length.get(len(data), ()):
+            if data[12:head_end] == head and all(data[at:at + 4] == count_bytes
+                                                 for at, count_bytes in counts):
+                return offsets
+        return None
 
     def remember(self, data: bytes, head_end: int, count_at: tuple, offsets) -> None:
         """Remember the layout of a sample just parsed in full."""
         if len(self._by_length) > 64:       # a stream of ever-new layouts: start afresh
             self._by_length.clear()
-        self._by_length[len(data)] = (head_end, data[12:head_end],
-                                      tuple((at, data[at:at + 4]) for at in count_at), offsets)
+        same_length = self._by_length.setdefault(len(data), [])
+        if len(same_length) >= self._per_length:
+            same_length.clear()
+        same_length.append((head_end, data[12:head_end],
+                            tuple((at, data[at:at + 4]) for at in count_at), offsets))
 
 
 _ODOMETRY_LAYOUTS = _LayoutMemo()

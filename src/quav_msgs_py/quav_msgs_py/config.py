@@ -244,6 +244,7 @@ class Distributed:
     detector_max_lag_steps: int = spec(500, check='positive', unit='control steps')
     busy_wait_s: float = spec(0.0, check='nonnegative', unit='s (wall)')
     off_path_batch_s: float = spec(0.005, check='nonnegative', unit='s (wall)')
+    cpu_scheduling: Literal['batch', 'normal'] = spec('batch')
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -8,6 +8,7 @@ process). Every child runs in its own session on an isolated ROS domain, dies wi
 """
 
 import ctypes
+import functools
 import fcntl
 import json
 import os
@@ -94,13 +95,19 @@ class DomainLock:
             self._fd = None
 
 
-def _child_setup() -> None:
-    """In the child before exec: own session, and die when the launcher dies."""
+def _child_setup(batch: bool = False) -> None:
+    """In the child before exec: own session, die when the launcher dies, and (``batch``)
+    the SCHED_BATCH policy (distributed.cpu_scheduling)."""
     os.setsid()
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     if os.getppid() == 1:          # the launcher died before prctl took effect
         os._exit(1)
+    if batch and hasattr(os, 'SCHED_BATCH'):
+        try:
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        except OSError:
+            pass                   # not allowed here: the default policy
 
 
 @dataclass
@@ -194,7 +201,8 @@ class Launch:
                     [sys.executable, '-m', 'quav_sim.node_host_node', *nodes,
                      '--ros-args', '--params-file', params_file],
                     stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=child_env,
-                    preexec_fn=_child_setup)
+                    preexec_fn=functools.partial(
+                        _child_setup, batch=sc.distributed.cpu_scheduling == 'batch'))
             self.children.append(Child(label, nodes, proc, log_path))
 
     @property

@@ -90,9 +90,6 @@ class RecorderNode(LockstepNode):
         with signals_deferred():
             self.writer.open(self.topics, offered, self.custom_data)
             self.opened = True
-        for k, data in self.pending:
-            self._write(k, data)
-        self.pending.clear()
 
     def _check_ready(self) -> None:
         if not self.opened and not self.missing_peers():
@@ -100,11 +97,9 @@ class RecorderNode(LockstepNode):
         super()._check_ready()
 
     def _on_message(self, k: int, data: bytes) -> None:
-        if self.opened:
-            with signals_deferred():    # never a half-written record
-                self._write(k, data)
-        else:
-            self.pending.append((k, data))
+        # Kept until the next flush (the MCAP chunk is in memory until then anyway), then
+        # written in one go with signals held back once, not once per message.
+        self.pending.append((k, data))
 
     def _write(self, k: int, data: bytes) -> None:
         if self.topics[k].stamped:
@@ -117,8 +112,14 @@ class RecorderNode(LockstepNode):
 
     def _flush(self) -> None:
         if self.opened:
-            with signals_deferred():
+            with signals_deferred():    # never a half-written record
+                self._write_pending()
                 self.writer.flush()
+
+    def _write_pending(self) -> None:
+        for k, data in self.pending:
+            self._write(k, data)
+        self.pending.clear()
 
     def _check_end(self) -> None:
         if self.steps_in_run() is None:
@@ -132,6 +133,8 @@ class RecorderNode(LockstepNode):
     def on_shutdown(self) -> None:
         if not self.opened:
             self._open()
+        with signals_deferred():
+            self._write_pending()
         self.writer.close()
 
 
