@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
@@ -86,9 +87,17 @@ def test_named_values_and_pose_wires():
     msg = deserialize_message(NamedValuesWire(CONTROLLER_FIELDS).encode(10, values), JointState)
     assert msg.name == CONTROLLER_FIELDS and list(msg.position) == list(values)
     assert len(msg.velocity) == 0 and len(msg.effort) == 0
-    pos, euler = RNG.normal(size=3), RNG.uniform(-1, 1, 3)
-    assert (deserialize_message(PoseWire().encode(10, pos, euler), PoseStamped)
-            == reference_to_pose(time_of_ns(10), pos, euler))
+    for _ in range(20):
+        pos, euler = RNG.normal(size=3), RNG.uniform(-3, 3, 3)
+        got = deserialize_message(PoseWire().encode(10, pos, euler), PoseStamped)
+        want = reference_to_pose(time_of_ns(10), pos, euler)
+        assert got.header == want.header and got.pose.position == want.pose.position
+        q, w = got.pose.orientation, want.pose.orientation
+        np.testing.assert_allclose([q.x, q.y, q.z, q.w], [w.x, w.y, w.z, w.w], rtol=0,
+                                   atol=1e-15)
+    for stamp_ns in (0, 1, 999_999_999, 1_000_000_000, 61_234_567_890):
+        clock = Clock(clock=time_of_ns(stamp_ns))
+        assert cdr.encode_clock(stamp_ns) == bytes(serialize_message(clock))
 
 
 @pytest.mark.parametrize('names', [[], ['a'], ['ab', 'abcd', 'abcdefg']])

@@ -179,6 +179,11 @@ def decode_wrench(data: bytes) -> tuple[int, np.ndarray]:
     return stamp_ns, np.frombuffer(data, dtype='<f8', count=WRENCH_DOUBLES, offset=start)
 
 
+def encode_clock(stamp_ns: int) -> bytes:
+    """A serialized ``rosgraph_msgs/Clock`` of ``stamp_ns``."""
+    return ENCAPSULATION_LE + _STAMP.pack(*divmod(stamp_ns, 1_000_000_000))
+
+
 class PoseEncoder(_Encoder):
     """``geometry_msgs/PoseStamped``: ``values`` = [position xyz, orientation xyzw]."""
 

@@ -340,8 +340,14 @@ class PoseWire:
         self._enc = cdr.PoseEncoder(WORLD_FRAME)
 
     def encode(self, stamp_ns: int, pos_w_m: np.ndarray, euler_rad: np.ndarray) -> bytes:
-        """The sample of the pose."""
+        """The sample of the pose (the quaternion as ``rigid_body.euler_to_quat_xyzw``, in
+        scalar ``math``: test_cdr_codec checks the two agree)."""
         v = self._enc.values
         v[0:3] = pos_w_m
-        v[3:7] = euler_to_quat_xyzw(euler_rad)
+        roll, pitch, yaw = euler_rad
+        cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+        cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+        cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+        v[3:7] = (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                  cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
         return self._enc.encode(stamp_ns)

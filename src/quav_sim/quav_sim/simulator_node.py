@@ -28,7 +28,7 @@ from quav_msgs_py import names
 from quav_msgs_py import cdr_codec
 from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, named_values, ns_of_step,
                                      odometry_fields, stamp_of_step, StateWire, status,
-                                     step_of_ns, time_of_ns)
+                                     step_of_ns)
 from quav_msgs_py.errors import DivergenceError
 from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
@@ -244,7 +244,7 @@ class SimulatorNode(LockstepNode):
             self.state_pubs[i].publish(wire.encode(stamp_ns, self.state[i], quats[i],
                                                    body_vels[i]))
         if k % self.clock_every == 0:
-            self.clock_pub.publish(Clock(clock=time_of_ns(stamp_ns)))
+            self.clock_pub.publish(cdr_codec.encode_clock(stamp_ns))
 
     def _publish_truth(self) -> None:
         stamp = stamp_of_step(self.k, self.period_s)
