@@ -33,13 +33,13 @@ def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
     run_dir = str(tmp_path / 'run')
     early = echo(domain, '--agents', 'quav1', '--count', '2', '--timeout', '240')
     proc = launcher('--duration', '8', '--domain-id', str(domain), '--run-dir', run_dir,
-                    '--layout', 'per-agent', '--set', 'faults.0.time_s=1.5')
+                    '--layout', 'per-agent', '--set', 'faults.0.time_s=3.0')
     try:
         wait_for_running(run_dir)
         deadline = time.monotonic() + 60
-        while progress_s(run_dir) < 2.0 and time.monotonic() < deadline:
+        while progress_s(run_dir) < 3.5 and time.monotonic() < deadline:
             time.sleep(0.1)
-        assert progress_s(run_dir) >= 2.0
+        assert progress_s(run_dir) >= 3.5
         late = echo(domain, '--count', '4', '--timeout', '60')   # discovers all four agents
         late_out, late_err = late.communicate(timeout=90)
         early_out, _ = early.communicate(timeout=240)
@@ -49,7 +49,7 @@ def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
     lines = early_out.strip().splitlines()
     assert len(lines) == 2, early_out               # the state before, then the alarm
     assert lines[0].startswith('/quav1/fault_alarm: level=OK') and 'no fault' in lines[0]
-    assert 'level=ERROR' in lines[1] and 1.5 <= detected_s(lines[1]) <= 1.52
+    assert 'level=ERROR' in lines[1] and 3.0 <= detected_s(lines[1]) <= 3.02
     assert late.returncode == 0, late_err
     late_lines = sorted(late_out.strip().splitlines())
     assert len(late_lines) == 4

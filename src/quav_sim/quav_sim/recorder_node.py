@@ -28,13 +28,25 @@ QUIET_AFTER_END_S = 0.5
 
 @contextmanager
 def signals_deferred():
-    """Hold SIGINT and SIGTERM back for the duration (they are delivered at the end)."""
-    held = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    """Hold SIGINT and SIGTERM back for the duration; one that came is delivered at the end.
+
+    Both levels are held: the process's signal mask (no new delivery) and the Python handlers
+    (a signal the interpreter received just before but has not yet handled would otherwise
+    raise in the middle of the block).
+    """
+    held = (signal.SIGINT, signal.SIGTERM)
+    caught: list[int] = []
+    previous = {signum: signal.signal(signum, lambda signum, _frame: caught.append(signum))
+                for signum in held}
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, held)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if caught:
+            signal.raise_signal(caught[0])
 
 
 class RecorderNode(LockstepNode):
