@@ -65,6 +65,23 @@ def run_formation(args: list[str], work: str, tag: str) -> dict:
     return result
 
 
+def cpu_jiffies() -> tuple[int, int]:
+    """(steal, total) jiffies of all CPUs so far (/proc/stat): time the hypervisor gave this
+    machine's virtual CPUs to others, and all time."""
+    try:
+        with open('/proc/stat', encoding='ascii') as stream:
+            fields = [int(v) for v in stream.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def steal_pct(before: tuple[int, int], after: tuple[int, int]) -> float | None:
+    """Share of the machine's CPU time stolen by the hypervisor between two readings [%]."""
+    total = after[1] - before[1]
+    return 100.0 * (after[0] - before[0]) / total if total > 0 else None
+
+
 def median(values) -> float:
     """Median of the values that are not None."""
     values = [v for v in values if v is not None]
@@ -106,7 +123,9 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
                 '--run-dir', run_dir]
         if record:
             args += ['--record', os.path.join(run_dir, 'bag')]
+        before = cpu_jiffies()
         s = run_formation(args, work, f'{tag}-{r}')
+        stolen = steal_pct(before, cpu_jiffies())
         stats = s.get('process_stats', [])
         steps = max(1, round(s['duration_s'] / s['control_period_s']))
         taken = sum(p.get('messages_taken', 0) for p in stats)
@@ -115,16 +134,18 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
                      'cpu_s': sum(p['cpu_user_s'] + p['cpu_system_s'] for p in stats),
                      # all processes at once (sampled by the launcher), else the sum of peaks
                      'rss_mb': s.get('rss_total_peak_mb') or sum(p['max_rss_mb'] for p in stats),
-                     'deliveries_per_step': taken / steps,
+                     'deliveries_per_step': taken / steps, 'steal_pct': stolen,
                      'processes': {p['label']: {'cpu_s': p['cpu_user_s'] + p['cpu_system_s'],
                                                 'rss_mb': p['max_rss_mb']} for p in stats},
                      'total_wall_s': s['total_wall_s']})
     out = {key: median(r[key] for r in rows) for key in
-           ('wall_s', 'rtf', 'p50_ms', 'p99_ms', 'cpu_s', 'rss_mb', 'deliveries_per_step')}
+           ('wall_s', 'rtf', 'p50_ms', 'p99_ms', 'cpu_s', 'rss_mb', 'deliveries_per_step',
+            'steal_pct')}
     labels = rows[0]['processes'].keys()
     out['processes'] = {lb: {k: median(r['processes'].get(lb, {}).get(k) for r in rows)
                              for k in ('cpu_s', 'rss_mb')} for lb in labels}
     out['rtfs'] = [r['rtf'] for r in rows]
+    out['steal_pcts'] = [r['steal_pct'] for r in rows]
     out['duration_s'] = duration_s
     out['layout'] = layout
     return out
@@ -230,6 +251,15 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
     return res
 
 
+def _runs(r: dict) -> str:
+    return ' / '.join(f'{v:.3f}' for v in r.get('rtfs', []))
+
+
+def _steal(r: dict) -> str:
+    pcts = [p for p in r.get('steal_pcts', []) if p is not None]
+    return ' / '.join(f'{p:.0f}' for p in pcts) if pcts else '-'
+
+
 def _fraction(rtf: float, ceiling_rtf: float | None) -> str:
     return f'{rtf / ceiling_rtf:.2f}' if ceiling_rtf else '-'
 
@@ -274,14 +304,17 @@ def markdown(res: dict, plot_name: str | None) -> str:
         if key not in res:
             continue
         lines += [f'## Distributed, {title}, recording on', '',
-                  '| layout | RTF | of ceiling | step p50 [ms] | step p99 [ms] | CPU [s] | '
-                  'RSS [MB] | deliveries / step |', '|---|---:|---:|---:|---:|---:|---:|---:|']
+                  '| layout | RTF (runs) | of ceiling | step p50 [ms] | step p99 [ms] | '
+                  'CPU [s] | RSS [MB] | deliveries / step | host steal [%] |',
+                  '|---|---:|---:|---:|---:|---:|---:|---:|---:|']
         for layout, r in res[key].items():
             c = ceil.get('4-single' if layout == 'single' else '4-per-agent', {})
             c_rtf = c.get('step_ms') and period_ms / c['step_ms']
-            lines.append(f'| {layout} | {r["rtf"]:.3f} | {_fraction(r["rtf"], c_rtf)} | '
+            lines.append(f'| {layout} | {r["rtf"]:.3f} ({_runs(r)}) | '
+                         f'{_fraction(r["rtf"], c_rtf)} | '
                          f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["cpu_s"]:.0f} | '
-                         f'{r["rss_mb"]:.0f} | {r["deliveries_per_step"]:.1f} |')
+                         f'{r["rss_mb"]:.0f} | {r["deliveries_per_step"]:.1f} | '
+                         f'{_steal(r)} |')
         lines += ['', 'CPU [s] and peak RSS [MB] of each process:', '',
                   '| layout | process | CPU [s] | RSS [MB] |', '|---|---|---:|---:|']
         for layout, r in res[key].items():
@@ -291,13 +324,14 @@ def markdown(res: dict, plot_name: str | None) -> str:
     if 'dscaling' in res:
         lines += [f'## Distributed ring fleets, per-agent, 1 kHz, recording on '
                   f'({res["sizes"]["dscaling_s"]:g} s)', '',
-                  '| agents | RTF | of ceiling | step p50 [ms] | step p99 [ms] | RSS [MB] | '
-                  'deliveries / step |', '|---:|---:|---:|---:|---:|---:|---:|']
+                  '| agents | RTF (runs) | of ceiling | step p50 [ms] | step p99 [ms] | '
+                  'RSS [MB] | deliveries / step | host steal [%] |',
+                  '|---:|---:|---:|---:|---:|---:|---:|---:|']
         for n, r in res['dscaling'].items():
             c = ceil.get(f'{n}-per-agent', {}).get('rtf_1khz')
-            lines.append(f'| {n} | {r["rtf"]:.3f} | {_fraction(r["rtf"], c)} | '
+            lines.append(f'| {n} | {r["rtf"]:.3f} ({_runs(r)}) | {_fraction(r["rtf"], c)} | '
                          f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["rss_mb"]:.0f} | '
-                         f'{r["deliveries_per_step"]:.1f} |')
+                         f'{r["deliveries_per_step"]:.1f} | {_steal(r)} |')
         lines.append('')
     if ceil4:
         lines += [f'The bare ceiling of 4 agents in separate processes is {ceil4:.2f}x real '

@@ -14,8 +14,12 @@ build_kernels() {
     return 0
   fi
   echo "setup: building the numeric kernels (about 40 s, again after a kernel changes)" >&2
-  "$venv/bin/python" "$root/scripts/build_kernels.py" >> "$log" 2>&1 \
-    || { echo "setup: building the kernels failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
+  if ! "$venv/bin/python" "$root/scripts/build_kernels.py" >> "$log" 2>&1; then
+    # Not fatal: the kernels then run compiled by numba (simulator) or as plain Python.
+    echo "setup: warning: building the kernels ahead of time failed (a C compiler and the" \
+         "Python headers are needed); runs use numba or plain Python. The end of $log:" >&2
+    tail -5 "$log" >&2
+  fi
 }
 if [ -f "$venv/.quav-stamp" ] && [ "$(cat "$venv/.quav-stamp")" = "$stamp_src" ]; then
   build_kernels
