@@ -194,6 +194,7 @@ def collect(parts: tuple[str, ...], sizes: dict, runs: int, work: str) -> dict:
     """Run the requested parts; returns everything measured. What is measured so far is also
     in ``<work>/partial.json`` after each figure, so that a failure loses nothing."""
     res: dict = {'machine': machine(), 'runs': runs, 'sizes': sizes}
+    res['measured_at'] = {part: res['machine']['date'] for part in parts}
     return _collect(res, parts, sizes, runs, work)
 
 
@@ -273,6 +274,10 @@ def markdown(res: dict, plot_name: str | None) -> str:
              f'numba {m["numba"]}, rclpy {m["rclpy"]}. Every figure is the median of '
              f'{res["runs"]} runs; RTF = simulated time / wall time of the stepping '
              '(start-up excluded). Rerun with `.venv/bin/python scripts/benchmark.py`.', '']
+    when = res.get('measured_at', {})
+    if len(set(when.values())) > 1:
+        lines += ['Parts measured at different times (`--only`): ' + '; '.join(
+            f'{part} {date}' for part, date in when.items()) + '.', '']
     if plot_name:
         lines += [f'![real-time factors]({plot_name})', '']
     ceil = res.get('ceiling', {})
@@ -417,8 +422,13 @@ def main() -> int:
         # Remeasure some parts, keep the others of the previous run.
         with open(json_path, encoding='utf-8') as stream:
             previous = json.load(stream)
-        if previous.get('sizes') == res['sizes'] and previous.get('runs') == runs:
+        # (compared as JSON: the sizes' tuples come back from the file as lists)
+        if (previous.get('sizes') == json.loads(json.dumps(res['sizes']))
+                and previous.get('runs') == runs):
+            when = previous.get('measured_at') or {
+                k: previous['machine']['date'] for k in PARTS if k in previous}
             previous.update({k: v for k, v in res.items() if k in parts or k == 'machine'})
+            previous['measured_at'] = {**when, **res['measured_at']}
             res = previous
             log(f'benchmark: kept the other parts of the previous {json_path}')
     with open(json_path, 'w', encoding='utf-8') as stream:
