@@ -30,6 +30,17 @@ def test_quick_benchmark_writes_tables_plot_and_figures(tmp_path):
         assert 'simulator' in row['processes'] or 'all' in row['processes']
     assert res['ceiling']['4-per-agent']['step_ms'] > 0
     assert set(res['inprocess']) == {'nussbaum', 'pid', 'afo'}
+    assert all(p is None or 0 <= p <= 100 for p in res['distributed']['single']['steal_pcts'])
+    # --only remeasures one part and keeps the others, saying when each was measured.
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'benchmark.py'),
+                           '--quick', '--only', 'inprocess', '--out', str(out), '--work-dir',
+                           str(tmp_path / 'work2')],
+                          capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    again = json.loads((tmp_path / 'bench.json').read_text())
+    assert again['distributed'] == res['distributed'] and again['ceiling'] == res['ceiling']
+    assert again['inprocess'] != res['inprocess']
+    assert set(again['measured_at']) >= {'inprocess', 'distributed', 'ceiling'}
 
 
 def test_unknown_part_is_a_usage_error():
