@@ -20,10 +20,6 @@ import tempfile
 import time
 
 os.environ['QUAV_JIT'] = 'numba'       # compile from the numba form, never from an old build
-# Compile afresh rather than load numba's cache, so that kernels called only by other kernels
-# get their argument types too.
-_CACHE = tempfile.TemporaryDirectory(prefix='quav-build-kernels-')
-os.environ['NUMBA_CACHE_DIR'] = _CACHE.name
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, 'config', 'paper.yaml')
@@ -56,6 +52,10 @@ def export_signature(dispatcher, name: str):
 
 
 def build() -> None:
+    # Compile afresh rather than load numba's cache (set before numba is imported), so that
+    # kernels called only by other kernels get their argument types too.
+    cache = tempfile.TemporaryDirectory(prefix='quav-build-kernels-')
+    os.environ['NUMBA_CACHE_DIR'] = cache.name
     from numba.pycc import CC
     import numpy
     from quav_msgs_py import jit
@@ -88,6 +88,7 @@ def build() -> None:
     os.replace(jit.AOT_MANIFEST + '.partial', jit.AOT_MANIFEST)
     print(f'build_kernels: {len(exports)} kernels from {len(sources)} modules into '
           f'{target} ({time.monotonic() - started:.0f} s)')
+    cache.cleanup()
 
 
 def main() -> int:

@@ -1,6 +1,7 @@
 """How the kernels are compiled (quav_msgs_py.jit): the ahead-of-time module is used only when it
 matches the sources, and a process using it never imports numba."""
 
+import importlib
 import json
 import os
 import subprocess
@@ -62,8 +63,8 @@ def test_every_kernel_is_in_the_build():
     manifest_path = jit.AOT_MANIFEST
     if not os.path.exists(manifest_path):
         pytest.skip('kernels not built ahead of time')
-    import quav_sim.engine  # noqa: F401 - imports every kernel module
-    import quav_msgs_py.converters  # noqa: F401
+    for module in ('quav_sim.engine', 'quav_msgs_py.converters'):   # every kernel module
+        importlib.import_module(module)
     with open(manifest_path, encoding='utf-8') as stream:
         exports = json.load(stream)['exports']
     assert set(jit.REGISTRY) <= set(exports)
