@@ -80,5 +80,5 @@ def test_ctrl_c_at_random_moments(tmp_path):
         assert proc.returncode == 130, (attempt, err)
         assert node_processes(domain) == []
         if bag.exists():                             # the recorder had started
-            assert (bag / 'metadata.yaml').exists(), attempt
+            assert (bag / 'metadata.yaml').exists(), (attempt, err)
             read_run(str(bag))

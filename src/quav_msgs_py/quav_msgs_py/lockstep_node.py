@@ -17,6 +17,7 @@ import time
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.subscription import Subscription
@@ -28,9 +29,12 @@ from quav_msgs_py.config import load_scenario, resolve_delay, Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import decode_state, status, status_values, step_of_ns, time_of_ns
 from quav_msgs_py.errors import QuavError
+from quav_msgs_py.interrupts import StopRequests
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
 RUN_OVER = ('complete', 'diverged', 'failed')
+# How long a process that ends waits for its readers to acknowledge its last samples [s].
+LAST_MESSAGES_WAIT_S = 1.0
 
 
 def sequence_of(info) -> int | None:
@@ -257,7 +261,8 @@ def checked_state(node: LockstepNode, data: bytes, info, next_step: int, pending
 
 def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                         busy_wait_s: float = 0.0, batch_period_s: float = 0.0,
-                        counts: dict | None = None) -> int:
+                        counts: dict | None = None,
+                        stop_requests: StopRequests | None = None) -> int:
     """Spin ``nodes`` until all finish; return their worst exit code.
 
     A single-threaded loop over one wait set built once (the nodes create every entity in
@@ -280,6 +285,9 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
 
     With ``batch_period_s`` the loop sleeps that long after each round of work, so that the
     messages of several steps are taken in one wake-up (processes off the critical path).
+
+    With ``stop_requests`` (installed by the caller), a SIGINT or SIGTERM ends the loop
+    within ``timeout_s`` and the function returns its exit code (130, 143).
 
     ``counts`` (if given) receives ``wakeups`` (waits that found work), ``polls`` (waits that
     found none) and ``messages_taken`` (messages delivered to this process's callbacks).
@@ -324,7 +332,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                     callback(taken[0])
             return taken_here
 
-        while context.ok() and not all(n.finished for n in nodes):
+        stopped = stop_requests if stop_requests is not None else StopRequests()
+        while context.ok() and not stopped and not all(n.finished for n in nodes):
             wait_set.clear_entities()
             for handle in loud:
                 wait_set.add_subscription(handle)
@@ -363,9 +372,11 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                     time.sleep(batch_period_s)
         if counts is not None:
             counts.update(wakeups=wakeups, polls=polls, messages_taken=taken_count)
-    if not context.ok() and not all(n.finished for n in nodes):
-        raise ExternalShutdownException()
-    return max(n.exit_code for n in nodes)
+    if all(n.finished for n in nodes):
+        return max(n.exit_code for n in nodes)
+    if stopped:
+        return stopped.exit_code
+    raise ExternalShutdownException()
 
 
 def run_nodes(factories, args=None) -> int:
@@ -378,29 +389,60 @@ def run_nodes(factories, args=None) -> int:
     nodes: list[LockstepNode] = []
     code = 0
     counts: dict = {}
+    stop_requests = StopRequests()
     try:
-        for make in factories:
+        for make in factories:            # a Ctrl-C while building raises KeyboardInterrupt
             nodes.append(make())
         gc.freeze()   # nothing built so far needs the cyclic collector's scans
+        # From here on a signal is a request to stop: the loop ends at its next round and
+        # every node's clean-up runs to its end (a bag is closed, a trace written).
+        stop_requests.install()
         code = spin_until_finished(
             nodes, busy_wait_s=max(n.busy_wait_s for n in nodes),
-            batch_period_s=min(n.batch_period_s for n in nodes), counts=counts)
+            batch_period_s=min(n.batch_period_s for n in nodes), counts=counts,
+            stop_requests=stop_requests)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
     except QuavError as exc:
         print(f'error: {exc}', flush=True)
         code = 2
     finally:
+        stop_requests.install()           # a late or second signal cannot cut the clean-up
         for node in nodes:
             try:
                 node.on_shutdown()
             except Exception as exc:  # noqa: BLE001 - report and keep shutting down
                 print(f'error while shutting down {node.get_name()}: {exc}', flush=True)
+        deliver_last_messages(nodes, LAST_MESSAGES_WAIT_S)
         write_process_stats(nodes, counts)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        stop_requests.restore()
+    if stop_requests and code == 0:
+        code = stop_requests.exit_code    # stopped by a signal during the clean-up
     return code
+
+
+def deliver_last_messages(nodes: list[LockstepNode], timeout_s: float) -> bool:
+    """Wait (``timeout_s`` in all) until every reader has acknowledged every reliable sample
+    these nodes published; True if all were.
+
+    A DDS writer that goes away with its process takes the samples its readers have not yet
+    received with it: a detector's last residual, published just before its process ends,
+    would otherwise be missing from the bag now and then.
+    """
+    deadline = time.monotonic() + timeout_s
+    delivered = True
+    for node in nodes:
+        for publisher in node.publishers:
+            remaining_ns = int((deadline - time.monotonic()) * 1e9)
+            try:
+                delivered &= publisher.wait_for_all_acked(
+                    Duration(nanoseconds=max(remaining_ns, 0)))
+            except Exception:  # noqa: BLE001 - the context is gone: nothing left to deliver
+                return False
+    return delivered
 
 
 def write_process_stats(nodes: list[LockstepNode], counts: dict) -> None:

@@ -7,8 +7,6 @@ the unstamped status topics. Complete MCAP chunks reach the disk at least once a
 killed recorder loses at most the last second; ``scripts/reindex_bag.py`` rebuilds the metadata.
 """
 
-from contextlib import contextmanager
-import signal
 import struct
 import sys
 import time
@@ -18,35 +16,13 @@ import yaml
 
 from quav_msgs_py import names
 from quav_msgs_py.config import scenario_to_dict
+from quav_msgs_py.interrupts import signals_deferred
 from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.topics import recorded_topics
 from quav_sim.bag_writer import BagWriter
 
 FLUSH_PERIOD_S = 1.0
 QUIET_AFTER_END_S = 0.5
-
-
-@contextmanager
-def signals_deferred():
-    """Hold SIGINT and SIGTERM back for the duration; one that came is delivered at the end.
-
-    Both levels are held: the process's signal mask (no new delivery) and the Python handlers
-    (a signal the interpreter received just before but has not yet handled would otherwise
-    raise in the middle of the block).
-    """
-    held = (signal.SIGINT, signal.SIGTERM)
-    caught: list[int] = []
-    previous = {signum: signal.signal(signum, lambda signum, _frame: caught.append(signum))
-                for signum in held}
-    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-        if caught:
-            signal.raise_signal(caught[0])
 
 
 class RecorderNode(LockstepNode):
@@ -147,7 +123,7 @@ class RecorderNode(LockstepNode):
             self._open()
         with signals_deferred():
             self._write_pending()
-        self.writer.close()
+            self.writer.close()
 
 
 def main(args=None) -> None:

@@ -1,0 +1,36 @@
+"""Signals as stop requests: noted, never raised in the middle of work."""
+
+import signal
+
+import pytest
+
+from quav_msgs_py.interrupts import signals_deferred, StopRequests
+
+
+def test_signal_inside_deferred_block_comes_after_it():
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with signals_deferred():
+            signal.raise_signal(signal.SIGINT)
+            done.append('rest of the block')
+    assert done == ['rest of the block']
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_stop_requests_note_signals_and_give_handlers_back():
+    before = signal.getsignal(signal.SIGTERM)
+    requests = StopRequests()
+    requests.install()
+    try:
+        requests.install()                  # twice: still gives the original back
+        assert not requests and requests.exit_code == 0
+        signal.raise_signal(signal.SIGTERM)
+        with signals_deferred():            # nested: delivered to the note at the end
+            signal.raise_signal(signal.SIGINT)
+            assert requests.received == [signal.SIGTERM]
+        assert requests.received == [signal.SIGTERM, signal.SIGINT]
+        assert requests.exit_code == 143
+    finally:
+        requests.restore()
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
