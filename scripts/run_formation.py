@@ -203,9 +203,13 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     result = launch.collect(controller)
     code = finish(result, args, windows)
     if args.record:
-        state = 'complete' if os.path.exists(os.path.join(args.record, 'metadata.yaml')) else (
-            'without metadata.yaml: rebuild it with scripts/reindex_bag.py')
-        sys.stderr.write(f'run_formation.py: bag {args.record} {state}\n')
+        if not os.path.exists(args.record):
+            sys.stderr.write(f'run_formation.py: no bag written ({args.record}): the recorder '
+                             f'had not started\n')
+        else:
+            state = ('complete' if os.path.exists(os.path.join(args.record, 'metadata.yaml'))
+                     else 'without metadata.yaml: rebuild it with scripts/reindex_bag.py')
+            sys.stderr.write(f'run_formation.py: bag {args.record} {state}\n')
     if code == EXIT_OK and not args.run_dir:
         shutil.rmtree(run_dir, ignore_errors=True)
     elif not args.run_dir:

@@ -78,6 +78,7 @@ def test_ctrl_c_at_random_moments(tmp_path):
         _, err = proc.communicate(timeout=30)
         assert time.monotonic() - sent < 5.0, attempt
         assert proc.returncode == 130, (attempt, err)
+        assert 'while stopping' not in err and 'was killed' not in err, (attempt, err)
         assert node_processes(domain) == []
         if bag.exists():                             # the recorder had started
             assert (bag / 'metadata.yaml').exists(), (attempt, err)

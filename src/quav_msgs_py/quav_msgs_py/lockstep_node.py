@@ -383,13 +383,15 @@ def run_nodes(factories, args=None) -> int:
     """``main`` body shared by every node executable: init, build, spin, clean up.
 
     ``factories`` is a list of callables returning nodes; returns the process exit code
-    (0 done, 1 failure, 2 bad configuration, 3 diverged, 130 interrupted).
+    (0 done, 1 failure, also of a clean-up, 2 bad configuration, 3 diverged, 130 interrupted,
+    143 terminated).
     """
     rclpy.init(args=args)
     nodes: list[LockstepNode] = []
     code = 0
     counts: dict = {}
     stop_requests = StopRequests()
+    cleanup_failed = False
     try:
         for make in factories:            # a Ctrl-C while building raises KeyboardInterrupt
             nodes.append(make())
@@ -412,7 +414,9 @@ def run_nodes(factories, args=None) -> int:
             try:
                 node.on_shutdown()
             except Exception as exc:  # noqa: BLE001 - report and keep shutting down
-                print(f'error while shutting down {node.get_name()}: {exc}', flush=True)
+                print(f'error while shutting down {node.get_name()}: '
+                      f'{type(exc).__name__}: {exc}', flush=True)
+                cleanup_failed = True
         deliver_last_messages(nodes, LAST_MESSAGES_WAIT_S)
         write_process_stats(nodes, counts)
         for node in nodes:
@@ -421,6 +425,8 @@ def run_nodes(factories, args=None) -> int:
         stop_requests.restore()
     if stop_requests and code == 0:
         code = stop_requests.exit_code    # stopped by a signal during the clean-up
+    if cleanup_failed and code in (0, 130, 143):
+        code = 1                          # a clean-up that failed is a failure
     return code
 
 

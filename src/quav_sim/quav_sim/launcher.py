@@ -34,6 +34,9 @@ from quav_sim.faults import FaultSchedule
 LAYOUTS = ('per-node', 'per-agent', 'single')
 DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
 GRACE_S = 3.0
+# Exit codes of a node process that stopped in order: done, interrupted, terminated, or ended
+# by the SIGINT itself (it came while the interpreter was starting, before any node existed).
+CLEAN_STOP_CODES = (0, 130, 143, -signal.SIGINT)
 
 
 def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
@@ -297,6 +300,14 @@ class Launch:
                 except ProcessLookupError:
                     pass
                 c.proc.wait()
+                sys.stderr.write(f'run_formation.py: process {c.label} did not stop within '
+                                 f'{GRACE_S:.0f} s of SIGINT and was killed; its log: '
+                                 f'{c.log_path}\n')
+            elif c.proc.returncode not in CLEAN_STOP_CODES:
+                # A clean-up that failed (an error while closing the bag, say) is not silent.
+                line = c.last_log_line()
+                sys.stderr.write(f'run_formation.py: process {c.label} {c.describe_exit()} while '
+                                 f'stopping' + (f': {line}' if line else '') + '\n')
         self.lock.release()
 
     def process_stats(self) -> list[dict]:

@@ -9,10 +9,7 @@ name in the params file) and the graph look exactly as with one process per node
 
 import sys
 
-from rclpy.utilities import remove_ros_args
-
 from quav_msgs_py import names
-from quav_msgs_py.lockstep_node import run_nodes
 
 
 def factory(spec: str):
@@ -40,11 +37,18 @@ def factory(spec: str):
 
 def main(args=None) -> None:
     """Console entry point ``quav_node_host``."""
-    argv = sys.argv if args is None else args
-    specs = remove_ros_args(argv)[1:]
-    if not specs:
-        raise SystemExit('usage: quav_node_host NODE [NODE ...] [--ros-args ...]')
-    sys.exit(run_nodes([factory(s) for s in specs], args=argv))
+    try:
+        from rclpy.utilities import remove_ros_args
+        from quav_msgs_py.lockstep_node import run_nodes
+        argv = sys.argv if args is None else args
+        specs = remove_ros_args(argv)[1:]
+        if not specs:
+            raise SystemExit('usage: quav_node_host NODE [NODE ...] [--ros-args ...]')
+        factories = [factory(s) for s in specs]
+    except KeyboardInterrupt:
+        # Ctrl-C while importing, before run_nodes takes over: nothing was started yet.
+        sys.exit(130)
+    sys.exit(run_nodes(factories, args=argv))
 
 
 if __name__ == '__main__':
