@@ -34,3 +34,14 @@ def run_cli(*args: str, timeout: float = 600.0) -> subprocess.CompletedProcess:
     """Run scripts/run_formation.py with this interpreter; capture text output."""
     return subprocess.run([sys.executable, RUN_FORMATION, *args], capture_output=True,
                           text=True, timeout=timeout, cwd=ROOT)
+
+
+def pytest_collection_modifyitems(items):
+    """Mark the tests of test/ros ``ros`` and those of test/scenario ``scenario`` (a
+    ``pytestmark`` in a conftest marks nothing), so that ``-m 'not ros'`` deselects them."""
+    for item in items:
+        parts = item.path.relative_to(ROOT).parts
+        if parts[:2] == ('test', 'ros'):
+            item.add_marker(pytest.mark.ros)
+        elif parts[:2] == ('test', 'scenario'):
+            item.add_marker(pytest.mark.scenario)

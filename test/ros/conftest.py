@@ -6,13 +6,11 @@ import sys
 import time
 
 import numpy as np
-import pytest
 
 from quav_sim.launcher import DomainLock
 
 from conftest import RUN_FORMATION, ROOT
 
-pytestmark = pytest.mark.ros
 
 
 def free_domain() -> int:

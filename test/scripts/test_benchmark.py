@@ -5,9 +5,12 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 
+@pytest.mark.ros          # its distributed parts start real node processes
 def test_quick_benchmark_writes_tables_plot_and_figures(tmp_path):
     out = tmp_path / 'BENCH.md'
     proc = subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'benchmark.py'),
