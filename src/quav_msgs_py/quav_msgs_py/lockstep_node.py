@@ -430,25 +430,22 @@ def run_nodes(factories, args=None) -> int:
     return code
 
 
-def deliver_last_messages(nodes: list[LockstepNode], timeout_s: float) -> bool:
+def deliver_last_messages(nodes: list[LockstepNode], timeout_s: float) -> None:
     """Wait (``timeout_s`` in all) until every reader has acknowledged every reliable sample
-    these nodes published; True if all were.
+    these nodes published.
 
     A DDS writer that goes away with its process takes the samples its readers have not yet
     received with it: a detector's last residual, published just before its process ends,
     would otherwise be missing from the bag now and then.
     """
     deadline = time.monotonic() + timeout_s
-    delivered = True
     for node in nodes:
         for publisher in node.publishers:
             remaining_ns = int((deadline - time.monotonic()) * 1e9)
             try:
-                delivered &= publisher.wait_for_all_acked(
-                    Duration(nanoseconds=max(remaining_ns, 0)))
+                publisher.wait_for_all_acked(Duration(nanoseconds=max(remaining_ns, 0)))
             except Exception:  # noqa: BLE001 - the context is gone: nothing left to deliver
-                return False
-    return delivered
+                return
 
 
 def write_process_stats(nodes: list[LockstepNode], counts: dict) -> None:
