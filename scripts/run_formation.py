@@ -218,10 +218,13 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
 
 
 if __name__ == '__main__':
+    from quav_msgs_py.interrupts import caused_by_interrupt
     try:
         sys.exit(main())
-    except KeyboardInterrupt:
-        # Ctrl-C before the run's own handler is in place (while importing or loading):
-        # nothing was started yet.
+    except (KeyboardInterrupt, Exception) as exc:
+        # Ctrl-C before the run's own handler is in place (while importing or loading, where
+        # an import may wrap it in an ImportError): nothing was started yet.
+        if not caused_by_interrupt(exc):
+            raise
         sys.stderr.write('run_formation.py: interrupted before the run started\n')
         sys.exit(EXIT_SIGNAL['SIGINT'])

@@ -4,7 +4,7 @@ import signal
 
 import pytest
 
-from quav_msgs_py.interrupts import signals_deferred, StopRequests
+from quav_msgs_py.interrupts import caused_by_interrupt, signals_deferred, StopRequests
 
 
 def test_signal_inside_deferred_block_comes_after_it():
@@ -34,3 +34,22 @@ def test_stop_requests_note_signals_and_give_handlers_back():
         requests.restore()
     assert signal.getsignal(signal.SIGTERM) is before
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_interrupt_is_found_in_the_exception_chain():
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise ImportError('initialization failed') from exc      # as rclpy's loader
+    except ImportError as wrapped:
+        assert caused_by_interrupt(wrapped)
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ImportError('while handling it')                   # implicit context
+    except ImportError as wrapped:
+        assert caused_by_interrupt(wrapped)
+    assert caused_by_interrupt(KeyboardInterrupt())
+    assert not caused_by_interrupt(ImportError('no such module'))

@@ -4,8 +4,9 @@ A node process must finish what it writes (a bag's last chunk and metadata, a tr
 process statistics) however a signal falls. Python raises ``KeyboardInterrupt`` at whatever
 bytecode runs when the signal is handled, which can be inside a clean-up that then never
 completes (rclpy's own handler adds a second path: it shuts the context down, the spin returns,
-and the pending ``KeyboardInterrupt`` fires later, in the clean-up). Here a signal only notes
-itself; the code that owns the loop looks at the note and stops in order.
+and the pending ``KeyboardInterrupt`` fires later, in the clean-up; ``run_nodes`` does not
+install it). Here a signal only notes itself; the code that owns the loop looks at the note and
+stops in order.
 
 Python runs signal handlers in the main thread only, and a handler replaced with
 ``signal.signal`` takes every signal that has arrived but not yet been handled: swapping the
@@ -50,6 +51,16 @@ class StopRequests:
     def exit_code(self) -> int:
         """130 for SIGINT, 143 for SIGTERM (the first one received); 0 if none."""
         return EXIT_CODE[self.received[0]] if self.received else 0
+
+
+def caused_by_interrupt(exc: BaseException | None) -> bool:
+    """True when ``exc`` is a KeyboardInterrupt or was raised from or while handling one (an
+    import wraps it: rclpy's C library raises ImportError from a Ctrl-C during its load)."""
+    while exc is not None:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 @contextmanager

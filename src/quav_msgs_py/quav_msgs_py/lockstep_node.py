@@ -20,6 +20,7 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from std_msgs.msg import String
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -29,7 +30,7 @@ from quav_msgs_py.config import load_scenario, resolve_delay, Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import decode_state, status, status_values, step_of_ns, time_of_ns
 from quav_msgs_py.errors import QuavError
-from quav_msgs_py.interrupts import StopRequests
+from quav_msgs_py.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
 RUN_OVER = ('complete', 'diverged', 'failed')
@@ -386,7 +387,10 @@ def run_nodes(factories, args=None) -> int:
     (0 done, 1 failure, also of a clean-up, 2 bad configuration, 3 diverged, 130 interrupted,
     143 terminated).
     """
-    rclpy.init(args=args)
+    # Without rclpy's signal handlers: theirs shut the context down from another thread, so a
+    # Ctrl-C while the nodes are built could fail the next rcl call instead of interrupting;
+    # here it raises KeyboardInterrupt while building, and is a stop request afterwards.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[LockstepNode] = []
     code = 0
     counts: dict = {}
@@ -408,6 +412,10 @@ def run_nodes(factories, args=None) -> int:
     except QuavError as exc:
         print(f'error: {exc}', flush=True)
         code = 2
+    except Exception as exc:
+        if not caused_by_interrupt(exc):   # a Ctrl-C in a node's import, wrapped: else a bug
+            raise
+        code = 130
     finally:
         stop_requests.install()           # a late or second signal cannot cut the clean-up
         for node in nodes:
@@ -425,7 +433,7 @@ def run_nodes(factories, args=None) -> int:
         stop_requests.restore()
     if stop_requests and code == 0:
         code = stop_requests.exit_code    # stopped by a signal during the clean-up
-    if cleanup_failed and code in (0, 130, 143):
+    if cleanup_failed and code in (0, *SIGNAL_EXIT_CODE.values()):
         code = 1                          # a clean-up that failed is a failure
     return code
 

@@ -28,6 +28,7 @@ import yaml
 from quav_msgs_py import names
 from quav_msgs_py.config import resolve_delay, Scenario, scenario_to_dict
 from quav_msgs_py.errors import DivergenceError, QuavError
+from quav_msgs_py.interrupts import EXIT_CODE as SIGNAL_EXIT_CODE
 from quav_sim.engine import allocate_trace, RunResult
 from quav_sim.faults import FaultSchedule
 
@@ -36,7 +37,7 @@ DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
 GRACE_S = 3.0
 # Exit codes of a node process that stopped in order: done, interrupted, terminated, or ended
 # by the SIGINT itself (it came while the interpreter was starting, before any node existed).
-CLEAN_STOP_CODES = (0, 130, 143, -signal.SIGINT)
+CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
 
 
 def process_groups(layout: str, agents: tuple[str, ...], record: bool = False

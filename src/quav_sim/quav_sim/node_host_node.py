@@ -10,6 +10,7 @@ name in the params file) and the graph look exactly as with one process per node
 import sys
 
 from quav_msgs_py import names
+from quav_msgs_py.interrupts import caused_by_interrupt
 
 
 def factory(spec: str):
@@ -45,8 +46,11 @@ def main(args=None) -> None:
         if not specs:
             raise SystemExit('usage: quav_node_host NODE [NODE ...] [--ros-args ...]')
         factories = [factory(s) for s in specs]
-    except KeyboardInterrupt:
-        # Ctrl-C while importing, before run_nodes takes over: nothing was started yet.
+    except (KeyboardInterrupt, Exception) as exc:
+        # Ctrl-C while importing, before run_nodes takes over: nothing was started yet. (An
+        # import may wrap the KeyboardInterrupt: rclpy's C library raises ImportError from it.)
+        if not caused_by_interrupt(exc):
+            raise
         sys.exit(130)
     sys.exit(run_nodes(factories, args=argv))
 
