@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
     import yaml
 
-    from quav_msgs_py.errors import QuavError
+    from quav_core.errors import QuavError
     from quav_sim.bag_analysis import formation_shape_error_m, summary_from_run, trace_from_run
     from quav_sim.bag_reader import read_run
     from quav_sim.metrics import DEFAULT_WINDOWS_S, parse_windows, window_stats

@@ -91,7 +91,7 @@ def median(values) -> float:
 def scaled_config(n: int, base: str, work: str) -> str:
     """A scenario file with ``n`` agents on a ring (quav_sim.fleet_scaling)."""
     import yaml
-    from quav_msgs_py.config import load_scenario, scenario_to_dict
+    from quav_core.config import load_scenario, scenario_to_dict
     from quav_sim.fleet_scaling import ring_fleet
     path = os.path.join(work, f'ring{n}-{os.path.basename(base)}')
     with open(path, 'w', encoding='utf-8') as stream:

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Build the numeric kernels ahead of time into ``quav_msgs_py._aot_kernels``.
+"""Build the numeric kernels ahead of time into ``quav_core._aot_kernels``.
 
-Every ``@kernel`` function (quav_msgs_py.jit) is compiled by numba for the argument types the
+Every ``@kernel`` function (quav_core.jit) is compiled by numba for the argument types the
 in-process engine calls it with (each controller, a few steps, and the simulator's message
 fields), then exported under one signature into a C extension module beside
 ``quav_msgs_py/jit.py``, with a manifest of the SHA-256 of every source file that defines
@@ -28,8 +28,8 @@ CONFIG = os.path.join(ROOT, 'config', 'paper.yaml')
 def exercise_kernels() -> None:
     """Call every kernel with the types a run uses."""
     import numpy as np
-    from quav_msgs_py.config import load_scenario
-    from quav_msgs_py.converters import odometry_fields
+    from quav_core.config import load_scenario
+    from quav_core.rigid_body import odometry_fields
     from quav_sim.engine import InProcessEngine
     scenario = load_scenario(CONFIG)
     for controller in ('nussbaum', 'pid', 'afo'):
@@ -58,7 +58,7 @@ def build() -> None:
     os.environ['NUMBA_CACHE_DIR'] = cache.name
     from numba.pycc import CC
     import numpy
-    from quav_msgs_py import jit
+    from quav_core import jit
     started = time.monotonic()
     exercise_kernels()
     package_dir = os.path.dirname(os.path.abspath(jit.__file__))
@@ -97,7 +97,7 @@ def main() -> int:
                         help='exit 0 when the built module matches the sources, else 1')
     args = parser.parse_args()
     if args.check:
-        from quav_msgs_py import jit
+        from quav_core import jit
         why = jit.aot_staleness()
         if why is not None:
             print(f'build_kernels: the built kernels are stale: {why}', file=sys.stderr)

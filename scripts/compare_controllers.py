@@ -21,7 +21,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--windows', default='5-10,10-30,50-60')
     args = parser.parse_args(argv)
 
-    from quav_msgs_py.errors import QuavError
+    from quav_core.errors import QuavError
     from quav_sim.bag_analysis import fault_onset_s, summary_from_run, trace_from_run
     from quav_sim.bag_reader import read_run
     from quav_sim.figures import fig11_comparison

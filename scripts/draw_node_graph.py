@@ -26,8 +26,8 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
     from quav_msgs_py import names
-    from quav_msgs_py.config import load_scenario
-    from quav_msgs_py.graph import CommunicationGraph
+    from quav_core.config import load_scenario
+    from quav_core.graph import CommunicationGraph
 
     sc = load_scenario(args.config)
     graph = CommunicationGraph(np.asarray(sc.graph.adjacency, dtype=float))

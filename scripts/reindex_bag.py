@@ -13,7 +13,7 @@ def main(argv: list[str] | None = None) -> int:
     if len(args) != 1 or args[0].startswith('-'):
         sys.stderr.write('usage: reindex_bag.py BAG\n')
         return 2
-    from quav_msgs_py.errors import QuavError
+    from quav_core.errors import QuavError
     from quav_sim.bag_repair import reindex
     try:
         counts = reindex(args[0])

@@ -79,8 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         os.environ['QUAV_JIT'] = '0' if user_jit == '0' else 'aot'
     args.user_jit = user_jit
     # Imported here so that --help and usage errors answer at once.
-    from quav_msgs_py.config import load_scenario
-    from quav_msgs_py.errors import ConfigError
+    from quav_core.config import load_scenario
+    from quav_core.errors import ConfigError
     from quav_sim.metrics import DEFAULT_WINDOWS_S, parse_windows
 
     overrides = list(args.overrides)
@@ -168,7 +168,7 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     import shutil
     import signal
     import tempfile
-    from quav_msgs_py.errors import QuavError
+    from quav_core.errors import QuavError
     from quav_sim.launcher import Launch
 
     requested: list[str] = []
@@ -218,7 +218,7 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
 
 
 if __name__ == '__main__':
-    from quav_msgs_py.interrupts import caused_by_interrupt
+    from quav_runtime.interrupts import caused_by_interrupt
     try:
         sys.exit(main())
     except (KeyboardInterrupt, Exception) as exc:

@@ -7,7 +7,7 @@ venv="$root/.venv"
 python="${PYTHON:-python3}"
 stamp_src=$(cat "$root/requirements.txt" "$root"/src/*/setup.py | sha256sum | cut -d' ' -f1)
 log="$root/.venv-setup.log"
-# Build the numeric kernels ahead of time (quav_msgs_py.jit) when they are missing or older
+# Build the numeric kernels ahead of time (quav_core.jit) when they are missing or older
 # than their sources: a quick check (~0.3 s) when they are current.
 build_kernels() {
   if "$venv/bin/python" "$root/scripts/build_kernels.py" --check 2>/dev/null; then

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from quav_msgs_py.config import load_scenario, read_yaml, scenario_from_dict
+from quav_core.config import load_scenario, read_yaml, scenario_from_dict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAPER_YAML = os.path.join(ROOT, 'config', 'paper.yaml')

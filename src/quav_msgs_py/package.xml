@@ -3,7 +3,7 @@
 <package format="3">
   <name>quav_msgs_py</name>
   <version>0.1.0</version>
-  <description>Interface of quav-ftc: scenario schema, frame conventions, communication graph, topic names, QoS and message converters.</description>
+  <description>quav-ftc: the numerical core (quav_core, numpy only), the ROS 2 interface (quav_msgs_py: names, QoS, topics, converters, codecs) and the node runtime (quav_runtime).</description>
   <maintainer email="dev@quav-ftc.invalid">quav-ftc developers</maintainer>
   <license>Apache-2.0</license>
 

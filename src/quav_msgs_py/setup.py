@@ -16,7 +16,7 @@ setup(
     zip_safe=True,
     maintainer='quav-ftc developers',
     maintainer_email='dev@quav-ftc.invalid',
-    description='Interface of quav-ftc: scenario schema, frame conventions, communication graph, topic names, QoS and message converters.',
+    description='quav-ftc: the numerical core (quav_core), the ROS 2 interface (quav_msgs_py) and the node runtime (quav_runtime).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [],

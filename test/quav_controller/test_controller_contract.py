@@ -79,6 +79,6 @@ def test_hover_on_reference_needs_hover_thrust(paper, paper_raw):
 
 
 def test_unknown_kind_is_a_config_error(paper):
-    from quav_msgs_py.errors import ConfigError
+    from quav_core.errors import ConfigError
     with pytest.raises(ConfigError, match='controller.type'):
         make_controller(paper, (0,), 'lqr')

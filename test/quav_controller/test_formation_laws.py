@@ -7,8 +7,8 @@ import pytest
 from quav_controller.formation_base import _attitude_law, _position_law, _shared_errors
 from quav_controller.nussbaum_controller import _nussbaum_update
 from quav_fault_detector.observer import _propagate
-from quav_msgs_py import jit
-from quav_msgs_py.rigid_body import (euler_rate_matrix, euler_rate_matrix_inv, euler_rates,
+from quav_core import jit
+from quav_core.rigid_body import (euler_rate_matrix, euler_rate_matrix_inv, euler_rates,
                                      gyroscopic_accel, thrust_direction, wrap_angle)
 from quav_sim.plant import fleet_derivative, fleet_rk4
 

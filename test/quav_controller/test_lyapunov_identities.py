@@ -9,8 +9,8 @@ import numpy as np
 from quav_controller.interface import E1, E1_DDOT, E1_DOT, E3, E3_DOT
 from quav_controller.nussbaum import nussbaum
 from quav_controller.nussbaum_controller import NussbaumController
-from quav_msgs_py.rigid_body import euler_rates, gyroscopic_accel
-from quav_msgs_py.state_layout import EULER, OMEGA
+from quav_core.rigid_body import euler_rates, gyroscopic_accel
+from quav_core.state_layout import EULER, OMEGA
 
 RNG = np.random.default_rng(2025)
 

@@ -6,7 +6,7 @@ import pytest
 from quav_fault_detector.detector import FaultDetector
 from quav_fault_detector.observer import AuxiliaryStateObserver
 from quav_fault_detector.threshold import Threshold, upsilon
-from quav_msgs_py.errors import ConfigError
+from quav_core.errors import ConfigError
 from quav_sim.plant import QuadrotorFleet
 
 MASS, G = 1.4, 9.8

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_YAML
-from quav_msgs_py.config import load_scenario
-from quav_msgs_py.errors import ConfigError
+from quav_core.config import load_scenario
+from quav_core.errors import ConfigError
 from quav_sim.engine import InProcessEngine
 from quav_sim.fleet_scaling import ring_fleet
 

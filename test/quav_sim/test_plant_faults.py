@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from quav_msgs_py.errors import DivergenceError
+from quav_core.errors import DivergenceError
 from quav_sim.faults import FaultSchedule
 from quav_sim.guard import check_command, check_state
 from quav_sim.plant import QuadrotorFleet

@@ -16,7 +16,7 @@ from ros.conftest import free_domain
 
 NODES = textwrap.dedent('''
     import os, signal, sys, time
-    from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+    from quav_runtime.lockstep_node import LockstepNode, run_nodes
 
     MARKER, MODE = sys.argv[1], sys.argv[2]
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from quav_msgs_py.config import load_scenario
+from quav_core.config import load_scenario
 from quav_sim.engine import InProcessEngine
 from quav_sim.run_output import summary_dict
 

@@ -14,9 +14,9 @@ import numpy as np
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
 from quav_fault_detector.observer import AuxiliaryStateObserver
-from quav_msgs_py.config import Scenario
-from quav_msgs_py.jit import kernel
-from quav_msgs_py.rigid_body import thrust_axis
+from quav_core.config import Scenario
+from quav_core.jit import kernel
+from quav_core.rigid_body import thrust_axis
 
 
 class AfoController(FormationControllerBase):
@@ -98,7 +98,7 @@ def _adapt_factors(residual, accel_nominal, ang_accel_cmd, thrust_factor, torque
 
 @kernel
 def _nominal_accel(state, thrust_n, mass_kg, out):
-    """(T/m) o(euler), o of quav_msgs_py.rigid_body.thrust_direction."""
+    """(T/m) o(euler), o of quav_core.rigid_body.thrust_direction."""
     for i in range(state.shape[0]):
         a = thrust_n[i] / mass_kg
         ox, oy, oz = thrust_axis(state[i, 6], state[i, 7], state[i, 8])

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from quav_msgs_py.jit import kernel
+from quav_core.jit import kernel
 
 
 def extract_attitude(accel_cmd: np.ndarray, yaw_des_rad: np.ndarray, mass_kg: float

@@ -6,7 +6,7 @@ depend on inputs up to step k-1 only, so they are known at the start of a step.
 
 import numpy as np
 
-from quav_msgs_py.jit import kernel
+from quav_core.jit import kernel
 
 
 def expm(mat: np.ndarray) -> np.ndarray:

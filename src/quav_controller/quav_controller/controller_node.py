@@ -20,15 +20,15 @@ from quav_controller.factory import make_controller
 from quav_controller.interface import E1, E3
 from quav_controller.neighbour_exchange import neighbour_sum
 from quav_msgs_py import names
-from quav_msgs_py.config import Scenario
+from quav_core.config import Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import (CommandWire, CONTROLLER_FIELDS, decode_errors, ErrorsWire,
                                      NamedValuesWire, ns_of_step, PoseWire, step_of_ns)
-from quav_msgs_py.errors import DivergenceError
-from quav_msgs_py.graph import CommunicationGraph
-from quav_msgs_py.lockstep_node import checked_state, LockstepNode, run_nodes
+from quav_core.errors import DivergenceError
+from quav_core.graph import CommunicationGraph
+from quav_runtime.lockstep_node import checked_state, LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
-from quav_msgs_py.state_layout import STATE_SIZE
+from quav_core.state_layout import STATE_SIZE
 
 
 class ControllerNode(LockstepNode):

@@ -4,8 +4,8 @@ from quav_controller.afo_controller import AfoController
 from quav_controller.interface import FormationController
 from quav_controller.nussbaum_controller import NussbaumController
 from quav_controller.pid_controller import PidController
-from quav_msgs_py.config import Scenario
-from quav_msgs_py.errors import ConfigError
+from quav_core.config import Scenario
+from quav_core.errors import ConfigError
 
 CONTROLLERS = {'nussbaum': NussbaumController, 'pid': PidController, 'afo': AfoController}
 

@@ -13,10 +13,10 @@ from quav_controller.attitude_extraction import desired_attitude
 from quav_controller.command_filter import CommandFilter
 from quav_controller.interface import Command, E1_DOT
 from quav_controller.reference import CircleReference
-from quav_msgs_py.config import Scenario
-from quav_msgs_py.errors import ConfigError, DivergenceError
-from quav_msgs_py.graph import laplacian
-from quav_msgs_py.jit import kernel
+from quav_core.config import Scenario
+from quav_core.errors import ConfigError, DivergenceError
+from quav_core.graph import laplacian
+from quav_core.jit import kernel
 
 
 class FormationControllerBase:
@@ -147,8 +147,8 @@ class FormationControllerBase:
         return Command(thrust_n=thrust_n, torque_b_nm=self.inertia_kg_m2 * ang_accel_cmd)
 
 
-# -- kernels (quav_msgs_py.jit): the laws of DESIGN 1.4-1.5 written out per agent and axis. The
-# Euler-rate matrix H, its inverse and f(omega) are those of quav_msgs_py.rigid_body;
+# -- kernels (quav_core.jit): the laws of DESIGN 1.4-1.5 written out per agent and axis. The
+# Euler-rate matrix H, its inverse and f(omega) are those of quav_core.rigid_body;
 # test_formation_laws checks these kernels against the rigid_body forms.
 
 @kernel

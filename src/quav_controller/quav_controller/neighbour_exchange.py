@@ -10,8 +10,8 @@ from typing import Sequence
 import numpy as np
 
 from quav_controller.interface import ERROR_ROWS
-from quav_msgs_py.graph import laplacian
-from quav_msgs_py.jit import kernel
+from quav_core.graph import laplacian
+from quav_core.jit import kernel
 
 
 def neighbour_sum(weights: Sequence[float], errors: Sequence[np.ndarray]) -> np.ndarray:

@@ -13,8 +13,8 @@ import numpy as np
 
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
-from quav_msgs_py.config import Scenario
-from quav_msgs_py.jit import kernel
+from quav_core.config import Scenario
+from quav_core.jit import kernel
 
 
 class NussbaumController(FormationControllerBase):

@@ -14,8 +14,8 @@ import numpy as np
 
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
-from quav_msgs_py.config import Scenario
-from quav_msgs_py.jit import kernel
+from quav_core.config import Scenario
+from quav_core.jit import kernel
 
 
 def pid_gains(k_a: np.ndarray, k_b: np.ndarray, integral_pole_ratio: float

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from quav_msgs_py.jit import kernel
+from quav_core.jit import kernel
 
 
 @dataclass(frozen=True)
@@ -25,7 +25,7 @@ class CircleReference:
 
     @classmethod
     def from_agents(cls, agents) -> 'CircleReference':
-        """Build from a sequence of :class:`quav_msgs_py.config.Agent`."""
+        """Build from a sequence of :class:`quav_core.config.Agent`."""
         refs = [a.reference for a in agents]
         return cls(center_w_m=np.array([r.center_w_m for r in refs], dtype=float),
                    radius_m=np.array([r.radius_m for r in refs]),

@@ -7,8 +7,8 @@ import numpy as np
 
 from quav_fault_detector.observer import _propagate, _residual, AuxiliaryStateObserver
 from quav_fault_detector.threshold import Threshold
-from quav_msgs_py.config import Scenario
-from quav_msgs_py.jit import kernel
+from quav_core.config import Scenario
+from quav_core.jit import kernel
 
 
 class DetectorSample(NamedTuple):

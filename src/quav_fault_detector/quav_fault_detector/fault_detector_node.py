@@ -20,7 +20,7 @@ from quav_msgs_py import names
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import (decode_command, NamedValuesWire, ns_of_step,
                                      RESIDUAL_FIELDS, status, step_of_ns, time_of_ns)
-from quav_msgs_py.lockstep_node import checked_state, LockstepNode, run_nodes
+from quav_runtime.lockstep_node import checked_state, LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_QOS, TELEMETRY_QOS
 
 

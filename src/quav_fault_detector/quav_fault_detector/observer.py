@@ -6,15 +6,15 @@ AFO controller passes its estimates. It is discretised by forward Euler with the
 command held over the period. That is exact for the plant's velocity whenever the acceleration
 is constant over the step, so the fault-free residual stays at the level of the within-step
 change of the model terms (attitude and body rates moving during the step). o and f are those
-of quav_msgs_py.rigid_body written out per agent (a kernel, see quav_msgs_py.jit).
+of quav_core.rigid_body written out per agent (a kernel, see quav_core.jit).
 """
 
 import numpy as np
 
-from quav_msgs_py.errors import ConfigError
-from quav_msgs_py.jit import kernel
-from quav_msgs_py.rigid_body import gyroscopic_terms, thrust_axis
-from quav_msgs_py.state_layout import OMEGA, VEL
+from quav_core.errors import ConfigError
+from quav_core.jit import kernel
+from quav_core.rigid_body import gyroscopic_terms, thrust_axis
+from quav_core.state_layout import OMEGA, VEL
 
 
 class AuxiliaryStateObserver:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quav_msgs_py.errors import ConfigError
+from quav_core.errors import ConfigError
 
 
 def upsilon(p: np.ndarray, q1: np.ndarray, q2: np.ndarray, mass_kg: float,

@@ -1,5 +1,2 @@
-"""Interface of quav-ftc: the scenario schema, frame conventions and the communication graph.
-
-Everything the simulator, controller and detector packages agree on lives here, so that each
-concept has one source of truth.
-"""
+"""The ROS 2 interface of quav-ftc: node and topic ``names``, ``qos`` profiles, the ``topics``
+table, message ``converters`` and the serialized ``cdr_codec``. Only standard message types."""

@@ -32,10 +32,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from quav_msgs_py import cdr_codec as cdr
-from quav_msgs_py.jit import kernel
 from quav_msgs_py.names import body_frame, WORLD_FRAME
-from quav_msgs_py.rigid_body import euler_to_quat_xyzw, quat_xyzw_to_euler, rotation_matrix
-from quav_msgs_py.state_layout import EULER, OMEGA, POS, STATE_SIZE, VEL
+from quav_core.rigid_body import (euler_to_quat_xyzw, odometry_fields, quat_xyzw_to_euler,
+                                  rotation_matrix)
+from quav_core.state_layout import EULER, OMEGA, POS, STATE_SIZE, VEL
 
 ERROR_JOINTS = ['x', 'y', 'z', 'roll', 'pitch', 'yaw']
 RESIDUAL_FIELDS = ['r_vx', 'r_vy', 'r_vz', 'r_wx', 'r_wy', 'r_wz', 'norm', 'threshold',
@@ -79,40 +79,6 @@ def ns_of_step(step: int, period_s: float) -> int:
 
 def _set_xyz(vec, values) -> None:
     vec.x, vec.y, vec.z = float(values[0]), float(values[1]), float(values[2])
-
-
-def odometry_fields(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orientation ``quat_xyzw`` and body-frame linear velocity of states ``(..., 12)``."""
-    if states.ndim == 2:
-        n = states.shape[0]
-        quat, body_vel = np.empty((n, 4)), np.empty((n, 3))
-        _odometry_fields(np.ascontiguousarray(states, dtype=float), quat, body_vel)
-        return quat, body_vel
-    euler = states[..., EULER]
-    body_vel = np.einsum('...ji,...j->...i', rotation_matrix(euler), states[..., VEL])
-    return euler_to_quat_xyzw(euler), body_vel
-
-
-@kernel
-def _odometry_fields(states, quat, body_vel):
-    """``euler_to_quat_xyzw`` and ``rotation_matrix(euler)^T v`` per agent (a kernel for the
-    simulator, which converts the whole fleet every step; test_cdr_codec compares)."""
-    for i in range(states.shape[0]):
-        hr, hp, hy = 0.5 * states[i, 6], 0.5 * states[i, 7], 0.5 * states[i, 8]
-        cr, sr = math.cos(hr), math.sin(hr)
-        cp, sp = math.cos(hp), math.sin(hp)
-        cy, sy = math.cos(hy), math.sin(hy)
-        quat[i, 0] = sr * cp * cy - cr * sp * sy
-        quat[i, 1] = cr * sp * cy + sr * cp * sy
-        quat[i, 2] = cr * cp * sy - sr * sp * cy
-        quat[i, 3] = cr * cp * cy + sr * sp * sy
-        r, p, y = states[i, 6], states[i, 7], states[i, 8]
-        cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
-        cy, sy = math.cos(y), math.sin(y)
-        vx, vy, vz = states[i, 3], states[i, 4], states[i, 5]
-        body_vel[i, 0] = cy * cp * vx + sy * cp * vy - sp * vz
-        body_vel[i, 1] = (cy * sp * sr - sy * cr) * vx + (sy * sp * sr + cy * cr) * vy + cp * sr * vz
-        body_vel[i, 2] = (cy * sp * cr + sy * sr) * vx + (sy * sp * cr - cy * sr) * vy + cp * cr * vz
 
 
 def state_from_odometry_fields(position: np.ndarray, quat_xyzw: np.ndarray,

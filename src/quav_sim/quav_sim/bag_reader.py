@@ -15,8 +15,8 @@ from rosbags.typesys import get_typestore, Stores
 
 from quav_msgs_py import names
 from quav_msgs_py.converters import CONTROLLER_FIELDS, FAULT_FIELDS, RESIDUAL_FIELDS
-from quav_msgs_py.errors import QuavError
-from quav_msgs_py.rigid_body import quat_xyzw_to_euler
+from quav_core.errors import QuavError
+from quav_core.rigid_body import quat_xyzw_to_euler
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 
-from quav_msgs_py.errors import QuavError
+from quav_core.errors import QuavError
 from quav_sim.bag_writer import TYPESTORE
 
 MAGIC = b'\x89MCAP0\r\n'

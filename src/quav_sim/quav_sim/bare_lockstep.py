@@ -4,7 +4,7 @@ A simulator publishes a ``nav_msgs/Odometry`` to each of ``n`` agents and waits 
 agent's ``geometry_msgs/WrenchStamped`` reply before the next step, exactly the exchange of
 the real lockstep minus the maths, the detectors, the neighbour errors and the telemetry.
 Both ends reuse one wait set and take serialized samples straight from the subscription, as
-``quav_msgs_py.lockstep_node.spin_until_finished`` does. ``layout`` is ``per-agent`` (a
+``quav_runtime.lockstep_node.spin_until_finished`` does. ``layout`` is ``per-agent`` (a
 process per agent) or ``single`` (every node in one process).
 
     python -m quav_sim.bare_lockstep --agents 4 --steps 3000 --layout per-agent

@@ -23,10 +23,10 @@ from quav_controller.factory import make_controller
 from quav_controller.interface import ERROR_ROWS
 from quav_controller.neighbour_exchange import NeighbourTable
 from quav_fault_detector.detector import FaultDetector
-from quav_msgs_py.config import resolve_delay, Scenario
-from quav_msgs_py import jit
-from quav_msgs_py.errors import DivergenceError
-from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
+from quav_core.config import resolve_delay, Scenario
+from quav_core import jit
+from quav_core.errors import DivergenceError
+from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_sim.faults import FaultSchedule
 from quav_sim.guard import check_command, check_state
 from quav_sim.plant import advance, initial_state, QuadrotorFleet
@@ -90,7 +90,7 @@ def warm_up_kernels(scenario: Scenario, controller: str | None = None) -> None:
 
     Numba loads compiled code at a function's first call, about 2 s for the kernels of a run:
     without this, step 0 of a run would carry it. Once per controller kind and process; does
-    nothing when the kernels are built ahead of time or interpreted (quav_msgs_py.jit).
+    nothing when the kernels are built ahead of time or interpreted (quav_core.jit).
     """
     kind = controller or scenario.controller.type
     if not jit.needs_warm_up() or kind in _WARMED:

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from quav_msgs_py.config import Scenario
+from quav_core.config import Scenario
 
 # Sim times are k * period; a fault at 10.0 s takes effect at the step whose time rounds to it.
 _TIME_TOLERANCE_S = 1e-9

@@ -9,8 +9,8 @@ on the agents they name.
 import copy
 import math
 
-from quav_msgs_py.config import scenario_from_dict, scenario_to_dict, Scenario
-from quav_msgs_py.errors import ConfigError
+from quav_core.config import scenario_from_dict, scenario_to_dict, Scenario
+from quav_core.errors import ConfigError
 
 
 def ring_fleet(base: Scenario, n: int) -> Scenario:

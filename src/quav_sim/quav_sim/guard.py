@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from quav_msgs_py.errors import DivergenceError
-from quav_msgs_py.jit import kernel
+from quav_core.errors import DivergenceError
+from quav_core.jit import kernel
 
 STATE_CHECKS = ('state is not finite', 'roll or pitch beyond {max_tilt_rad} rad',
                 'speed above {max_speed_m_s} m/s', 'position error above {max_position_error_m} m',

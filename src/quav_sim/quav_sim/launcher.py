@@ -26,9 +26,9 @@ import numpy as np
 import yaml
 
 from quav_msgs_py import names
-from quav_msgs_py.config import resolve_delay, Scenario, scenario_to_dict
-from quav_msgs_py.errors import DivergenceError, QuavError
-from quav_msgs_py.interrupts import EXIT_CODE as SIGNAL_EXIT_CODE
+from quav_core.config import resolve_delay, Scenario, scenario_to_dict
+from quav_core.errors import DivergenceError, QuavError
+from quav_runtime.interrupts import EXIT_CODE as SIGNAL_EXIT_CODE
 from quav_sim.engine import allocate_trace, RunResult
 from quav_sim.faults import FaultSchedule
 
@@ -153,7 +153,7 @@ class Launch:
     discovery_range: str | None = 'LOCALHOST'
     bag_dir: str | None = None
     record_all: bool = False
-    jit: str | None = None          # QUAV_JIT the user set (quav_msgs_py.jit); None: not set
+    jit: str | None = None          # QUAV_JIT the user set (quav_core.jit); None: not set
     children: list[Child] = field(default_factory=list)
     interrupted: str | None = None
     failure: str | None = None
@@ -195,7 +195,7 @@ class Launch:
         self.started = time.monotonic()
         for label, nodes in process_groups(self.layout, sc.agent_names, bool(self.bag_dir)):
             log_path = os.path.join(self.log_dir, f'{label}.log')
-            # Kernels built ahead of time everywhere (quav_msgs_py.jit); without them, numba
+            # Kernels built ahead of time everywhere (quav_core.jit); without them, numba
             # (~120 MB a process) only in the simulator's, which integrates the whole fleet,
             # and one agent's maths interpreted elsewhere. QUAV_JIT as the user set it wins.
             child_env = dict(env, QUAV_JIT=self.jit or (

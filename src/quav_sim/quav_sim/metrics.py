@@ -5,7 +5,7 @@ Works on plain arrays (the in-process trace, or arrays read from a bag), never o
 
 import numpy as np
 
-from quav_msgs_py.rigid_body import wrap_angle
+from quav_core.rigid_body import wrap_angle
 
 DEFAULT_WINDOWS_S: tuple[tuple[float, float], ...] = (
     (0.0, 10.0), (5.0, 10.0), (10.0, 30.0), (30.0, 40.0), (40.0, 60.0), (50.0, 60.0))

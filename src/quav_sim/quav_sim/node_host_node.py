@@ -10,7 +10,7 @@ name in the params file) and the graph look exactly as with one process per node
 import sys
 
 from quav_msgs_py import names
-from quav_msgs_py.interrupts import caused_by_interrupt
+from quav_runtime.interrupts import caused_by_interrupt
 
 
 def factory(spec: str):
@@ -40,7 +40,7 @@ def main(args=None) -> None:
     """Console entry point ``quav_node_host``."""
     try:
         from rclpy.utilities import remove_ros_args
-        from quav_msgs_py.lockstep_node import run_nodes
+        from quav_runtime.lockstep_node import run_nodes
         argv = sys.argv if args is None else args
         specs = remove_ros_args(argv)[1:]
         if not specs:

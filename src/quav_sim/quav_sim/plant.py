@@ -1,16 +1,16 @@
 """Quadrotor fleet with actuator faults (eqs 1-2, DESIGN 1.1), RK4 with zero-order hold.
 
 ``x1' = x2``, ``x2' = k1 (T/m) o(x3) + G``, ``x3' = H(x3) x4``, ``x4' = f(x4) + ka J^-1 M``,
-with o, H and f those of quav_msgs_py.rigid_body written out per agent (a compiled kernel,
-see quav_msgs_py.jit; test_plant_faults checks it against rigid_body).
+with o, H and f those of quav_core.rigid_body written out per agent (a compiled kernel,
+see quav_core.jit; test_plant_faults checks it against rigid_body).
 """
 
 import math
 
 import numpy as np
 
-from quav_msgs_py.jit import kernel
-from quav_msgs_py.rigid_body import gyroscopic_terms, thrust_axis
+from quav_core.jit import kernel
+from quav_core.rigid_body import gyroscopic_terms, thrust_axis
 
 
 @kernel
@@ -78,7 +78,7 @@ def fleet_rk4(state, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2, iner
 
 
 class QuadrotorFleet:
-    """``n`` identical rigid bodies; the state is ``(n, 12)`` (see quav_msgs_py.state_layout).
+    """``n`` identical rigid bodies; the state is ``(n, 12)`` (see quav_core.state_layout).
 
     Parameters
     ----------
@@ -115,7 +115,7 @@ def _floats(*arrays):
 
 
 def initial_state(agents) -> np.ndarray:
-    """``(n, 12)`` initial state from a sequence of quav_msgs_py.config.Agent."""
+    """``(n, 12)`` initial state from a sequence of quav_core.config.Agent."""
     return np.array([np.concatenate((a.initial.position_w_m, a.initial.velocity_w_m_s,
                                      a.initial.euler_rad, a.initial.omega_b_rad_s))
                      for a in agents], dtype=float)
@@ -131,7 +131,7 @@ def advance(plant: QuadrotorFleet, state: np.ndarray, thrust_n: np.ndarray,
 
 def saturate(thrust_n: np.ndarray, torque_b_nm: np.ndarray, limits
              ) -> tuple[np.ndarray, np.ndarray]:
-    """Apply quav_msgs_py.config.Limits (thrust in [0, max], torque in [-max, max])."""
+    """Apply quav_core.config.Limits (thrust in [0, max], torque in [-max, max])."""
     if not limits.enabled:
         return thrust_n, torque_b_nm
     max_torque = np.asarray(limits.max_torque_nm)

@@ -15,9 +15,9 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 import yaml
 
 from quav_msgs_py import names
-from quav_msgs_py.config import scenario_to_dict
-from quav_msgs_py.interrupts import signals_deferred
-from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+from quav_core.config import scenario_to_dict
+from quav_runtime.interrupts import signals_deferred
+from quav_runtime.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.topics import recorded_topics
 from quav_sim.bag_writer import BagWriter
 

@@ -29,10 +29,10 @@ from quav_msgs_py import cdr_codec
 from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, named_values, ns_of_step,
                                      odometry_fields, stamp_of_step, StateWire, status,
                                      step_of_ns)
-from quav_msgs_py.errors import DivergenceError
-from quav_msgs_py.lockstep_node import LockstepNode, run_nodes
+from quav_core.errors import DivergenceError
+from quav_runtime.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
-from quav_msgs_py.state_layout import EULER, OMEGA, POS, VEL
+from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_sim.faults import FaultSchedule
 from quav_sim.guard import check_command, check_state
 from quav_sim.engine import warm_up_kernels

@@ -2,7 +2,7 @@
 
 A scenario file (``config/paper.yaml``) holds every value of a run. :func:`load_scenario` reads
 it, applies ``--set dotted.key=value`` overrides, and returns a :class:`Scenario`; anything
-wrong raises one :class:`~quav_msgs_py.errors.ConfigError` naming the field, the value and what
+wrong raises one :class:`~quav_core.errors.ConfigError` naming the field, the value and what
 was expected. Vectors are stored as tuples (the dataclasses are frozen); ask for arrays with
 ``np.asarray``. Physical checks that need a core model (the detector's P, say) are made by the
 core class that owns the model when it is built from the scenario.
@@ -18,8 +18,8 @@ from typing import Any, Literal, Sequence
 import numpy as np
 import yaml
 
-from quav_msgs_py.errors import ConfigError
-from quav_msgs_py.graph import is_connected
+from quav_core.errors import ConfigError
+from quav_core.graph import is_connected
 
 _NOTHING = type('Nothing', (), {'__repr__': lambda self: 'nothing'})()
 AGENT_NAME = re.compile(r'^[a-z][a-z0-9_]*$')

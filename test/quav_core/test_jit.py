@@ -1,4 +1,4 @@
-"""How the kernels are compiled (quav_msgs_py.jit): the ahead-of-time module is used only when it
+"""How the kernels are compiled (quav_core.jit): the ahead-of-time module is used only when it
 matches the sources, and a process using it never imports numba."""
 
 import importlib
@@ -10,14 +10,14 @@ import sys
 import numpy as np
 import pytest
 
-from quav_msgs_py import jit
+from quav_core import jit
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def backend_of_fresh_process(mode: str) -> dict:
     code = ('import json, sys; import quav_sim.engine, quav_controller.controller_node; '
-            'from quav_msgs_py import jit; '
+            'from quav_core import jit; '
             'print(json.dumps({"backend": jit.BACKEND, "numba": "numba" in sys.modules}))')
     out = subprocess.run([sys.executable, '-c', code], env=dict(os.environ, QUAV_JIT=mode),
                          capture_output=True, text=True, timeout=120, check=True)
@@ -36,7 +36,7 @@ def test_interpreted_kernels_on_request():
 
 
 def test_bad_mode_is_refused():
-    out = subprocess.run([sys.executable, '-c', 'import quav_msgs_py.jit'],
+    out = subprocess.run([sys.executable, '-c', 'import quav_core.jit'],
                          env=dict(os.environ, QUAV_JIT='fast'), capture_output=True, text=True,
                          timeout=60)
     assert out.returncode != 0 and "QUAV_JIT='fast'" in out.stderr

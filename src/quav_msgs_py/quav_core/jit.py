@@ -7,7 +7,7 @@ the C library in all three; numba does not reorder floating-point operations wit
 ``fastmath``):
 
 - **aot**: machine code built ahead of time by ``scripts/build_kernels.py`` (run by
-  ``scripts/setup.sh``) into the extension module ``quav_msgs_py._aot_kernels``. Loading it
+  ``scripts/setup.sh``) into the extension module ``quav_core._aot_kernels``. Loading it
   costs about 1 MB and no start-up time; numba is not imported at all.
 - **numba**: ``numba.njit(cache=True)`` at first call (about 120 MB of memory per process for
   numba and LLVM, and ~2 s to load the cached code).
@@ -37,7 +37,7 @@ MODE = os.environ.get('QUAV_JIT', '1').strip().lower()
 if MODE not in ('1', '0', 'aot', 'numba'):
     raise ImportError(f"QUAV_JIT={MODE!r}: expected 1, 0, aot or numba")
 
-AOT_MODULE = 'quav_msgs_py._aot_kernels'
+AOT_MODULE = 'quav_core._aot_kernels'
 AOT_MANIFEST = os.path.join(os.path.dirname(os.path.abspath(__file__)), '_aot_kernels.json')
 
 # Every kernel by export name (module path with '__' for '.', then the function name): the
@@ -95,7 +95,7 @@ def _load_aot() -> dict:
                 except ImportError as exc:
                     why = f'does not import ({exc})'
             if why is not None and why != NOT_BUILT:
-                warnings.warn(f'quav_msgs_py.jit: the built kernels are not used: {why}; '
+                warnings.warn(f'quav_core.jit: the built kernels are not used: {why}; '
                               'scripts/setup.sh rebuilds them', stacklevel=3)
     return _aot_exports
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from quav_msgs_py.graph import CommunicationGraph, is_connected, laplacian
+from quav_core.graph import CommunicationGraph, is_connected, laplacian
 
 RING4 = np.array([[0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0]], dtype=float)
 

@@ -4,7 +4,7 @@ import signal
 
 import pytest
 
-from quav_msgs_py.interrupts import caused_by_interrupt, signals_deferred, StopRequests
+from quav_runtime.interrupts import caused_by_interrupt, signals_deferred, StopRequests
 
 
 def test_signal_inside_deferred_block_comes_after_it():

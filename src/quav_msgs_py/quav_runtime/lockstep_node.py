@@ -26,11 +26,11 @@ from std_msgs.msg import String
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from quav_msgs_py import names
-from quav_msgs_py.config import load_scenario, resolve_delay, Scenario
+from quav_core.config import load_scenario, resolve_delay, Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import decode_state, status, status_values, step_of_ns, time_of_ns
-from quav_msgs_py.errors import QuavError
-from quav_msgs_py.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
+from quav_core.errors import QuavError
+from quav_runtime.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
 RUN_OVER = ('complete', 'diverged', 'failed')

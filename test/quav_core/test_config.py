@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from quav_msgs_py.config import apply_override, load_scenario, scenario_from_dict
-from quav_msgs_py.errors import ConfigError
+from quav_core.config import apply_override, load_scenario, scenario_from_dict
+from quav_core.errors import ConfigError
 
 from conftest import PAPER_YAML
 

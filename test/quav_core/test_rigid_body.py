@@ -3,7 +3,7 @@
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from quav_msgs_py.rigid_body import (euler_rate_matrix, euler_rate_matrix_inv, euler_rates,
+from quav_core.rigid_body import (euler_rate_matrix, euler_rate_matrix_inv, euler_rates,
                                      euler_to_quat_xyzw, gyroscopic_accel, quat_xyzw_to_euler,
                                      thrust_direction, wrap_angle)
 
