@@ -35,6 +35,17 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(EXIT_BAD_INPUT)
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {value}')
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog='run_formation.py', description=__doc__.split('\n\n')[0])
     parser.add_argument('--in-process', action='store_true',
@@ -48,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                         'timing.neighbour_delay_steps=1 or agents.quav2.reference.yaw_rad=0')
     parser.add_argument('--summary', metavar='PATH', help='write the summary JSON here')
     parser.add_argument('--trace', metavar='PATH', help='write the trace NPZ here')
+    parser.add_argument('--trace-every', metavar='N', type=positive_int, default=1,
+                        help='with --trace: record every N-th control step (default 1)')
     parser.add_argument('--windows', metavar='LO-HI,...',
                         help='error windows [s] of the summary (default: '
                         '0-10,5-10,10-30,30-40,40-60,50-60)')
@@ -98,6 +111,12 @@ def main(argv: list[str] | None = None) -> int:
         return fail('--record-all: needs --record DIR')
     if args.record and os.path.exists(args.record):
         return fail(f'--record: {args.record} exists already; a bag is never overwritten')
+    from quav_sim.run_output import check_output_paths, OutputPathError
+    try:
+        check_output_paths(summary=args.summary, trace=args.trace, record=args.record,
+                           run_dir=args.run_dir)
+    except OutputPathError as exc:
+        return fail(str(exc))
     try:
         scenario = load_scenario(args.config, overrides)
         from quav_sim.engine import InProcessEngine
@@ -125,17 +144,18 @@ def progress_bar(scenario, enabled: bool):
                      '{postfix}]', dynamic_ncols=True)
 
 
-def finish(result, args, windows) -> int:
-    """Write the files, print the table, and choose the exit code."""
+def finish(result, args, raw_trace_dir: str | None = None) -> int:
+    """Write the files, print the table, and choose the exit code. A file that cannot be
+    written does not keep the others from being written; the loss is named."""
     from quav_sim.report import format_summary
-    from quav_sim.run_output import summary_dict, write_summary, write_trace
+    from quav_sim.run_output import summary_dict, write_outputs
 
-    summary = summary_dict(result, windows)
-    if args.summary:
-        write_summary(args.summary, summary)
-    if args.trace:
-        write_trace(args.trace, result.trace)
+    summary = summary_dict(result)
+    lost = write_outputs(summary, summary_path=args.summary, trace_path=args.trace,
+                         raw_trace_dir=raw_trace_dir, trace=result.trace)
     print(format_summary(summary))
+    for line in lost:
+        sys.stderr.write(f'run_formation.py: error: {line}\n')
     interrupted = result.extra.get('interrupted')
     failure = result.extra.get('failure')
     if interrupted:
@@ -148,20 +168,37 @@ def finish(result, args, windows) -> int:
     if result.diverged is not None:
         sys.stderr.write(f'run_formation.py: diverged: {result.diverged}\n')
         return EXIT_DIVERGED
-    return EXIT_OK
+    return EXIT_FAILED if lost else EXIT_OK
+
+
+def raw_trace_writer(scenario, args):
+    """(directory, writer) streaming the trace rows to disk beside ``--trace``, or (None,
+    None) without --trace."""
+    if not args.trace:
+        return None, None
+    from quav_core import trace_layout
+    from quav_core.trace_store import RawTraceWriter
+    directory = args.trace + '.rows'
+    return directory, RawTraceWriter(directory, trace_layout.row_shapes(scenario.n_agents))
 
 
 def run_in_process(engine, args, windows) -> int:
     bar = progress_bar(engine.scenario, not args.no_progress)
+    raw_dir, writer = raw_trace_writer(engine.scenario, args)
 
     def progress(t_s: float) -> None:
         bar.update(t_s - bar.n)
     try:
-        result = engine.run(progress=progress if bar is not None else None)
+        result = engine.run(progress=progress if bar is not None else None, keep_trace=False,
+                            trace_every=args.trace_every,
+                            trace_sinks=[writer] if writer is not None else [],
+                            windows=windows)
     finally:
         if bar is not None:
             bar.close()
-    return finish(result, args, windows)
+        if writer is not None:
+            writer.close()
+    return finish(result, args, raw_dir)
 
 
 def run_distributed(scenario, controller: str, args, windows) -> int:
@@ -200,8 +237,14 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     finally:
         if bar is not None:
             bar.close()
-    result = launch.collect(controller)
-    code = finish(result, args, windows)
+    raw_dir, writer = raw_trace_writer(scenario, args)
+    try:
+        result = launch.collect(controller, windows=windows, trace_every=args.trace_every,
+                                trace_sink=writer, keep_trace=False)
+    finally:
+        if writer is not None:
+            writer.close()
+    code = finish(result, args, raw_dir)
     if args.record:
         if not os.path.exists(args.record):
             sys.stderr.write(f'run_formation.py: no bag written ({args.record}): the recorder '

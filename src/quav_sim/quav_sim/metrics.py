@@ -64,34 +64,108 @@ def count_false_alarms(t_s: np.ndarray, exceeded: np.ndarray, onset_s: float | N
     return int(np.count_nonzero(rising))
 
 
+class StreamingSummary:
+    """The per-agent scores of :func:`summarize`, accumulated chunk by chunk (any run length,
+    bounded memory). Feed it consecutive rows with :meth:`add` (a trace_store sink), then
+    :meth:`result`.
+
+    Parameters
+    ----------
+    agent_names : tuple of str
+    onsets_s : list of float or None
+        Scheduled fault onset of each agent [s]; an onset the run did not reach counts as none.
+    windows : tuple of (lo, hi)
+        Error windows [s], ``lo <= t < hi``.
+    """
+
+    NEEDS = ('t_s', 'pos_w_m', 'pos_ref_w_m', 'euler_rad', 'euler_ref_rad', 'exceeded', 'alarm')
+
+    def __init__(self, agent_names: tuple[str, ...], onsets_s: list[float | None],
+                 windows: tuple[tuple[float, float], ...] = DEFAULT_WINDOWS_S):
+        n = len(agent_names)
+        self.agent_names = tuple(agent_names)
+        self.onsets_s = list(onsets_s)
+        self.windows = tuple(windows)
+        w = len(self.windows)
+        self._count = np.zeros(w, dtype=np.int64)
+        self._pos_sq, self._att_sq = np.zeros((w, n)), np.zeros((w, n))
+        self._pos_max, self._att_max = np.full((w, n), -np.inf), np.full((w, n), -np.inf)
+        self._detected: list[float | None] = [None] * n
+        self._false_alarms = np.zeros(n, dtype=np.int64)
+        self._last_exceeded = np.zeros(n, dtype=bool)
+        self._onset_t = np.array([np.inf if o is None else o - 1e-9 for o in self.onsets_s])
+        self.last_t_s: float | None = None
+
+    def add(self, chunk: dict, first_step: int = 0, rows: int | None = None) -> None:
+        """Take the next ``rows`` rows of ``chunk`` (arrays of the trace layout)."""
+        rows = len(chunk['t_s']) if rows is None else rows
+        if rows == 0:
+            return
+        t = chunk['t_s'][:rows]
+        pos_err = np.linalg.norm(chunk['pos_w_m'][:rows] - chunk['pos_ref_w_m'][:rows], axis=-1)
+        att_err = np.linalg.norm(wrap_angle(chunk['euler_rad'][:rows]
+                                            - chunk['euler_ref_rad'][:rows]), axis=-1)
+        for w, (lo, hi) in enumerate(self.windows):
+            mask = (t >= lo - 1e-9) & (t < hi - 1e-9)
+            if not mask.any():
+                continue
+            self._count[w] += int(np.count_nonzero(mask))
+            sel_pos, sel_att = pos_err[mask], att_err[mask]
+            self._pos_sq[w] += np.sum(sel_pos ** 2, axis=0)
+            self._att_sq[w] += np.sum(sel_att ** 2, axis=0)
+            self._pos_max[w] = np.maximum(self._pos_max[w], sel_pos.max(axis=0))
+            self._att_max[w] = np.maximum(self._att_max[w], sel_att.max(axis=0))
+        alarm = chunk['alarm'][:rows]
+        exceeded = chunk['exceeded'][:rows]
+        for i in range(len(self.agent_names)):
+            if self._detected[i] is None:
+                hits = np.flatnonzero(alarm[:, i])
+                if hits.size:
+                    self._detected[i] = float(t[hits[0]])
+        previous = np.concatenate((self._last_exceeded[None], exceeded[:-1]))
+        rising = exceeded & ~previous & (t[:, None] < self._onset_t[None, :])
+        self._false_alarms += np.count_nonzero(rising, axis=0)
+        self._last_exceeded = exceeded[-1].copy()
+        self.last_t_s = float(t[-1])
+
+    __call__ = add
+
+    def result(self, simulated_s: float | None = None) -> dict:
+        """``{name: {fault_onset_s, detected_s, detection_delay_s, false_alarms, windows}}``;
+        an onset at or after ``simulated_s`` (a fault the run never reached) is reported as
+        none."""
+        agents = {}
+        for i, name in enumerate(self.agent_names):
+            onset = self.onsets_s[i]
+            if onset is not None and simulated_s is not None and onset >= simulated_s - 1e-9:
+                onset = None
+            detected = self._detected[i]
+            delay = (detected - onset if detected is not None and onset is not None
+                     and detected >= onset - 1e-9 else None)
+            per_window = {}
+            for w, window in enumerate(self.windows):
+                has = self._count[w] > 0
+                per_window[window_label(window)] = {
+                    'pos_rms_m': float(np.sqrt(self._pos_sq[w, i] / self._count[w])) if has
+                    else None,
+                    'pos_max_m': float(self._pos_max[w, i]) if has else None,
+                    'att_rms_rad': float(np.sqrt(self._att_sq[w, i] / self._count[w])) if has
+                    else None,
+                    'att_max_rad': float(self._att_max[w, i]) if has else None,
+                }
+            agents[name] = {
+                'fault_onset_s': onset,
+                'detected_s': detected,
+                'detection_delay_s': delay,
+                'false_alarms': int(self._false_alarms[i]),
+                'windows': per_window,
+            }
+        return agents
+
+
 def summarize(trace: dict, agent_names: tuple[str, ...], onsets_s: list[float | None],
               windows: tuple[tuple[float, float], ...] = DEFAULT_WINDOWS_S) -> dict:
-    """Per-agent scores: ``{name: {fault_onset_s, detected_s, detection_delay_s, false_alarms,
-    windows: {label: {pos_rms_m, pos_max_m, att_rms_rad, att_max_rad}}}}``."""
-    t = trace['t_s']
-    pos_err = position_error_m(trace)
-    att_err = attitude_error_rad(trace)
-    agents = {}
-    for i, name in enumerate(agent_names):
-        onset = onsets_s[i]
-        detected = first_time(t, trace['alarm'][:, i])
-        delay = (detected - onset if detected is not None and onset is not None
-                 and detected >= onset - 1e-9 else None)
-        per_window = {}
-        for window in windows:
-            pos = window_stats(t, pos_err[:, i], window)
-            att = window_stats(t, att_err[:, i], window)
-            per_window[window_label(window)] = {
-                'pos_rms_m': None if pos is None else float(pos[0]),
-                'pos_max_m': None if pos is None else float(pos[1]),
-                'att_rms_rad': None if att is None else float(att[0]),
-                'att_max_rad': None if att is None else float(att[1]),
-            }
-        agents[name] = {
-            'fault_onset_s': onset,
-            'detected_s': detected,
-            'detection_delay_s': delay,
-            'false_alarms': count_false_alarms(t, trace['exceeded'][:, i], onset),
-            'windows': per_window,
-        }
-    return agents
+    """Per-agent scores of whole trace arrays (:class:`StreamingSummary` in one chunk)."""
+    summary = StreamingSummary(agent_names, onsets_s, windows)
+    summary.add(trace)
+    return summary.result()

@@ -1,23 +1,21 @@
-"""Files a run leaves behind: the summary JSON and the trace NPZ."""
+"""Files a run leaves behind: the summary JSON and the trace NPZ, and the check before step 0
+that every output path can be written."""
 
 import json
 import os
 
 import numpy as np
 
+from quav_core.errors import QuavError
+from quav_core.trace_store import raw_to_npz, remove_raw
+
 from quav_sim.engine import RunResult
-from quav_sim.faults import FaultSchedule
-from quav_sim.metrics import DEFAULT_WINDOWS_S, summarize
 
 
-def summary_dict(result: RunResult, windows=DEFAULT_WINDOWS_S) -> dict:
-    """The summary of a run in the documented JSON layout."""
+def summary_dict(result: RunResult) -> dict:
+    """The summary of a run in the documented JSON layout (its scores computed online)."""
     sc = result.scenario
-    schedule = FaultSchedule(sc)
     simulated = result.steps_done * sc.timing.control_period_s
-    # A fault scheduled after the end of the run never happened in it.
-    onsets = [o if o is not None and o < simulated - 1e-9 else None
-              for o in (schedule.onset_s(i) for i in range(sc.n_agents))]
     out = {
         'controller': result.controller,
         'mode': result.mode,
@@ -31,7 +29,7 @@ def summary_dict(result: RunResult, windows=DEFAULT_WINDOWS_S) -> dict:
         'diverged': None if result.diverged is None else {
             'agent': result.diverged.agent, 't_s': result.diverged.t_s,
             'what': result.diverged.what},
-        'agents': summarize(result.trace, sc.agent_names, onsets, windows),
+        'agents': result.agents,
     }
     out.update(result.extra)
     return out
@@ -61,3 +59,83 @@ def write_trace(path: str, trace: dict) -> None:
         with open(tmp, 'wb') as stream:
             np.savez(stream, **trace)
     _atomic_write(path, write)
+
+
+class OutputPathError(QuavError):
+    """An output path that cannot be written (bad input: nothing is run)."""
+
+
+def _probe_file(flag: str, path: str) -> None:
+    """Create (and remove) ``path.partial``, creating missing parent directories."""
+    if os.path.isdir(path):
+        raise OutputPathError(f'{flag}: {path} is a directory, expected a file path')
+    probe = f'{path}.partial'
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(probe, 'wb'):
+            pass
+        os.remove(probe)
+    except OSError as exc:
+        raise OutputPathError(f'{flag}: cannot write {path}: {exc.strerror or exc}') from None
+
+
+def _probe_dir(flag: str, path: str, must_be_new: bool) -> None:
+    """Check that directory ``path`` can be made (``must_be_new``) or used, and written."""
+    try:
+        if must_be_new:
+            parent = os.path.dirname(os.path.abspath(path))
+            os.makedirs(parent, exist_ok=True)
+            probe = os.path.join(parent, f'.{os.path.basename(path)}.probe')
+            os.mkdir(probe)
+            os.rmdir(probe)
+        else:
+            os.makedirs(path, exist_ok=True)
+            probe = os.path.join(path, '.probe')
+            with open(probe, 'wb'):
+                pass
+            os.remove(probe)
+    except OSError as exc:
+        raise OutputPathError(f'{flag}: cannot write {path}: {exc.strerror or exc}') from None
+
+
+def check_output_paths(summary: str | None = None, trace: str | None = None,
+                       record: str | None = None, run_dir: str | None = None) -> None:
+    """Raise OutputPathError (one line naming the flag) for an output path that cannot be
+    written, before anything runs."""
+    if summary:
+        _probe_file('--summary', summary)
+    if trace:
+        _probe_file('--trace', trace)
+        if summary and os.path.abspath(summary) == os.path.abspath(trace):
+            raise OutputPathError(f'--trace: {trace} is also the --summary path')
+    if record:
+        _probe_dir('--record', record, must_be_new=True)
+    if run_dir:
+        _probe_dir('--run-dir', run_dir, must_be_new=False)
+
+
+def write_outputs(summary: dict, summary_path: str | None = None,
+                  trace_path: str | None = None, raw_trace_dir: str | None = None,
+                  trace: dict | None = None) -> list[str]:
+    """Write the summary and the trace (from the raw rows in ``raw_trace_dir``, else from
+    the arrays ``trace``), each on its own: a failure of one does not stop the other. Returns
+    one line per file that could not be written, saying what was lost and what was kept."""
+    lost = []
+    if summary_path:
+        try:
+            write_summary(summary_path, summary)
+        except OSError as exc:
+            lost.append(f'the summary could not be written to {summary_path} ({exc}); '
+                        'its table follows on stdout')
+    if trace_path:
+        try:
+            if raw_trace_dir is not None:
+                raw_to_npz(raw_trace_dir, trace_path)
+                remove_raw(raw_trace_dir)
+            elif trace is not None:
+                write_trace(trace_path, trace)
+        except OSError as exc:
+            kept = (f'; its rows are kept in {raw_trace_dir} (quav_core.trace_store.'
+                    'raw_to_npz converts them)' if raw_trace_dir is not None else '')
+            lost.append(f'the trace could not be written to {trace_path} ({exc}){kept}')
+    return lost

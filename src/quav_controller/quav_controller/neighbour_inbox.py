@@ -1,0 +1,124 @@
+"""The neighbours' shared errors of a set of agents, by sender and step: one class for the
+in-process engine (the whole fleet, every sender at once) and for a controller node (one agent,
+one message per neighbour).
+
+Agent i at step k uses neighbour j's errors of step ``k - d_ij`` (``d_ij`` per directed edge
+j -> i, DESIGN 2.2 and 3.4). Errors that did not arrive (before step ``d_ij``, or lost) add
+nothing to the sum ``sum_j L_ij e_j`` (eq 22 over the neighbours heard), which is the paper's
+exchange with zeros before step d. The sum adds the neighbours in ascending index order, the
+same floating-point operations in every host.
+"""
+
+import numpy as np
+
+from quav_controller.interface import ERROR_ROWS
+from quav_core.errors import ConfigError
+from quav_core.graph import laplacian
+from quav_core.jit import kernel
+
+
+class NeighbourInbox:
+    """Errors ``(5, 3)`` of the neighbours of ``receivers`` (indices into the graph).
+
+    Parameters
+    ----------
+    adjacency : (n, n) array
+        Symmetric, non-negative weights c_ij.
+    receivers : tuple of int
+        The agents whose neighbours' errors this inbox holds (m of them).
+    delay_steps : int or (n, n) int array
+        ``d_ij``: receiver i uses sender j's errors of step ``k - d_ij``.
+    """
+
+    def __init__(self, adjacency, receivers: tuple[int, ...], delay_steps):
+        adj = np.asarray(adjacency, dtype=float)
+        n = adj.shape[0]
+        lap = laplacian(adj)
+        delay = np.broadcast_to(np.asarray(delay_steps, dtype=np.int64), (n, n))
+        if np.any(delay < 0):
+            raise ConfigError('timing.neighbour_delay_steps', delay_steps, 'steps >= 0')
+        self.receivers = tuple(int(i) for i in receivers)
+        nbrs = [np.flatnonzero(adj[i] > 0) for i in self.receivers]
+        width = max((len(v) for v in nbrs), default=0)
+        m = len(self.receivers)
+        self.index = np.zeros((m, width), dtype=np.int64)
+        self.weight = np.zeros((m, width))
+        self.delay = np.zeros((m, width), dtype=np.int64)
+        self.count = np.array([len(v) for v in nbrs], dtype=np.int64)
+        for r, (i, v) in enumerate(zip(self.receivers, nbrs)):
+            self.index[r, :len(v)] = v
+            self.weight[r, :len(v)] = lap[i, v]
+            self.delay[r, :len(v)] = delay[i, v]
+        self.senders = tuple(sorted({int(j) for v in nbrs for j in v}))
+        self.max_delay = int(self.delay.max()) if self.delay.size else 0
+        # A slot is overwritten only by a step ``depth`` later, when no receiver needs it.
+        self.depth = self.max_delay + 2
+        self.errors = np.zeros((self.depth, n, ERROR_ROWS, 3))
+        self.stamp = np.full((self.depth, n), -1, dtype=np.int64)
+        self._sums = np.zeros((m, ERROR_ROWS, 3))
+
+    def put(self, sender: int, step: int, errors: np.ndarray) -> None:
+        """The errors ``(5, 3)`` ``sender`` shared for ``step``."""
+        slot = step % self.depth
+        self.errors[slot, sender] = errors
+        self.stamp[slot, sender] = step
+
+    def put_all(self, step: int, errors: np.ndarray) -> None:
+        """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange)."""
+        slot = step % self.depth
+        self.errors[slot] = errors
+        self.stamp[slot] = step
+
+    def has(self, sender: int, step: int) -> bool:
+        """True when ``sender``'s errors of ``step`` are held."""
+        return step >= 0 and int(self.stamp[step % self.depth, sender]) == step
+
+    def accepts(self, sender: int, step: int, next_step: int) -> bool:
+        """True when ``sender``'s errors of ``step`` may still be used by a receiver whose next
+        step is ``next_step`` and fit without overwriting errors still needed."""
+        edges = self.index == sender
+        if not edges.any():
+            return False
+        d = self.delay[edges]
+        return next_step - int(d.max()) <= step < next_step - int(d.min()) + self.depth - 1
+
+    def missing(self, step: int) -> list[int]:
+        """Senders whose errors the receivers need for ``step`` and that have not arrived."""
+        out = []
+        for r in range(len(self.receivers)):
+            for slot in range(int(self.count[r])):
+                j, s = int(self.index[r, slot]), step - int(self.delay[r, slot])
+                if s >= 0 and not self.has(j, s) and j not in out:
+                    out.append(j)
+        return out
+
+    def sums(self, step: int) -> np.ndarray:
+        """``(m, 5, 3)``: ``sum_j L_ij e_j(step - d_ij)`` over the neighbours j heard.
+
+        The array is reused at the next call."""
+        _inbox_sums(self.errors, self.stamp, step, self.index, self.weight, self.delay,
+                    self.count, self._sums)
+        return self._sums
+
+
+@kernel
+def _inbox_sums(errors, stamp, step, index, weight, delay, count, acc):
+    """``acc_r = (((0 + w_r0 e_r0) + w_r1 e_r1) + ...)`` over the neighbours whose errors of
+    ``step - d`` are held."""
+    depth = errors.shape[0]
+    for r in range(index.shape[0]):
+        for row in range(acc.shape[1]):
+            for c in range(acc.shape[2]):
+                acc[r, row, c] = 0.0
+        for slot in range(count[r]):
+            s = step - delay[r, slot]
+            if s < 0:
+                continue
+            j = index[r, slot]
+            b = s % depth
+            if stamp[b, j] != s:
+                continue
+            w = weight[r, slot]
+            for row in range(acc.shape[1]):
+                for c in range(acc.shape[2]):
+                    acc[r, row, c] = acc[r, row, c] + w * errors[b, j, row, c]

@@ -1,0 +1,76 @@
+"""What a control step records: the one declaration of the trace, per role.
+
+Every field is one row per control step. ``t_s`` has no agent axis; every other field is
+``(T, n) + shape`` for n agents. Each field belongs to the role that computes it (the simulator
+role: the true state and fault factors; the controller role: references, command, Nussbaum
+variables; the detector role: residual, threshold, alarm). The in-process engine records every
+field, each ROS node the fields of its role for its agent, and the launcher merges the nodes'
+parts by this table. Units are SI, world frame ENU, body frame FLU, Euler angles ZYX
+(REP 103); the README documents each field.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SIMULATOR, CONTROLLER, DETECTOR = 'simulator', 'controller', 'detector'
+ROLES = (SIMULATOR, CONTROLLER, DETECTOR)
+
+
+@dataclass(frozen=True)
+class TraceField:
+    """One recorded quantity: its name, per-agent shape, dtype and the role computing it."""
+
+    name: str
+    shape: tuple[int, ...]
+    dtype: type
+    role: str
+
+
+FIELDS: tuple[TraceField, ...] = (
+    TraceField('pos_w_m', (3,), np.float64, SIMULATOR),
+    TraceField('vel_w_m_s', (3,), np.float64, SIMULATOR),
+    TraceField('euler_rad', (3,), np.float64, SIMULATOR),
+    TraceField('omega_b_rad_s', (3,), np.float64, SIMULATOR),
+    TraceField('pos_ref_w_m', (3,), np.float64, CONTROLLER),
+    TraceField('euler_ref_rad', (3,), np.float64, CONTROLLER),
+    TraceField('thrust_n', (), np.float64, CONTROLLER),
+    TraceField('torque_b_nm', (3,), np.float64, CONTROLLER),
+    TraceField('residual_norm', (), np.float64, DETECTOR),
+    TraceField('threshold', (), np.float64, DETECTOR),
+    TraceField('exceeded', (), np.bool_, DETECTOR),
+    TraceField('alarm', (), np.bool_, DETECTOR),
+    TraceField('fault_k', (4,), np.float64, SIMULATOR),
+    TraceField('nussbaum_xi', (3,), np.float64, CONTROLLER),
+    TraceField('nussbaum_zeta', (3,), np.float64, CONTROLLER),
+)
+BY_NAME = {f.name: f for f in FIELDS}
+TIME_FIELD = 't_s'
+# The state as a controller received it: kept in the controller's part so that a run whose
+# simulator died still has the states of the steps its agents took (launcher merge).
+RECEIVED_STATE = TraceField('state_received', (12,), np.float64, CONTROLLER)
+
+
+def role_fields(role: str) -> tuple[TraceField, ...]:
+    """The fields ``role`` computes, in declaration order."""
+    if role not in ROLES:
+        raise ValueError(f'unknown role {role!r}, expected one of {ROLES}')
+    return tuple(f for f in FIELDS if f.role == role)
+
+
+def allocate(rows: int, n_agents: int, fields=FIELDS, with_time: bool = True
+             ) -> dict[str, np.ndarray]:
+    """Zeroed arrays of ``rows`` rows for ``fields`` (and ``t_s``) of ``n_agents`` agents."""
+    out = {TIME_FIELD: np.zeros(rows)} if with_time else {}
+    for f in fields:
+        out[f.name] = np.zeros((rows, n_agents) + f.shape, dtype=f.dtype)
+    return out
+
+
+def row_shapes(n_agents: int, fields=FIELDS, with_time: bool = True
+               ) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Per-row shape and dtype of every array of a trace of ``n_agents`` agents."""
+    out = {TIME_FIELD: ((), np.dtype(np.float64))} if with_time else {}
+    for f in fields:
+        out[f.name] = ((n_agents,) + f.shape, np.dtype(f.dtype))
+    return out

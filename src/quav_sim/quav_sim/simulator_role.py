@@ -1,0 +1,69 @@
+"""The simulator role: the fault schedule, the plant and the divergence guard of the whole
+fleet for one control step, without any transport (the in-process engine and the simulator
+node both hold one).
+
+A step k (t = k h) is: ``state = observe(k)`` (the guard checks x_k, the fault factors of t_k
+come into force), the commands of step k arrive, ``accept(k, thrust, torque)`` (the guard checks
+them), ``record(...)``, then ``integrate(thrust, torque)`` to x_{k+1}.
+"""
+
+import numpy as np
+
+from quav_controller.reference import CircleReference
+from quav_core.config import Scenario
+from quav_core.state_layout import EULER, OMEGA, POS, VEL
+from quav_core.trace_layout import SIMULATOR, role_fields
+from quav_sim.faults import FaultSchedule
+from quav_sim.guard import check_command, check_state
+from quav_sim.plant import advance, initial_state, QuadrotorFleet
+
+
+class SimulatorRole:
+    """Plants, faults and guard of every agent of ``scenario``."""
+
+    TRACE_FIELDS = role_fields(SIMULATOR)
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.agent_names = scenario.agent_names
+        self.period_s = scenario.timing.control_period_s
+        veh = scenario.vehicle
+        self.plant = QuadrotorFleet(veh.mass_kg, veh.gravity_m_s2, np.array(veh.inertia_kg_m2))
+        self.substeps = int(round(self.period_s / scenario.timing.plant_step_s))
+        self.faults = FaultSchedule(scenario)
+        self.reference = CircleReference.from_agents(scenario.agents)
+        self.state = initial_state(scenario.agents)
+        self.factors = self.faults.factors(0.0)
+
+    def observe(self, k: int, pos_ref_w_m: np.ndarray | None = None) -> np.ndarray:
+        """The states ``(n, 12)`` of step k after the guard's check (raises DivergenceError);
+        the fault factors of t_k come into force. ``pos_ref_w_m`` ``(n, 3)``: the reference
+        positions of step k when the caller has them already (else computed)."""
+        t = k * self.period_s
+        if pos_ref_w_m is None:
+            pos_ref_w_m = self.reference.at(t)[0]
+        check_state(self.agent_names, t, self.state, pos_ref_w_m, self.scenario.guard)
+        self.factors = self.faults.factors(t)
+        return self.state
+
+    def accept(self, k: int, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> None:
+        """The guard's check of the commands of step k (raises DivergenceError)."""
+        check_command(self.agent_names, k * self.period_s, thrust_n, torque_b_nm,
+                      self.scenario.guard)
+
+    def integrate(self, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> np.ndarray:
+        """Advance every plant one control period with the commands held and the factors in
+        force (actuator limits, then RK4); returns the new states."""
+        self.state = advance(self.plant, self.state, thrust_n, torque_b_nm, self.factors,
+                             self.scenario.limits, self.period_s, self.substeps)
+        return self.state
+
+    def record(self, rows: dict, r: int, k: int) -> None:
+        """Write this role's trace fields of step k (before ``integrate``) into row ``r``."""
+        x = self.state
+        rows['t_s'][r] = k * self.period_s
+        rows['pos_w_m'][r] = x[:, POS]
+        rows['vel_w_m_s'][r] = x[:, VEL]
+        rows['euler_rad'][r] = x[:, EULER]
+        rows['omega_b_rad_s'][r] = x[:, OMEGA]
+        rows['fault_k'][r] = self.factors
