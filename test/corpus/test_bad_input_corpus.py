@@ -1,24 +1,193 @@
 """Every broken scenario file and command line exits 2 with one line naming the field, in both
-modes, before any process is started."""
+modes, before any process is started.
 
-import glob
+The broken scenario files are made at test time, each from a fresh copy of config/paper.yaml as
+it is now with one small edit (CONFIG_CASES), so they cannot drift from it. An edit says which
+keys of the parsed mapping it changes, as dotted keys with list indices (``faults[0].factors``,
+``graph.adjacency[1][2]``): a new value for a key paper.yaml has, DELETE, Add(value) for a key it
+must not have yet, or RenameTo(new_key). An edit whose key is gone from paper.yaml, or that
+leaves the file unchanged, fails its case instead of testing the unchanged file.
+"""
+
+import copy
+from dataclasses import dataclass
 import os
+import re
 import subprocess
 import sys
+from typing import Any, NamedTuple
 
 import pytest
+import yaml
 
-from conftest import ROOT, RUN_FORMATION
+from conftest import PAPER_YAML, ROOT, RUN_FORMATION
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-CONFIGS = sorted(glob.glob(os.path.join(HERE, 'bad_configs', '*.yaml')))
+
+DELETE = type('Delete', (), {'__repr__': lambda self: 'DELETE'})()   # remove the key or item
 
 
-def expected_field(path: str) -> str:
-    with open(path, encoding='utf-8') as stream:
-        first = stream.readline()
-    assert first.startswith('# expect: ')
-    return first[len('# expect: '):].strip()
+@dataclass(frozen=True)
+class Add:
+    """A key that paper.yaml must not have yet, set to ``value``."""
+    value: Any
+
+
+@dataclass(frozen=True)
+class RenameTo:
+    """The key renamed to ``key``, with its value and in its place."""
+    key: str
+
+
+@dataclass(frozen=True)
+class Document:
+    """The whole file is ``text`` (a case that is not an edit of paper.yaml)."""
+    text: str
+
+
+class Case(NamedTuple):
+    name: str                   # test id
+    field: str                  # what the one line on stderr must name
+    edits: dict | Document      # dotted key of paper.yaml -> new value, DELETE, Add or RenameTo
+
+
+NAN = float('nan')
+INF = float('inf')
+
+CONFIG_CASES = [
+    Case('unknown_top_key', 'colour', {'colour': Add('red')}),
+    Case('unknown_nested_key', 'timing.duration', {'timing.duration_s': RenameTo('duration')}),
+    Case('missing_mass', 'vehicle.mass_kg', {'vehicle.mass_kg': DELETE}),
+    Case('missing_detector_floor', 'detector.floor', {'detector.floor': DELETE}),
+    Case('string_mass', 'vehicle.mass_kg', {'vehicle.mass_kg': 'heavy'}),
+    Case('bool_gravity', 'vehicle.gravity_m_s2', {'vehicle.gravity_m_s2': True}),
+    Case('nan_gravity', 'vehicle.gravity_m_s2', {'vehicle.gravity_m_s2': NAN}),
+    Case('inf_floor', 'detector.floor', {'detector.floor': INF}),
+    Case('nan_inertia', 'vehicle.inertia_kg_m2[1]', {'vehicle.inertia_kg_m2[1]': NAN}),
+    Case('short_inertia', 'vehicle.inertia_kg_m2', {'vehicle.inertia_kg_m2[2]': DELETE}),
+    Case('negative_inertia', 'vehicle.inertia_kg_m2', {'vehicle.inertia_kg_m2[1]': -0.0219}),
+    Case('matrix_for_vector', 'controller.nussbaum.k11',
+         {'controller.nussbaum.k11': [[0.8], [0.8], [0.8]]}),
+    Case('zero_gain', 'controller.nussbaum.k22', {'controller.nussbaum.k22[1]': 0.0}),
+    Case('negative_gain', 'controller.nussbaum.k12', {'controller.nussbaum.k12[1]': -0.9}),
+    Case('negative_observer_gain', 'detector.q1', {'detector.q1[2]': -40.0}),
+    Case('fault_factor_zero', 'faults[0].factors', {'faults[0].factors[0]': 0.0}),
+    Case('fault_factor_above_one', 'faults[1].factors', {'faults[1].factors[0]': 1.4}),
+    Case('fault_factor_count', 'faults[2].factors', {'faults[2].factors[3]': DELETE}),
+    Case('fault_unknown_agent', 'faults[2].agent', {'faults[2].agent': 'quav7'}),
+    Case('fault_negative_time', 'faults[0].time_s', {'faults[0].time_s': -1.0}),
+    Case('duplicate_agent', 'agents[3].name', {'agents[3].name': 'quav2'}),
+    Case('bad_agent_name', 'agents[0].name', {'agents[0].name': 'QUAV-1'}),
+    Case('asymmetric_graph', 'graph.adjacency', {'graph.adjacency[0][2]': 1}),
+    Case('negative_weight', 'graph.adjacency',
+         {'graph.adjacency[1][2]': -1, 'graph.adjacency[2][1]': -1}),
+    Case('self_loop', 'graph.adjacency', {'graph.adjacency[0][0]': 1}),
+    Case('disconnected_graph', 'graph.adjacency',
+         {'graph.adjacency': [[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]]}),
+    Case('graph_size_mismatch', 'graph.adjacency',
+         {'graph.adjacency': [[0, 1, 1], [1, 0, 1], [1, 1, 0]]}),
+    Case('ragged_graph', 'graph.adjacency', {'graph.adjacency[1][3]': DELETE}),
+    Case('p_identity', 'detector.p', {'detector.p': 1.0}),
+    Case('p_negative', 'detector.p', {'detector.p': -0.01}),
+    Case('plant_step_too_long', 'timing.plant_step_s', {'timing.plant_step_s': 0.002}),
+    Case('plant_step_not_a_fraction', 'timing.plant_step_s', {'timing.plant_step_s': 0.0003}),
+    Case('zero_duration', 'timing.duration_s', {'timing.duration_s': 0.0}),
+    Case('negative_duration', 'timing.duration_s', {'timing.duration_s': -5.0}),
+    Case('float_delay', 'timing.neighbour_delay_steps', {'timing.neighbour_delay_steps': 0.5}),
+    Case('unknown_controller', 'controller.type', {'controller.type': 'lqr'}),
+    Case('unknown_update', 'controller.nussbaum.update', {'controller.nussbaum.update': 'rk4'}),
+    Case('tilted_start', 'agents[1].initial.euler_rad', {'agents[1].initial.euler_rad[0]': 1.5}),
+    Case('no_agents', 'agents', {'agents': []}),
+    Case('telemetry_faster_than_control', 'distributed.telemetry_period_s',
+         {'distributed.telemetry_period_s': 0.0001}),
+    Case('not_yaml', '--config', Document('name: paper\ntiming: [1, 2\n')),
+    Case('top_level_list', '--config', Document('- name: paper\n')),
+]
+
+_TOKEN = re.compile(r'(?:^|\.)([^.\[\]]+)|\[(\d+)\]')
+
+
+def parse_key(dotted: str) -> list[str | int]:
+    """``'faults[0].factors'`` -> ``['faults', 0, 'factors']``."""
+    tokens, end = [], 0
+    for match in _TOKEN.finditer(dotted):
+        assert match.start() == end, f'malformed key {dotted!r}'
+        name, index = match.groups()
+        tokens.append(name if index is None else int(index))
+        end = match.end()
+    assert tokens and end == len(dotted), f'malformed key {dotted!r}'
+    return tokens
+
+
+def _dump(value: Any) -> str:
+    """Text to compare values by (NaN equals NaN here)."""
+    return yaml.safe_dump(value, sort_keys=False)
+
+
+def _has(container: Any, token: str | int) -> bool:
+    if isinstance(token, int):
+        return isinstance(container, list) and 0 <= token < len(container)
+    return isinstance(container, dict) and token in container
+
+
+def apply_edit(raw: dict, dotted: str, new: Any) -> None:
+    """Make one edit in ``raw``; fail loudly if paper.yaml no longer has what it targets."""
+    tokens = parse_key(dotted)
+    parent = raw
+    for depth, token in enumerate(tokens[:-1]):
+        if not _has(parent, token):
+            pytest.fail(f'{dotted}: config/paper.yaml has no '
+                        f'{_render(tokens[:depth + 1])} (edit no longer applies)', pytrace=False)
+        parent = parent[token]
+    last = tokens[-1]
+    if isinstance(new, Add):
+        if not isinstance(parent, dict) or last in parent:
+            pytest.fail(f'{dotted}: config/paper.yaml already has it, or its parent is not a '
+                        f'mapping (Add no longer applies)', pytrace=False)
+        parent[last] = copy.deepcopy(new.value)
+        return
+    if not _has(parent, last):
+        pytest.fail(f'{dotted}: config/paper.yaml has no such key (edit no longer applies)',
+                    pytrace=False)
+    if new is DELETE:
+        del parent[last]
+    elif isinstance(new, RenameTo):
+        if new.key in parent:
+            pytest.fail(f'{dotted}: config/paper.yaml already has {new.key!r}', pytrace=False)
+        items = [(new.key if k == last else k, v) for k, v in parent.items()]
+        parent.clear()
+        parent.update(items)
+    else:
+        if _dump(parent[last]) == _dump(new):
+            pytest.fail(f'{dotted}: config/paper.yaml already has {new!r} (edit changes '
+                        f'nothing)', pytrace=False)
+        parent[last] = copy.deepcopy(new)
+
+
+def _render(tokens: list[str | int]) -> str:
+    return ''.join(f'[{t}]' if isinstance(t, int) else f'.{t}' for t in tokens).lstrip('.')
+
+
+def broken_config_text(case: Case) -> str:
+    """The text of the case's broken file, made now from config/paper.yaml."""
+    if isinstance(case.edits, Document):
+        return case.edits.text
+    with open(PAPER_YAML, encoding='utf-8') as stream:
+        paper = yaml.safe_load(stream)
+    raw = copy.deepcopy(paper)
+    for dotted, new in case.edits.items():
+        apply_edit(raw, dotted, new)
+    text = _dump(raw)
+    assert text != _dump(paper), f'{case.name}: the edits left config/paper.yaml unchanged'
+    return f'# config/paper.yaml with {case.edits!r}; expect: {case.field}\n{text}'
+
+
+@pytest.fixture
+def bad_config(case, tmp_path):
+    """Path of the case's broken scenario file, written to tmp_path."""
+    path = tmp_path / f'{case.name}.yaml'
+    path.write_text(broken_config_text(case), encoding='utf-8')
+    return str(path)
 
 
 def command_cases():
@@ -55,14 +224,14 @@ def assert_one_line_error(proc, field):
 
 
 def test_corpus_is_large_enough():
-    assert len(CONFIGS) + len(command_cases()) + len(DISTRIBUTED_ONLY) >= 30
+    assert len(CONFIG_CASES) + len(command_cases()) + len(DISTRIBUTED_ONLY) >= 30
 
 
 @pytest.mark.parametrize('mode', ['in-process', 'distributed'])
-@pytest.mark.parametrize('path', CONFIGS, ids=[os.path.basename(p) for p in CONFIGS])
-def test_bad_config(path, mode):
+@pytest.mark.parametrize('case', CONFIG_CASES, ids=[c.name for c in CONFIG_CASES])
+def test_bad_config(case, bad_config, mode):
     flags = ['--in-process'] if mode == 'in-process' else []
-    assert_one_line_error(run([*flags, '--config', path]), expected_field(path))
+    assert_one_line_error(run([*flags, '--config', bad_config]), case.field)
 
 
 @pytest.mark.parametrize('mode', ['in-process', 'distributed'])

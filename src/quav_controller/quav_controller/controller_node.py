@@ -8,7 +8,6 @@ Nussbaum variables and attitude reference; ``reference``) goes out every
 ``distributed.telemetry_period_s``.
 """
 
-import json
 import sys
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -16,19 +15,17 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from quav_controller.factory import make_controller
+from quav_controller.controller_role import ControllerRole
 from quav_controller.interface import E1, E3
-from quav_controller.neighbour_exchange import neighbour_sum
 from quav_msgs_py import names
 from quav_core.config import Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import (CommandWire, CONTROLLER_FIELDS, decode_errors, ErrorsWire,
                                      NamedValuesWire, ns_of_step, PoseWire, step_of_ns)
 from quav_core.errors import DivergenceError
-from quav_core.graph import CommunicationGraph
+from quav_core import trace_layout
 from quav_runtime.lockstep_node import checked_state, LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
-from quav_core.state_layout import STATE_SIZE
 
 
 class ControllerNode(LockstepNode):
@@ -44,11 +41,10 @@ class ControllerNode(LockstepNode):
         self.steps = sc.steps
         self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s
                                                 / self.period_s)))
-        self.controller = make_controller(sc, (i,))
-        graph = CommunicationGraph(np.asarray(sc.graph.adjacency, dtype=float))
-        self.neighbours = [sc.agent_names[j] for j in graph.neighbours(i)]
-        weights = graph.neighbour_weights(i)
-        self.weights = [weights[j] for j in graph.neighbours(i)]
+        self.role = ControllerRole(sc, (i,))
+        self.controller = self.role.controller
+        self.inbox = self.role.inbox
+        self.neighbours = [sc.agent_names[j] for j in self.inbox.senders]
 
         self.error_pub = self.create_publisher(JointState, names.FORMATION_ERROR, CONTROL_QOS)
         self.command_pub = self.create_publisher(WrenchStamped, names.COMMAND, CONTROL_QOS)
@@ -59,8 +55,8 @@ class ControllerNode(LockstepNode):
                                                   CONTROL_QOS, raw=True)
         self.error_subs = [self.create_subscription(
             JointState, names.agent_topic(nbr, names.FORMATION_ERROR),
-            lambda data, info, nbr=nbr: self._on_neighbour_error(nbr, data, info), CONTROL_QOS,
-            raw=True) for nbr in self.neighbours]
+            lambda data, info, nbr=nbr, j=j: self._on_neighbour_error(nbr, j, data, info),
+            CONTROL_QOS, raw=True) for nbr, j in zip(self.neighbours, self.inbox.senders)]
         # A neighbour's errors are needed with the next state: they wake this process only
         # while a step waits for them.
         self.quiet_subscriptions = list(self.error_subs)
@@ -77,16 +73,10 @@ class ControllerNode(LockstepNode):
         self.next_step = 0
         self.pending: dict[int, np.ndarray] = {}
         self.own: dict[int, np.ndarray] = {}
-        self.inbox: dict[str, dict[int, np.ndarray]] = {nbr: {} for nbr in self.neighbours}
         self.diverged: DivergenceError | None = None
         # The state as received too: the run's summary survives the simulator's death.
-        self.trace = {'state': np.zeros((self.steps, 1, STATE_SIZE)),
-                      'pos_ref_w_m': np.zeros((self.steps, 1, 3)),
-                      'euler_ref_rad': np.zeros((self.steps, 1, 3)),
-                      'thrust_n': np.zeros((self.steps, 1)),
-                      'torque_b_nm': np.zeros((self.steps, 1, 3)),
-                      'nussbaum_xi': np.zeros((self.steps, 1, 3)),
-                      'nussbaum_zeta': np.zeros((self.steps, 1, 3))}
+        self.trace = self.open_trace(trace_layout.row_shapes(
+            1, ControllerRole.TRACE_FIELDS + (trace_layout.RECEIVED_STATE,), with_time=False))
 
     def _on_state(self, data: bytes, info) -> None:
         checked = checked_state(self, data, info, self.next_step, self.pending, self.steps)
@@ -94,7 +84,7 @@ class ControllerNode(LockstepNode):
             self.pending[checked[0]] = checked[1]
             self._advance()
 
-    def _on_neighbour_error(self, nbr: str, data: bytes, info) -> None:
+    def _on_neighbour_error(self, nbr: str, j: int, data: bytes, info) -> None:
         topic = names.agent_topic(nbr, names.FORMATION_ERROR)
         try:
             stamp_ns, errors = decode_errors(data)
@@ -102,7 +92,7 @@ class ControllerNode(LockstepNode):
             self.rejections.reject('error_malformed', f'{topic}: {exc}')
             return
         k = step_of_ns(stamp_ns, self.period_s)
-        if k < self.next_step - self.delay or k in self.inbox[nbr]:
+        if not self.inbox.accepts(j, k, self.next_step) or self.inbox.has(j, k):
             self.rejections.reject('error_out_of_order', f'{topic} stamped for step {k}')
             return
         if not self.in_sequence(info, k):
@@ -112,7 +102,7 @@ class ControllerNode(LockstepNode):
         if not np.isfinite(errors).all():
             self.rejections.reject('error_non_finite', f'{topic} step {k} is not finite')
             return
-        self.inbox[nbr][k] = errors
+        self.inbox.put(j, k, errors)
         self._advance()
 
     def needs_quiet(self) -> bool:
@@ -130,41 +120,33 @@ class ControllerNode(LockstepNode):
             t = k * self.period_s
             x = self.pending[k][None]
             if k not in self.own:
-                own = self.controller.local_errors(t, x)
+                own = self.role.shared_errors(k, x)
                 self.own[k] = own
                 if self.delay == 0:
                     self._publish_errors(k, own)
-            shared_step = k - self.delay
-            if shared_step >= 0 and any(shared_step not in self.inbox[n] for n in self.neighbours):
+            if self.inbox.missing(k):
                 self.waiting_for_neighbours = True
                 return
             self.waiting_for_neighbours = False
-            if shared_step >= 0:
-                nsum = neighbour_sum(self.weights,
-                                     [self.inbox[n][shared_step] for n in self.neighbours])
-            else:
-                nsum = np.zeros_like(self.own[k][0])
             own = self.own.pop(k)
-            self._step(k, t, x, own, nsum)
+            self._step(k, t, x, own)
             if self.delay > 0:
                 self._publish_errors(k, own)
             del self.pending[k]
-            for box in self.inbox.values():
-                box.pop(shared_step, None)
             self.next_step = k + 1
         self.check_finished()
 
     def _publish_errors(self, k: int, own: np.ndarray) -> None:
         self.error_pub.publish(self.error_wire.encode(ns_of_step(k, self.period_s), own[0]))
 
-    def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray, nsum: np.ndarray) -> None:
-        """Command of step k from this agent's errors ``own`` (1, 5, 3) and neighbour sum."""
+    def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray) -> None:
+        """Command of step k from this agent's errors ``own`` (1, 5, 3) and its inbox."""
         stamp_ns = ns_of_step(k, self.period_s)
         self.last_stamp_ns = stamp_ns
         ctrl = self.controller
         errors = own[0]
         try:
-            cmd = ctrl.step(t, x, own, nsum[None])
+            cmd = self.role.command(k, x, own)
             thrust, torque = float(cmd.thrust_n[0]), cmd.torque_b_nm[0]
         except DivergenceError as exc:
             # The simulator's guard stops the run on the non-finite command; the reason is
@@ -173,14 +155,9 @@ class ControllerNode(LockstepNode):
             self.get_logger().error(str(exc))
             thrust, torque = float('nan'), np.full(3, np.nan)
         self.command_pub.publish(self.command_wire.encode(stamp_ns, thrust, torque))
-        tr = self.trace
-        tr['state'][k] = x
-        tr['pos_ref_w_m'][k] = ctrl.reference_at(t)[0]
-        tr['euler_ref_rad'][k] = ctrl.attitude_ref_rad
-        tr['thrust_n'][k] = thrust
-        tr['torque_b_nm'][k] = torque
-        tr['nussbaum_xi'][k] = ctrl.nussbaum_xi
-        tr['nussbaum_zeta'][k] = ctrl.nussbaum_zeta
+        r = self.trace.next_row()
+        self.role.record(self.trace.arrays, r, k, thrust, torque)
+        self.trace.arrays[trace_layout.RECEIVED_STATE.name][r] = x
         if k % self.telemetry_every == 0:
             self.telemetry_pub.publish(self.telemetry_wire.encode(stamp_ns, np.concatenate(
                 (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0],
@@ -194,11 +171,11 @@ class ControllerNode(LockstepNode):
 
     def on_shutdown(self) -> None:
         n = min(self.next_step, self.steps)
-        meta = {'steps_done': n, 'agent': self.agent, 'diverged': json.dumps(
+        meta = {'steps_done': n, 'agent': self.agent, 'diverged': (
             None if self.diverged is None else {'agent': self.diverged.agent,
                                                 't_s': self.diverged.t_s,
                                                 'what': self.diverged.what})}
-        self.write_trace({k: v[:n] for k, v in self.trace.items()}, meta)
+        self.close_trace(meta)
 
 
 def main(args=None) -> None:

@@ -15,7 +15,8 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from quav_fault_detector.detector import FaultDetector
+from quav_core import trace_layout
+from quav_fault_detector.detector_role import DetectorRole
 from quav_msgs_py import names
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import (decode_command, NamedValuesWire, ns_of_step,
@@ -38,7 +39,7 @@ class FaultDetectorNode(LockstepNode):
         self.steps = sc.steps
         self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s
                                                 / self.period_s)))
-        self.detector = FaultDetector(sc, (sc.agent_index(self.agent),))
+        self.role = DetectorRole(sc, (sc.agent_index(self.agent),))
         self.residual_pub = self.create_publisher(JointState, names.RESIDUAL, TELEMETRY_QOS)
         self.alarm_pub = self.create_publisher(DiagnosticStatus, names.FAULT_ALARM, LATCHED_QOS)
         self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
@@ -52,10 +53,8 @@ class FaultDetectorNode(LockstepNode):
         self.next_step = 0
         self.states: dict[int, np.ndarray] = {}
         self.commands: dict[int, tuple[float, np.ndarray]] = {}
-        self.trace = {'residual_norm': np.zeros((self.steps, 1)),
-                      'threshold': np.zeros((self.steps, 1)),
-                      'exceeded': np.zeros((self.steps, 1), dtype=bool),
-                      'alarm': np.zeros((self.steps, 1), dtype=bool)}
+        self.trace = self.open_trace(trace_layout.row_shapes(1, DetectorRole.TRACE_FIELDS,
+                                                             with_time=False))
         self._publish_alarm(None, 0)
 
     def _on_state(self, data: bytes, info) -> None:
@@ -86,13 +85,9 @@ class FaultDetectorNode(LockstepNode):
             k = self.next_step
             x = self.states.pop(k)[None]
             thrust, torque = self.commands.pop(k)
-            was_alarmed = bool(self.detector.alarm[0])
-            sample = self.detector.step(k * self.period_s, x, np.array([thrust]), torque[None])
-            tr = self.trace
-            tr['residual_norm'][k] = sample.residual_norm
-            tr['threshold'][k] = sample.threshold
-            tr['exceeded'][k] = sample.exceeded
-            tr['alarm'][k] = sample.alarm
+            was_alarmed = bool(self.role.alarm[0])
+            sample = self.role.step(k, x, np.array([thrust]), torque[None])
+            self.role.record(self.trace.arrays, self.trace.next_row(), sample)
             stamp_ns = ns_of_step(k, self.period_s)
             self.last_stamp_ns = stamp_ns
             raised = bool(sample.alarm[0]) and not was_alarmed
@@ -128,8 +123,7 @@ class FaultDetectorNode(LockstepNode):
 
     def on_shutdown(self) -> None:
         n = min(self.next_step, self.steps)
-        self.write_trace({k: v[:n] for k, v in self.trace.items()},
-                         {'steps_done': n, 'agent': self.agent})
+        self.close_trace({'steps_done': n, 'agent': self.agent})
 
 
 def main(args=None) -> None:

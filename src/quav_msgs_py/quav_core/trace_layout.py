@@ -49,6 +49,8 @@ TIME_FIELD = 't_s'
 # The state as a controller received it: kept in the controller's part so that a run whose
 # simulator died still has the states of the steps its agents took (launcher merge).
 RECEIVED_STATE = TraceField('state_received', (12,), np.float64, CONTROLLER)
+# Wall time between two steps [s], in the simulator's part only (the step time percentiles).
+STEP_WALL = 'step_wall_s'
 
 
 def role_fields(role: str) -> tuple[TraceField, ...]:

@@ -1,7 +1,7 @@
 """What every node of the lockstep system shares: parameters, readiness, run status, trace file.
 
 A node declares ``scenario_file`` (the resolved scenario YAML every node and the in-process
-engine read) and ``trace_dir`` (where it writes its part of the run's trace when it finishes).
+engine read) and ``trace_dir`` (where it streams its part of the run's trace in chunks).
 It announces itself on ``/quav_sim/ready`` once all its endpoints have matched their peers,
 and it finishes when the simulator's latched ``/quav_sim/run_status`` says the run is over and
 the node has processed every step of it.
@@ -30,6 +30,7 @@ from quav_core.config import load_scenario, resolve_delay, Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import decode_state, status, status_values, step_of_ns, time_of_ns
 from quav_core.errors import QuavError
+from quav_core.trace_store import ChunkBuffer, RawTraceWriter
 from quav_runtime.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
@@ -74,7 +75,7 @@ class LockstepNode(Node):
             description='path of the scenario YAML (config/paper.yaml or a resolved copy)'))
         self.declare_parameter('trace_dir', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
-            description="directory for this node's trace part (.npz) at the end; '' = none"))
+            description="directory for this node's trace part, written in chunks as the run goes; '' = none"))
         self.finished = False
         self.exit_code = 0
         # Poll this long after a message before blocking (distributed.busy_wait_s, set by
@@ -216,20 +217,29 @@ class LockstepNode(Node):
 
     # -- trace ---------------------------------------------------------------------------------
 
-    def write_trace(self, arrays: dict[str, np.ndarray], extra: dict | None = None) -> None:
-        """Write this node's trace part to ``<trace_dir>/<fqn>.npz`` (if trace_dir is set)."""
+    def open_trace(self, shapes) -> ChunkBuffer:
+        """A chunk buffer of this node's trace rows (quav_core.trace_layout), streamed as the
+        run goes to ``<trace_dir>/<fqn>/`` (quav_core.trace_store); rows are dropped when no
+        trace_dir is set."""
         trace_dir = self.get_parameter('trace_dir').value
-        if not trace_dir:
+        self._trace_writer = None
+        sinks = []
+        if trace_dir:
+            stem = self.get_fully_qualified_name().strip('/').replace('/', '__')
+            self._trace_writer = RawTraceWriter(os.path.join(trace_dir, stem), shapes)
+            sinks.append(self._trace_writer)
+        self._trace_rows = ChunkBuffer(shapes, sinks)
+        return self._trace_rows
+
+    def close_trace(self, meta: dict | None = None) -> None:
+        """Write the last rows and this node's ``meta.json``."""
+        rows = getattr(self, '_trace_rows', None)
+        if rows is None:
             return
-        os.makedirs(trace_dir, exist_ok=True)
-        stem = self.get_fully_qualified_name().strip('/').replace('/', '__')
-        path = os.path.join(trace_dir, stem + '.npz')
-        payload = dict(arrays)
-        for key, value in (extra or {}).items():
-            payload['meta_' + key] = np.array(value)
-        with open(path + '.partial', 'wb') as stream:
-            np.savez(stream, **payload)
-        os.replace(path + '.partial', path)
+        rows.flush()
+        if self._trace_writer is not None:
+            self._trace_writer.close(meta)
+            self._trace_writer = None
 
 
 def checked_state(node: LockstepNode, data: bytes, info, next_step: int, pending: dict,

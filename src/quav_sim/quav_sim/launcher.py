@@ -14,6 +14,7 @@ import json
 import os
 import random
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -29,8 +30,12 @@ from quav_msgs_py import names
 from quav_core.config import resolve_delay, Scenario, scenario_to_dict
 from quav_core.errors import DivergenceError, QuavError
 from quav_runtime.interrupts import EXIT_CODE as SIGNAL_EXIT_CODE
-from quav_sim.engine import allocate_trace, RunResult
+from quav_core import trace_layout
+from quav_core.state_layout import EULER, OMEGA, POS, VEL
+from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, RawTrace, Sink
+from quav_sim.engine import RunResult, summary_for
 from quav_sim.faults import FaultSchedule
+from quav_sim.metrics import DEFAULT_WINDOWS_S
 
 LAYOUTS = ('per-node', 'per-agent', 'single')
 DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
@@ -38,6 +43,7 @@ GRACE_S = 3.0
 # Exit codes of a node process that stopped in order: done, interrupted, terminated, or ended
 # by the SIGINT itself (it came while the interpreter was starting, before any node existed).
 CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
+CHUNK_ROWS = 1000                # rows of the trace parts merged at a time
 
 
 def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
@@ -169,7 +175,8 @@ class Launch:
         os.makedirs(self.trace_dir, exist_ok=True)
         os.makedirs(self.log_dir, exist_ok=True)
         for stale in os.listdir(self.trace_dir):
-            os.remove(os.path.join(self.trace_dir, stale))
+            path = os.path.join(self.trace_dir, stale)
+            shutil.rmtree(path) if os.path.isdir(path) else os.remove(path)
         scenario_file = os.path.join(self.run_dir, 'scenario.yaml')
         with open(scenario_file, 'w', encoding='utf-8') as stream:
             stream.write('# The resolved scenario of this run (config plus --set overrides).\n')
@@ -328,61 +335,78 @@ class Launch:
                       'max_rss_mb': usage.ru_maxrss / 1024.0})
         return stats
 
-    def collect(self, controller: str) -> RunResult:
-        """Merge the nodes' trace parts into one trace, as the in-process engine lays it out."""
+    def collect(self, controller: str, windows=DEFAULT_WINDOWS_S, trace_every: int = 1,
+                trace_sink: Sink | None = None, keep_trace: bool = True) -> RunResult:
+        """Merge the nodes' trace parts, chunk by chunk, into the rows of the in-process
+        engine's layout (quav_core.trace_layout): the summary's metrics are computed online,
+        every ``trace_every``-th row goes to ``trace_sink`` and, with ``keep_trace``, into the
+        result's ``trace``. Memory does not grow with the run's length."""
         sc = self.scenario
         n = sc.n_agents
         parts = {}
         for fname in os.listdir(self.trace_dir):
-            if fname.endswith('.npz'):
-                with np.load(os.path.join(self.trace_dir, fname)) as data:
-                    parts[fname[:-4]] = {k: data[k] for k in data.files}
+            path = os.path.join(self.trace_dir, fname)
+            if os.path.isdir(path):
+                try:
+                    parts[fname] = RawTrace(path)
+                except (OSError, ValueError):
+                    pass               # a node that died before its first chunk
         sim = parts.get(names.SIMULATOR_NODE)
-        others = [p for k, p in parts.items() if k != names.SIMULATOR_NODE]
-        reached = [int(p['meta_steps_done']) for p in others]
-        if sim is not None:
-            reached.append(int(sim['meta_steps_done']))
-        steps = min(reached) if reached else 0
-        period = sc.timing.control_period_s
-        trace = allocate_trace(steps, n)
-        trace['t_s'] = np.arange(steps) * period
-        if sim is not None:
-            for key in ('pos_w_m', 'vel_w_m_s', 'euler_rad', 'omega_b_rad_s', 'fault_k'):
-                trace[key] = sim[key][:steps]
-            trace['t_s'] = sim['t_s'][:steps]
-        else:
-            # The simulator died: the states its controllers received, the scheduled faults.
-            schedule = FaultSchedule(sc)
-            trace['fault_k'] = np.array([schedule.factors(k * period) for k in range(steps)]
-                                        ).reshape(steps, n, 4)
         missing = []
-        diverged = None
+        agent_parts = {}
         for i, agent in enumerate(sc.agent_names):
-            for node in (names.CONTROLLER_NODE, names.DETECTOR_NODE):
+            for role, node in ((trace_layout.CONTROLLER, names.CONTROLLER_NODE),
+                               (trace_layout.DETECTOR, names.DETECTOR_NODE)):
                 part = parts.get(f'{agent}__{node}')
                 if part is None:
                     missing.append(names.node_fqn(agent, node))
-                    continue
-                for key, value in part.items():
-                    if key == 'state':
-                        if sim is None:
-                            x = value[:steps, 0]
-                            trace['pos_w_m'][:, i], trace['vel_w_m_s'][:, i] = x[:, 0:3], x[:, 3:6]
-                            trace['euler_rad'][:, i] = x[:, 6:9]
-                            trace['omega_b_rad_s'][:, i] = x[:, 9:12]
-                    elif not key.startswith('meta_'):
-                        trace[key][:, i] = value[:steps, 0]
-                reason = part.get('meta_diverged')
-                if reason is not None and json.loads(str(reason)) is not None:
-                    info = json.loads(str(reason))
-                    diverged = DivergenceError(info['agent'], info['t_s'], info['what'])
-        if sim is not None and str(sim['meta_phase']) == 'diverged' and diverged is None:
-            info = json.loads(str(sim['meta_failure']))
+                else:
+                    agent_parts[(i, role)] = part
+        reached = [p.rows for p in agent_parts.values()] + ([sim.rows] if sim is not None else [])
+        steps = min(reached) if reached else 0
+        period = sc.timing.control_period_s
+        shapes = trace_layout.row_shapes(n)
+        memory = MemorySink(shapes) if keep_trace else None
+        summary = summary_for(sc, windows)
+        sinks = [summary] + [every_nth(s, trace_every) for s in (trace_sink, memory)
+                             if s is not None]
+        rows = ChunkBuffer(shapes, sinks, chunk_rows=CHUNK_ROWS)
+        schedule = None if sim is not None else FaultSchedule(sc)
+        for start in range(0, steps, CHUNK_ROWS):
+            stop = min(steps, start + CHUNK_ROWS)
+            count = stop - start
+            chunk = {k: v[:count] for k, v in rows.arrays.items()}
+            if sim is not None:
+                for name in (trace_layout.TIME_FIELD,) + tuple(
+                        f.name for f in trace_layout.role_fields(trace_layout.SIMULATOR)):
+                    chunk[name][:] = sim.read(name, start, stop)
+            else:
+                # The simulator died: the states its controllers received, the scheduled faults.
+                chunk['t_s'][:] = np.arange(start, stop) * period
+                chunk['fault_k'][:] = [schedule.factors(k * period) for k in range(start, stop)]
+            for (i, role), part in agent_parts.items():
+                for f in trace_layout.role_fields(role):
+                    chunk[f.name][:, i] = part.read(f.name, start, stop)[:, 0]
+                if sim is None and role == trace_layout.CONTROLLER:
+                    x = part.read(trace_layout.RECEIVED_STATE.name, start, stop)[:, 0]
+                    chunk['pos_w_m'][:, i], chunk['vel_w_m_s'][:, i] = x[:, POS], x[:, VEL]
+                    chunk['euler_rad'][:, i], chunk['omega_b_rad_s'][:, i] = (x[:, EULER],
+                                                                               x[:, OMEGA])
+            rows.rows = count
+            rows.flush()
+        diverged = None
+        for (i, role), part in agent_parts.items():
+            info = (part.meta or {}).get('diverged')
+            if info is not None:
+                diverged = DivergenceError(info['agent'], info['t_s'], info['what'])
+        sim_meta = (sim.meta or {}) if sim is not None else {}
+        if sim_meta.get('phase') == 'diverged' and diverged is None:
+            info = sim_meta['failure']
             diverged = DivergenceError(info['agent'], float(info['diverged_t_s']), info['what'])
-        if sim is not None and str(sim['meta_phase']) == 'failed' and self.failure is None:
-            info = json.loads(str(sim['meta_failure']))
-            self.failure = info.get('what', 'the simulator failed')
-        wall = float(sim['meta_wall_s']) if sim is not None else time.monotonic() - self.started
+        if sim_meta.get('phase') == 'failed' and self.failure is None:
+            self.failure = (sim_meta.get('failure') or {}).get('what', 'the simulator failed')
+        wall = float(sim_meta['wall_s']) if 'wall_s' in sim_meta else (
+            time.monotonic() - self.started)
         extra = {'layout': self.layout, 'domain_id': self.lock.domain_id,
                  'processes': len(self.children),
                  'process_stats': self.process_stats(),
@@ -391,10 +415,11 @@ class Launch:
                  'missing_trace_parts': missing, 'failure': self.failure,
                  'failure_noticed_monotonic_s': self.noticed_monotonic_s,
                  'interrupted': self.interrupted}
-        if sim is not None and steps:
-            step_wall = sim['step_wall_s'][1:steps]
-            if step_wall.size:
-                extra['step_wall_p50_ms'] = float(np.percentile(step_wall, 50) * 1e3)
-                extra['step_wall_p99_ms'] = float(np.percentile(step_wall, 99) * 1e3)
-        return RunResult(scenario=sc, controller=controller, trace=trace, wall_s=wall,
+        if sim is not None and steps > 1:
+            step_wall = sim.read(trace_layout.STEP_WALL, 1, steps)
+            extra['step_wall_p50_ms'] = float(np.percentile(step_wall, 50) * 1e3)
+            extra['step_wall_p99_ms'] = float(np.percentile(step_wall, 99) * 1e3)
+        return RunResult(scenario=sc, controller=controller, steps_done=steps,
+                         agents=summary.result(steps * period), wall_s=wall,
+                         trace=None if memory is None else memory.arrays(),
                          diverged=diverged, mode='distributed', extra=extra)

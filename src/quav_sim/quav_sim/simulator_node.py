@@ -8,7 +8,6 @@ every controller's ``/<agent>/command`` stamped k has arrived and no detector la
 latched ``/quav_sim/run_status``.
 """
 
-import json
 import os
 import sys
 import time
@@ -23,20 +22,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from quav_controller.reference import CircleReference
 from quav_msgs_py import names
 from quav_msgs_py import cdr_codec
 from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, named_values, ns_of_step,
                                      odometry_fields, stamp_of_step, StateWire, status,
                                      step_of_ns)
 from quav_core.errors import DivergenceError
+from quav_core import trace_layout
 from quav_runtime.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
-from quav_core.state_layout import EULER, OMEGA, POS, VEL
-from quav_sim.faults import FaultSchedule
-from quav_sim.guard import check_command, check_state
 from quav_sim.engine import warm_up_kernels
-from quav_sim.plant import advance, initial_state, QuadrotorFleet
+from quav_sim.simulator_role import SimulatorRole
 
 LEVEL = {'waiting': DiagnosticStatus.OK, 'running': DiagnosticStatus.OK,
          'complete': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.ERROR,
@@ -61,14 +57,9 @@ class SimulatorNode(LockstepNode):
         self.agents = sc.agent_names
         self.period_s = sc.timing.control_period_s
         self.steps = sc.steps
-        veh = sc.vehicle
-        self.plant = QuadrotorFleet(veh.mass_kg, veh.gravity_m_s2, np.array(veh.inertia_kg_m2))
-        self.substeps = int(round(self.period_s / sc.timing.plant_step_s))
-        self.faults = FaultSchedule(sc)
-        self.reference = CircleReference.from_agents(sc.agents)
-        self.state = initial_state(sc.agents)
+        self.role = SimulatorRole(sc)
         warm_up_kernels(sc)      # before readiness: step 0 must not load compiled code
-        odometry_fields(self.state)
+        odometry_fields(self.role.state)
         dist = sc.distributed
         self.clock_every = max(1, int(round(dist.clock_period_s / self.period_s)))
         self.max_lag = dist.detector_max_lag_steps
@@ -111,18 +102,13 @@ class SimulatorNode(LockstepNode):
         self.detector_step = np.full(n, -1)
         self.slowest_detector_step = -1
         self.waiting_for_detectors = False
-        self.factors = self.faults.factors(0.0)
         self.started_wall = time.monotonic()
         self.step_wall = self.started_wall
         self.run_wall_start: float | None = None
         self.failure: dict | None = None
-        self.trace = {'t_s': np.zeros(self.steps),
-                      'pos_w_m': np.zeros((self.steps, n, 3)),
-                      'vel_w_m_s': np.zeros((self.steps, n, 3)),
-                      'euler_rad': np.zeros((self.steps, n, 3)),
-                      'omega_b_rad_s': np.zeros((self.steps, n, 3)),
-                      'fault_k': np.zeros((self.steps, n, 4)),
-                      'step_wall_s': np.zeros(self.steps)}
+        shapes = trace_layout.row_shapes(n, SimulatorRole.TRACE_FIELDS)
+        shapes[trace_layout.STEP_WALL] = ((), np.dtype(np.float64))
+        self.trace = self.open_trace(shapes)
         self._publish_status('waiting')
         self.watchdog = self.create_timer(0.1, self._watchdog)
         self.last_progress = 0.0
@@ -199,49 +185,43 @@ class SimulatorNode(LockstepNode):
         if self.waiting_for_detectors:
             return
         k, t = self.k, self.k * self.period_s
+        role = self.role
         try:
-            check_command(self.agents, t, self.thrust, self.torque, self.scenario.guard)
+            role.accept(k, self.thrust, self.torque)
         except DivergenceError as exc:
             self._end('diverged', exc)
             return
         now = time.monotonic()
-        tr = self.trace
-        x = self.state
-        tr['t_s'][k] = t
-        tr['pos_w_m'][k], tr['vel_w_m_s'][k] = x[:, POS], x[:, VEL]
-        tr['euler_rad'][k], tr['omega_b_rad_s'][k] = x[:, EULER], x[:, OMEGA]
-        tr['fault_k'][k] = self.factors
-        tr['step_wall_s'][k] = now - self.step_wall
+        r = self.trace.next_row()
+        role.record(self.trace.arrays, r, k)
+        self.trace.arrays[trace_layout.STEP_WALL][r] = now - self.step_wall
         self.step_wall = now
-        self.state = advance(self.plant, x, self.thrust, self.torque, self.factors,
-                             self.scenario.limits, self.period_s, self.substeps)
+        role.integrate(self.thrust, self.torque)
         self.received[:] = False
         self.received_count = 0
         self.k += 1
         if self.k == self.steps:
             self._end('complete')
             return
-        new_factors = self.faults.factors(self.k * self.period_s)
-        changed = new_factors is not self.factors and not np.array_equal(new_factors,
-                                                                          self.factors)
-        self.factors = new_factors
-        if changed:
-            self._publish_truth()
         self._publish_state()
 
     def _publish_state(self) -> None:
-        k, t = self.k, self.k * self.period_s
+        """Publish the state of step k, after the guard's check and, when the fault factors
+        changed, the new factors."""
+        k, role = self.k, self.role
+        before = role.factors
         try:
-            check_state(self.agents, t, self.state, self.reference.at(t)[0],
-                        self.scenario.guard)
+            state = role.observe(k)
         except DivergenceError as exc:
             self._end('diverged', exc)
             return
+        if role.factors is not before and not np.array_equal(role.factors, before):
+            self._publish_truth()
         stamp_ns = ns_of_step(k, self.period_s)
         self.last_stamp_ns = stamp_ns
-        quats, body_vels = odometry_fields(self.state)
+        quats, body_vels = odometry_fields(state)
         for i, wire in enumerate(self.state_wires):
-            self.state_pubs[i].publish(wire.encode(stamp_ns, self.state[i], quats[i],
+            self.state_pubs[i].publish(wire.encode(stamp_ns, state[i], quats[i],
                                                    body_vels[i]))
         if k % self.clock_every == 0:
             self.clock_pub.publish(cdr_codec.encode_clock(stamp_ns))
@@ -249,7 +229,7 @@ class SimulatorNode(LockstepNode):
     def _publish_truth(self) -> None:
         stamp = stamp_of_step(self.k, self.period_s)
         for i in range(len(self.agents)):
-            self.truth_pubs[i].publish(named_values(stamp, FAULT_FIELDS, self.factors[i]))
+            self.truth_pubs[i].publish(named_values(stamp, FAULT_FIELDS, self.role.factors[i]))
 
     # -- watchdog, progress, end ---------------------------------------------------------------
 
@@ -317,8 +297,8 @@ class SimulatorNode(LockstepNode):
     def on_shutdown(self) -> None:
         wall = 0.0 if self.run_wall_start is None else time.monotonic() - self.run_wall_start
         meta = {'phase': self.phase, 'steps_done': self.k, 'wall_s': wall,
-                'failure': json.dumps(self.failure)}
-        self.write_trace({k: v[:self.k] for k, v in self.trace.items()}, meta)
+                'failure': self.failure}
+        self.close_trace(meta)
 
 
 def main(args=None) -> None:

@@ -1,3 +1,0 @@
-# expect: --config
-name: paper
-timing: [1, 2

@@ -1,2 +1,0 @@
-# expect: --config
-- name: paper
