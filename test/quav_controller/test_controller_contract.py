@@ -5,7 +5,7 @@ import pytest
 
 from quav_controller.factory import CONTROLLERS, make_controller
 from quav_controller.interface import ERROR_ROWS, FormationController
-from quav_controller.neighbour_exchange import neighbour_sum, NeighbourTable
+from quav_controller.neighbour_inbox import NeighbourInbox
 from quav_sim.plant import initial_state
 
 
@@ -21,13 +21,14 @@ def test_contract(paper, kind):
     ctrl = make_controller(paper, tuple(range(4)), kind)
     assert isinstance(ctrl, FormationController)
     assert ctrl.agent_names == ('quav1', 'quav2', 'quav3', 'quav4')
-    table = NeighbourTable(np.asarray(paper.graph.adjacency))
+    inbox = NeighbourInbox(paper.graph.adjacency, tuple(range(4)), 0)
     x = near_hover_state(paper, rng)
     for k in range(5):
         t = k * paper.timing.control_period_s
         own = ctrl.local_errors(t, x)
         assert own.shape == (4, ERROR_ROWS, 3)
-        cmd = ctrl.step(t, x, own, table.sums(own))
+        inbox.put_all(k, own)
+        cmd = ctrl.step(t, x, own, inbox.sums(k))
         assert cmd.thrust_n.shape == (4,) and cmd.torque_b_nm.shape == (4, 3)
         assert np.all(np.isfinite(cmd.thrust_n)) and np.all(np.isfinite(cmd.torque_b_nm))
         assert np.all(cmd.thrust_n > 0)
@@ -43,19 +44,20 @@ def test_one_agent_instance_equals_fleet_instance(paper, kind):
     rng = np.random.default_rng(5)
     fleet = make_controller(paper, tuple(range(4)), kind)
     singles = [make_controller(paper, (i,), kind) for i in range(4)]
-    table = NeighbourTable(np.asarray(paper.graph.adjacency))
+    fleet_inbox = NeighbourInbox(paper.graph.adjacency, tuple(range(4)), 0)
+    inboxes = [NeighbourInbox(paper.graph.adjacency, (i,), 0) for i in range(4)]
     x = near_hover_state(paper, rng)
     for k in range(20):
         t = k * paper.timing.control_period_s
         own = fleet.local_errors(t, x)
-        cmd = fleet.step(t, x, own, table.sums(own))
+        fleet_inbox.put_all(k, own)
+        cmd = fleet.step(t, x, own, fleet_inbox.sums(k))
         for i, single in enumerate(singles):
             own_i = single.local_errors(t, x[i:i + 1])
             np.testing.assert_array_equal(own_i[0], own[i])
-            nbrs = [j for j in range(4) if paper.graph.adjacency[i][j] > 0]
-            nsum = neighbour_sum([-paper.graph.adjacency[i][j] for j in nbrs],
-                                 [own[j] for j in nbrs])
-            cmd_i = single.step(t, x[i:i + 1], own_i, nsum[None])
+            for j in inboxes[i].senders:       # one message per neighbour, as a node gets them
+                inboxes[i].put(j, k, own[j])
+            cmd_i = single.step(t, x[i:i + 1], own_i, inboxes[i].sums(k))
             np.testing.assert_allclose(cmd_i.thrust_n[0], cmd.thrust_n[i], rtol=1e-14)
             np.testing.assert_allclose(cmd_i.torque_b_nm[0], cmd.torque_b_nm[i], rtol=1e-13,
                                        atol=1e-15)

@@ -80,7 +80,7 @@ class NeighbourInbox:
         if not edges.any():
             return False
         d = self.delay[edges]
-        return next_step - int(d.max()) <= step < next_step - int(d.min()) + self.depth - 1
+        return next_step - int(d.max()) <= step < next_step - int(d.min()) + self.depth
 
     def missing(self, step: int) -> list[int]:
         """Senders whose errors the receivers need for ``step`` and that have not arrived."""
