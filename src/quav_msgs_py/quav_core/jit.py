@@ -31,7 +31,6 @@ import importlib
 import json
 import os
 import sys
-import warnings
 
 MODE = os.environ.get('QUAV_JIT', '1').strip().lower()
 if MODE not in ('1', '0', 'aot', 'numba'):
@@ -48,6 +47,8 @@ _aot_exports: dict | None = None
 NOT_BUILT = 'not built (scripts/build_kernels.py)'
 _numba = None
 BACKEND: str | None = None      # 'aot', 'numba' or 'python' of the last kernel made
+BACKENDS: dict[str, str] = {}    # export name -> backend of every kernel made
+_announced = False
 
 
 def export_name(fn) -> str:
@@ -94,10 +95,20 @@ def _load_aot() -> dict:
                                     if not k.startswith('_')}
                 except ImportError as exc:
                     why = f'does not import ({exc})'
-            if why is not None and why != NOT_BUILT:
-                warnings.warn(f'quav_core.jit: the built kernels are not used: {why}; '
-                              'scripts/setup.sh rebuilds them', stacklevel=3)
+            if why is not None:
+                _announce(f'the kernels built ahead of time are not used: {why}')
     return _aot_exports
+
+
+def _announce(why: str) -> None:
+    """Say once per process, on stderr, that kernels fall back to a slower form."""
+    global _announced
+    if _announced:
+        return
+    _announced = True
+    fallback = 'numba' if _load_numba() is not None else 'plain Python'
+    sys.stderr.write(f'quav_core.jit: {why}; kernels run as {fallback} '
+                     '(scripts/setup.sh rebuilds them)\n')
 
 
 def _load_numba():
@@ -117,6 +128,8 @@ def kernel(fn):
     name = export_name(fn)
     REGISTRY[name] = fn
     compiled = None if MODE in ('0', 'numba') else _load_aot().get(name)
+    if compiled is None and MODE in ('1', 'aot') and _aot_exports:
+        _announce(f'the kernel {name} is not in the build')
     if compiled is not None:
         BACKEND = 'aot'
     elif (numba := _load_numba()) is not None:
@@ -124,9 +137,21 @@ def kernel(fn):
         BACKEND = 'numba'
     else:
         BACKEND = 'python'
+        BACKENDS[name] = BACKEND
         return fn
+    BACKENDS[name] = BACKEND
     _PYTHON_OF[id(compiled)] = fn
     return compiled
+
+
+def backend() -> str:
+    """The form the kernels of this process run in: 'aot', 'numba' or 'python', or 'mixed'
+    followed by the count of each when they differ (for summaries and process statistics)."""
+    kinds = sorted(set(BACKENDS.values()))
+    if len(kinds) <= 1:
+        return kinds[0] if kinds else 'none'
+    counts = {k: sum(1 for v in BACKENDS.values() if v == k) for k in kinds}
+    return 'mixed (' + ', '.join(f'{counts[k]} {k}' for k in kinds) + ')'
 
 
 def python_function(compiled):
@@ -137,9 +162,9 @@ def python_function(compiled):
 def needs_warm_up() -> bool:
     """True when kernels compile or load at their first call (numba), so that a run should
     call them once before it is timed."""
-    return BACKEND == 'numba'
+    return 'numba' in BACKENDS.values()
 
 
 def compiled() -> bool:
-    """True when the kernels run as machine code (aot or numba)."""
-    return BACKEND in ('aot', 'numba')
+    """True when every kernel runs as machine code (aot or numba)."""
+    return bool(BACKENDS) and 'python' not in BACKENDS.values()

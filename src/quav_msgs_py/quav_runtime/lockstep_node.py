@@ -29,6 +29,7 @@ from quav_msgs_py import names
 from quav_core.config import load_scenario, resolve_delay, Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import decode_state, status, status_values, step_of_ns, time_of_ns
+from quav_core import jit
 from quav_core.errors import QuavError
 from quav_core.trace_store import ChunkBuffer, RawTraceWriter
 from quav_runtime.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
@@ -477,7 +478,8 @@ def write_process_stats(nodes: list[LockstepNode], counts: dict) -> None:
     usage = resource.getrusage(resource.RUSAGE_SELF)
     stats = {'pid': os.getpid(), 'nodes': [n.get_fully_qualified_name() for n in nodes],
              'cpu_user_s': usage.ru_utime, 'cpu_system_s': usage.ru_stime,
-             'max_rss_mb': usage.ru_maxrss / 1024.0, **counts}
+             'max_rss_mb': usage.ru_maxrss / 1024.0, 'kernel_backend': jit.backend(),
+             **counts}
     os.makedirs(trace_dir, exist_ok=True)
     path = os.path.join(trace_dir, f'process-{os.getpid()}.json')
     with open(path + '.partial', 'w', encoding='utf-8') as stream:

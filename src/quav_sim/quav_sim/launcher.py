@@ -30,7 +30,7 @@ from quav_msgs_py import names
 from quav_core.config import resolve_delay, Scenario, scenario_to_dict
 from quav_core.errors import DivergenceError, QuavError
 from quav_runtime.interrupts import EXIT_CODE as SIGNAL_EXIT_CODE
-from quav_core import trace_layout
+from quav_core import jit, trace_layout
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, RawTrace, Sink
 from quav_sim.engine import RunResult, summary_for
@@ -332,7 +332,8 @@ class Launch:
         usage = resource.getrusage(resource.RUSAGE_SELF)
         stats.append({'label': 'launcher', 'pid': os.getpid(), 'nodes': [],
                       'cpu_user_s': usage.ru_utime, 'cpu_system_s': usage.ru_stime,
-                      'max_rss_mb': usage.ru_maxrss / 1024.0})
+                      'max_rss_mb': usage.ru_maxrss / 1024.0,
+                      'kernel_backend': jit.backend()})
         return stats
 
     def collect(self, controller: str, windows=DEFAULT_WINDOWS_S, trace_every: int = 1,
@@ -407,9 +408,14 @@ class Launch:
             self.failure = (sim_meta.get('failure') or {}).get('what', 'the simulator failed')
         wall = float(sim_meta['wall_s']) if 'wall_s' in sim_meta else (
             time.monotonic() - self.started)
+        stats = self.process_stats()
+        sim_stats = [p for p in stats if names.node_fqn(None, names.SIMULATOR_NODE) in
+                     p.get('nodes', ())]
         extra = {'layout': self.layout, 'domain_id': self.lock.domain_id,
                  'processes': len(self.children),
-                 'process_stats': self.process_stats(),
+                 # The simulator's kernels (every process's are in process_stats).
+                 'kernel_backend': sim_stats[0].get('kernel_backend') if sim_stats else None,
+                 'process_stats': stats,
                  'rss_total_peak_mb': self.rss_peak_mb,
                  'total_wall_s': time.monotonic() - self.started,
                  'missing_trace_parts': missing, 'failure': self.failure,

@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 
+from quav_core import jit
 from quav_core.errors import QuavError
 from quav_core.trace_store import raw_to_npz, remove_raw
 
@@ -24,6 +25,7 @@ def summary_dict(result: RunResult) -> dict:
         'control_period_s': sc.timing.control_period_s,
         'neighbour_delay_steps': sc.timing.neighbour_delay_steps,
         'wall_s': result.wall_s,
+        'kernel_backend': jit.backend(),
         'real_time_factor': simulated / result.wall_s if result.wall_s > 0 else None,
         'completed': result.diverged is None,
         'diverged': None if result.diverged is None else {
