@@ -111,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         return fail('--record-all: needs --record DIR')
     if args.record and os.path.exists(args.record):
         return fail(f'--record: {args.record} exists already; a bag is never overwritten')
-    from quav_sim.run_output import check_output_paths, OutputPathError
+    from quav_sim.output_paths import check_output_paths, OutputPathError
     try:
         check_output_paths(summary=args.summary, trace=args.trace, record=args.record,
                            run_dir=args.run_dir)

@@ -39,3 +39,16 @@ def test_other_layouts_equal_in_process(tmp_path, layout):
     files = run_both(tmp_path, 1.5, '--layout', layout)
     assert_traces_agree(files['in-process'][0], files['distributed'][0])
     assert files['distributed'][1]['layout'] == layout
+
+
+def test_d0_distributed_equals_in_process(tmp_path):
+    """With d = 0 each controller needs its neighbours' errors of the same step."""
+    files = {}
+    for mode in ('in-process', 'distributed'):
+        trace = tmp_path / f'{mode}.npz'
+        flags = ['--in-process'] if mode == 'in-process' else ['--layout', 'per-agent']
+        proc = run_cli(*flags, '--no-progress', '--duration', '1.5', '--set',
+                       'timing.neighbour_delay_steps=0', '--trace', str(trace))
+        assert proc.returncode == 0, proc.stderr
+        files[mode] = np.load(trace)
+    assert_traces_agree(files['in-process'], files['distributed'])

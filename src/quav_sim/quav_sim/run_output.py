@@ -1,5 +1,5 @@
 """Files a run leaves behind: the summary JSON and the trace NPZ, and the check before step 0
-that every output path can be written."""
+that every output path can be written (quav_sim.output_paths)."""
 
 import json
 import os
@@ -7,7 +7,6 @@ import os
 import numpy as np
 
 from quav_core import jit
-from quav_core.errors import QuavError
 from quav_core.trace_store import raw_to_npz, remove_raw
 
 from quav_sim.engine import RunResult
@@ -61,59 +60,6 @@ def write_trace(path: str, trace: dict) -> None:
         with open(tmp, 'wb') as stream:
             np.savez(stream, **trace)
     _atomic_write(path, write)
-
-
-class OutputPathError(QuavError):
-    """An output path that cannot be written (bad input: nothing is run)."""
-
-
-def _probe_file(flag: str, path: str) -> None:
-    """Create (and remove) ``path.partial``, creating missing parent directories."""
-    if os.path.isdir(path):
-        raise OutputPathError(f'{flag}: {path} is a directory, expected a file path')
-    probe = f'{path}.partial'
-    try:
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        with open(probe, 'wb'):
-            pass
-        os.remove(probe)
-    except OSError as exc:
-        raise OutputPathError(f'{flag}: cannot write {path}: {exc.strerror or exc}') from None
-
-
-def _probe_dir(flag: str, path: str, must_be_new: bool) -> None:
-    """Check that directory ``path`` can be made (``must_be_new``) or used, and written."""
-    try:
-        if must_be_new:
-            parent = os.path.dirname(os.path.abspath(path))
-            os.makedirs(parent, exist_ok=True)
-            probe = os.path.join(parent, f'.{os.path.basename(path)}.probe')
-            os.mkdir(probe)
-            os.rmdir(probe)
-        else:
-            os.makedirs(path, exist_ok=True)
-            probe = os.path.join(path, '.probe')
-            with open(probe, 'wb'):
-                pass
-            os.remove(probe)
-    except OSError as exc:
-        raise OutputPathError(f'{flag}: cannot write {path}: {exc.strerror or exc}') from None
-
-
-def check_output_paths(summary: str | None = None, trace: str | None = None,
-                       record: str | None = None, run_dir: str | None = None) -> None:
-    """Raise OutputPathError (one line naming the flag) for an output path that cannot be
-    written, before anything runs."""
-    if summary:
-        _probe_file('--summary', summary)
-    if trace:
-        _probe_file('--trace', trace)
-        if summary and os.path.abspath(summary) == os.path.abspath(trace):
-            raise OutputPathError(f'--trace: {trace} is also the --summary path')
-    if record:
-        _probe_dir('--record', record, must_be_new=True)
-    if run_dir:
-        _probe_dir('--run-dir', run_dir, must_be_new=False)
 
 
 def write_outputs(summary: dict, summary_path: str | None = None,
