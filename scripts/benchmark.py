@@ -343,8 +343,8 @@ def markdown(res: dict, plot_name: str | None) -> str:
                   'time at 1 kHz here.', '']
     lines += ['RSS [MB] of a distributed run is the largest sum over its processes at one '
               'time (sampled by the launcher), or the sum of their peaks where a run has no '
-              'sample. What sets these figures, and what each speed-up bought: README.md, '
-              'section Speed.', '']
+              'sample. What sets these figures, and what each change bought: the History '
+              'section below.', '']
     return '\n'.join(lines)
 
 
@@ -391,6 +391,21 @@ def plot(res: dict, path: str) -> None:
     plt.close(fig)
 
 
+HISTORY = '## History'
+
+
+def kept_history(path: str) -> str:
+    """The hand-written ``## History`` section of an existing BENCHMARKS.md (to its end), kept
+    when the tables above it are rewritten."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            text = stream.read()
+    except OSError:
+        return ''
+    at = text.find('\n' + HISTORY + '\n')
+    return text[at + 1:] if at >= 0 else ''
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--quick', action='store_true', help='tiny smoke run of every part')
@@ -435,8 +450,11 @@ def main() -> int:
         json.dump(res, stream, indent=1, default=str)
     plot_name = f'{stem}.png'
     plot(res, os.path.join(out_dir, plot_name))
+    history = kept_history(out)
     with open(out, 'w', encoding='utf-8') as stream:
         stream.write(markdown(res, plot_name))
+        if history:
+            stream.write('\n' + history)
     log(f'benchmark: wrote {out}, {stem}.json and {plot_name}')
     return 0
 

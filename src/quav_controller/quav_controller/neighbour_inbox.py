@@ -59,14 +59,22 @@ class NeighbourInbox:
 
     def put(self, sender: int, step: int, errors: np.ndarray) -> None:
         """The errors ``(5, 3)`` ``sender`` shared for ``step``."""
+        errors = np.asarray(errors)
+        if errors.shape != (ERROR_ROWS, 3):
+            raise ValueError(f'errors of {sender}: expected shape ({ERROR_ROWS}, 3), got '
+                             f'{errors.shape}')
         slot = step % self.depth
-        self.errors[slot, sender] = errors
+        self.errors[slot, sender] = errors      # a copy into float64 storage
         self.stamp[slot, sender] = step
 
     def put_all(self, step: int, errors: np.ndarray) -> None:
         """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange)."""
+        errors = np.asarray(errors)
+        if errors.shape != self.errors.shape[1:]:
+            raise ValueError(f'errors: expected shape {self.errors.shape[1:]}, got '
+                             f'{errors.shape}')
         slot = step % self.depth
-        self.errors[slot] = errors
+        self.errors[slot] = errors              # a copy into float64 storage
         self.stamp[slot] = step
 
     def has(self, sender: int, step: int) -> bool:

@@ -32,6 +32,8 @@ import json
 import os
 import sys
 
+import numpy as np
+
 MODE = os.environ.get('QUAV_JIT', '1').strip().lower()
 if MODE not in ('1', '0', 'aot', 'numba'):
     raise ImportError(f"QUAV_JIT={MODE!r}: expected 1, 0, aot or numba")
@@ -152,6 +154,26 @@ def backend() -> str:
         return kinds[0] if kinds else 'none'
     counts = {k: sum(1 for v in BACKENDS.values() if v == k) for k in kinds}
     return 'mixed (' + ', '.join(f'{counts[k]} {k}' for k in kinds) + ')'
+
+
+def float_array(value, shape: tuple[int, ...], what: str):
+    """``value`` as a C-contiguous float64 array of exactly ``shape`` (a copy only when it is
+    not one already); raises ValueError naming ``what`` otherwise.
+
+    The kernels built ahead of time do not check their arguments (numba.pycc reads any array
+    as the dtype and memory layout of its one exported signature: a strided view or an int64
+    array gives wrong numbers), so every array from outside a role passes through here once,
+    at the role's entry (quav_sim.simulator_role, quav_controller.controller_role,
+    quav_fault_detector.detector_role, quav_controller.neighbour_inbox); the arrays a role
+    makes itself are C-contiguous float64 by construction.
+    """
+    try:
+        array = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{what}: expected a float array of shape {shape}: {exc}') from None
+    if array.shape != shape:
+        raise ValueError(f'{what}: expected shape {shape}, got {array.shape}')
+    return array
 
 
 def python_function(compiled):

@@ -132,7 +132,7 @@ class InProcessEngine:
                 sim.record(arrays, r, k)
                 ctrl.record(arrays, r, k, cmd.thrust_n, cmd.torque_b_nm)
                 det.record(arrays, r, sample)
-                sim.integrate(cmd.thrust_n, cmd.torque_b_nm)
+                sim.integrate()
                 if progress is not None and (k + 1) % progress_every == 0:
                     progress((k + 1) * period)
             else:

@@ -196,7 +196,7 @@ class SimulatorNode(LockstepNode):
         role.record(self.trace.arrays, r, k)
         self.trace.arrays[trace_layout.STEP_WALL][r] = now - self.step_wall
         self.step_wall = now
-        role.integrate(self.thrust, self.torque)
+        role.integrate()
         self.received[:] = False
         self.received_count = 0
         self.k += 1

@@ -4,13 +4,14 @@ node both hold one).
 
 A step k (t = k h) is: ``state = observe(k)`` (the guard checks x_k, the fault factors of t_k
 come into force), the commands of step k arrive, ``accept(k, thrust, torque)`` (the guard checks
-them), ``record(...)``, then ``integrate(thrust, torque)`` to x_{k+1}.
+them), ``record(...)``, then ``integrate()`` to x_{k+1} with the accepted commands.
 """
 
 import numpy as np
 
 from quav_controller.reference import CircleReference
 from quav_core.config import Scenario
+from quav_core.jit import float_array
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_core.trace_layout import SIMULATOR, role_fields
 from quav_sim.faults import FaultSchedule
@@ -46,15 +47,20 @@ class SimulatorRole:
         self.factors = self.faults.factors(t)
         return self.state
 
-    def accept(self, k: int, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> None:
-        """The guard's check of the commands of step k (raises DivergenceError)."""
-        check_command(self.agent_names, k * self.period_s, thrust_n, torque_b_nm,
-                      self.scenario.guard)
+    def accept(self, k: int, thrust_n, torque_b_nm) -> None:
+        """Take the commands of step k, thrust ``(n,)`` [N] and torque ``(n, 3)`` [N m; body],
+        after the guard's check (raises DivergenceError; ValueError for a wrong shape)."""
+        n = len(self.agent_names)
+        thrust = float_array(thrust_n, (n,), 'thrust_n')
+        torque = float_array(torque_b_nm, (n, 3), 'torque_b_nm')
+        check_command(self.agent_names, k * self.period_s, thrust, torque, self.scenario.guard)
+        self._command = (thrust, torque)
 
-    def integrate(self, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> np.ndarray:
-        """Advance every plant one control period with the commands held and the factors in
-        force (actuator limits, then RK4); returns the new states."""
-        self.state = advance(self.plant, self.state, thrust_n, torque_b_nm, self.factors,
+    def integrate(self) -> np.ndarray:
+        """Advance every plant one control period with the accepted commands held and the
+        factors in force (actuator limits, then RK4); returns the new states."""
+        thrust, torque = self._command
+        self.state = advance(self.plant, self.state, thrust, torque, self.factors,
                              self.scenario.limits, self.period_s, self.substeps)
         return self.state
 
