@@ -56,11 +56,13 @@ controller:
   formation: {omega1: 1.0, omega2: 0.001, omega3: 1.0, omega4: 0.001}
   # Attitude references and their derivatives: critically damped 2nd-order filter (DESIGN 1.5).
   command_filter: {natural_freq_rad_s: 40.0, damping: 1.0}
-  nussbaum:
-    k11: [0.8, 0.8, 0.8]
+  # Backstepping gains of every controller (eqs 24, 27, 37, 40; PID derives its own from them).
+  gains:
+    k11: [0.8, 0.8, 0.8]        # [1/s] position loop: K11 on E1, K12 on e2
     k12: [0.9, 0.9, 0.9]
-    k21: [10.0, 10.0, 10.0]
+    k21: [10.0, 10.0, 10.0]     # [1/s] attitude loop: K21 on E3, K22 on e4
     k22: [15.0, 15.0, 15.0]
+  nussbaum:
     # Y(xi) = xi^2 cos(xi) = 1 on a descending branch (DESIGN 1.6); Y(0) = 0 gives no thrust.
     xi0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     zeta0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]

@@ -34,11 +34,12 @@ def test_position_loop_identity(paper):
         own = ctrl.local_errors(t, x)
         own[:, E1_DDOT] = RNG.normal(size=(4, 3))
         nsum = RNG.normal(size=own.shape)
-        u, e2 = ctrl._position_law(t, x, own, nsum, k11, k12)
+        u, e2 = ctrl._position_law(t, x, own, nsum)
         _, _, acc_ref = ctrl.reference_at(t)
-        e_sync = ctrl.x1 * own[:, E1] + ctrl.omega2 * nsum[:, E1]
-        e_sync_dot = ctrl.x1 * own[:, E1_DOT] + ctrl.omega2 * nsum[:, E1_DOT]
-        vel_des_dot = acc_ref - (k11 * e_sync_dot + ctrl.omega2 * nsum[:, E1_DDOT]) / ctrl.x1
+        x1 = ctrl.position_sync_weight
+        e_sync = x1 * own[:, E1] + ctrl.omega2 * nsum[:, E1]
+        e_sync_dot = x1 * own[:, E1_DOT] + ctrl.omega2 * nsum[:, E1_DOT]
+        vel_des_dot = acc_ref - (k11 * e_sync_dot + ctrl.omega2 * nsum[:, E1_DDOT]) / x1
         k1 = RNG.uniform(0.1, 1.0, size=(4, 1))
         xi = RNG.uniform(-8, 8, size=(4, 3))
         accel = k1 * nussbaum(xi) * u + ctrl.gravity_w_m_s2   # x2' = k1 R U + G, R U = Y u
@@ -58,14 +59,15 @@ def test_attitude_loop_identity(paper):
         ctrl._attitude_filter.rate = RNG.normal(size=(4, 3))
         own = ctrl.local_errors(0.0, x)
         nsum = RNG.normal(size=own.shape)
-        ctrl._attitude_law(x, own, nsum, k21, k22)          # creates the rate filter
+        ctrl._attitude_law(x, own, nsum)                    # creates the rate filter
         ctrl._rate_filter.rate = RNG.normal(size=(4, 3))     # an arbitrary x4d'
-        ua, e4, _ = ctrl._attitude_law(x, own, nsum, k21, k22)
+        ua, e4, _ = ctrl._attitude_law(x, own, nsum)
         rate_des_dot = ctrl._rate_filter.rate
-        e_sync = ctrl.x2 * own[:, E3] + ctrl.omega4 * nsum[:, E3]
+        x2 = ctrl.attitude_sync_weight
+        e_sync = x2 * own[:, E3] + ctrl.omega4 * nsum[:, E3]
         euler_rate_err = euler_rates(x[:, EULER], x[:, OMEGA]) - ctrl._attitude_filter.rate
         np.testing.assert_allclose(own[:, E3_DOT], euler_rate_err, atol=1e-12)
-        e_sync_dot = ctrl.x2 * own[:, E3_DOT] + ctrl.omega4 * nsum[:, E3_DOT]
+        e_sync_dot = x2 * own[:, E3_DOT] + ctrl.omega4 * nsum[:, E3_DOT]
         ka = RNG.uniform(0.1, 1.0, size=(4, 3))
         zeta = RNG.uniform(-8, 8, size=(4, 3))
         ang_accel = gyroscopic_accel(x[:, OMEGA], ctrl.inertia_kg_m2) + ka * nussbaum(zeta) * ua

@@ -15,7 +15,7 @@ def test_paper_scenario_has_section_4_values(paper):
     assert paper.n_agents == 4
     assert paper.vehicle.mass_kg == 1.4
     assert paper.vehicle.inertia_kg_m2 == (0.0211, 0.0219, 0.0366)
-    assert paper.controller.nussbaum.k21 == (10.0, 10.0, 10.0)
+    assert paper.controller.gains.k21 == (10.0, 10.0, 10.0)
     assert paper.detector.q2 == (50.0, 50.0, 50.0)
     np.testing.assert_allclose(np.array(paper.detector.p), 0.01 * np.eye(6))
     assert [f.agent for f in paper.faults] == ['quav1', 'quav2', 'quav3']
@@ -56,7 +56,9 @@ BAD_EDITS = [
     ('wrong vector length', _set('vehicle.inertia_kg_m2', [1.0, 2.0]), 'vehicle.inertia_kg_m2'),
     ('negative inertia', _set('vehicle.inertia_kg_m2', [0.02, -0.02, 0.03]),
      'vehicle.inertia_kg_m2'),
-    ('zero gain', _set('controller.nussbaum.k11', [0.8, 0.0, 0.8]), 'controller.nussbaum.k11'),
+    ('zero gain', _set('controller.gains.k11', [0.8, 0.0, 0.8]), 'controller.gains.k11'),
+    ('gain in the old place', _set('controller.nussbaum.k11', [0.8, 0.8, 0.8]),
+     'controller.nussbaum.k11'),
     ('fault factor zero', _set('faults.0.factors', [0.0, 1.0, 1.0, 1.0]), 'faults[0].factors'),
     ('fault factor above one', _set('faults.1.factors', [1.2, 1.0, 1.0, 1.0]),
      'faults[1].factors'),

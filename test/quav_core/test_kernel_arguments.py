@@ -35,6 +35,13 @@ def integer_valued(shape, seed=2) -> np.ndarray:
     return np.random.default_rng(seed).integers(1, 5, size=shape)
 
 
+@pytest.fixture
+def paper(paper):
+    """The paper scenario with its delay resolved as in-process runs resolve it."""
+    from quav_core.config import resolve_delay
+    return resolve_delay(paper, distributed=False)
+
+
 def test_float_array_passes_good_arrays_through_and_refuses_wrong_shapes():
     good = np.zeros((4, 12))
     assert float_array(good, (4, 12), 'state') is good

@@ -13,10 +13,14 @@ import numpy as np
 
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
-from quav_fault_detector.observer import AuxiliaryStateObserver
+from quav_fault_detector.observer import AuxiliaryStateObserver, OBS_OMEGA0, OBS_VEL0
 from quav_core.config import Scenario
 from quav_core.jit import kernel
 from quav_core.rigid_body import thrust_axis
+from quav_core.state_layout import PITCH, ROLL, YAW
+
+# AfoController's adaptation parameters: one float64 vector, made once.
+PERIOD, GAMMA_THRUST, GAMMA_TORQUE, K_MIN = range(4)
 
 
 class AfoController(FormationControllerBase):
@@ -24,12 +28,14 @@ class AfoController(FormationControllerBase):
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         super().__init__(scenario, indices)
-        gains = scenario.controller.nussbaum
-        self.k11, self.k12 = np.array(gains.k11), np.array(gains.k12)
-        self.k21, self.k22 = np.array(gains.k21), np.array(gains.k22)
         afo = scenario.controller.afo
         self.gamma_thrust, self.gamma_torque, self.k_min = (afo.gamma_thrust, afo.gamma_torque,
                                                             afo.k_min)
+        self._adapt_params = np.empty(4)
+        self._adapt_params[PERIOD] = self.period_s
+        self._adapt_params[GAMMA_THRUST] = self.gamma_thrust
+        self._adapt_params[GAMMA_TORQUE] = self.gamma_torque
+        self._adapt_params[K_MIN] = self.k_min
         det = scenario.detector
         self.observer = AuxiliaryStateObserver(
             scenario.vehicle.mass_kg, scenario.vehicle.gravity_m_s2,
@@ -49,18 +55,16 @@ class AfoController(FormationControllerBase):
         thrust_factor, torque_factor = np.empty_like(self.thrust_factor), np.empty_like(
             self.torque_factor)
         _adapt_factors(residual, accel_nominal, ang_accel_cmd, self.thrust_factor,
-                       self.torque_factor, self.period_s, self.gamma_thrust, self.gamma_torque,
-                       self.k_min, thrust_factor, torque_factor)
+                       self.torque_factor, self._adapt_params, thrust_factor, torque_factor)
         self.thrust_factor, self.torque_factor = thrust_factor, torque_factor
 
     def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """Adapt k_hat from the observer residual, then command with Y = 1/k_hat."""
         self._adapt(state)
-        u, _ = self._position_law(t_s, state, own_errors, neighbour_sum, self.k11, self.k12)
+        u, _ = self._position_law(t_s, state, own_errors, neighbour_sum)
         thrust, attitude_des = self._thrust_and_attitude(t_s, _divide_rows(u, self.thrust_factor))
-        ua, _, rate_des = self._attitude_law(state, own_errors, neighbour_sum,
-                                             self.k21, self.k22)
+        ua, _, rate_des = self._attitude_law(state, own_errors, neighbour_sum)
         ang_accel_cmd = ua / self.torque_factor
         cmd = self._command(thrust, ang_accel_cmd)
         self.observer.propagate(state, cmd.thrust_n, cmd.torque_b_nm,
@@ -82,17 +86,21 @@ def _divide_rows(u, factor):
 
 
 @kernel
-def _adapt_factors(residual, accel_nominal, ang_accel_cmd, thrust_factor, torque_factor, h,
-                   gamma_thrust, gamma_torque, k_min, new_thrust, new_torque):
-    """The projected gradient updates of k1_hat and k_hat_a (module docstring)."""
+def _adapt_factors(residual, accel_nominal, ang_accel_cmd, thrust_factor, torque_factor, params,
+                   new_thrust, new_torque):
+    """The projected gradient updates of k1_hat and k_hat_a (module docstring); ``residual``
+    is the observer's r = [r2, r4], ``params`` AfoController's adaptation parameters."""
+    h, gamma_thrust, gamma_torque = params[PERIOD], params[GAMMA_THRUST], params[GAMMA_TORQUE]
+    k_min = params[K_MIN]
     for i in range(residual.shape[0]):
         acc = 0.0
         for c in range(3):
-            acc += residual[i, c] * accel_nominal[i, c]
+            acc += residual[i, OBS_VEL0 + c] * accel_nominal[i, c]
         new_thrust[i] = min(max(thrust_factor[i] + h * gamma_thrust * acc, k_min), 1.0)
         for c in range(3):
             new_torque[i, c] = min(max(
-                torque_factor[i, c] + h * gamma_torque * residual[i, 3 + c] * ang_accel_cmd[i, c],
+                torque_factor[i, c]
+                + h * gamma_torque * residual[i, OBS_OMEGA0 + c] * ang_accel_cmd[i, c],
                 k_min), 1.0)
 
 
@@ -101,5 +109,5 @@ def _nominal_accel(state, thrust_n, mass_kg, out):
     """(T/m) o(euler), o of quav_core.rigid_body.thrust_direction."""
     for i in range(state.shape[0]):
         a = thrust_n[i] / mass_kg
-        ox, oy, oz = thrust_axis(state[i, 6], state[i, 7], state[i, 8])
+        ox, oy, oz = thrust_axis(state[i, ROLL], state[i, PITCH], state[i, YAW])
         out[i, 0], out[i, 1], out[i, 2] = a * ox, a * oy, a * oz

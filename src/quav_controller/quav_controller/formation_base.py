@@ -11,16 +11,41 @@ import numpy as np
 
 from quav_controller.attitude_extraction import desired_attitude
 from quav_controller.command_filter import CommandFilter
-from quav_controller.interface import Command, E1_DOT
+from quav_controller.interface import Command, E1, E1_DDOT, E1_DOT, E3, E3_DOT, ERROR_ROWS
 from quav_controller.reference import CircleReference
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError, DivergenceError
 from quav_core.graph import laplacian
 from quav_core.jit import kernel
+from quav_core.state_layout import EULER0, OMEGA0, P, PITCH, POS0, Q, R, ROLL, VEL0
+
+# The two loops: columns of FormationControllerBase.sync_weights, and the rows of per-loop
+# parameters (pid_controller, nussbaum_controller).
+POSITION_LOOP, ATTITUDE_LOOP = 0, 1
+
+# FormationControllerBase.law_params: the constants of the position and attitude laws in one
+# float64 vector, made once. POS_NEIGHBOUR_WEIGHT and ATT_NEIGHBOUR_WEIGHT are omega2 and
+# omega4, the weights of the neighbours' errors in E1 and E3 (eqs 22, 35); K11 .. K22 are the
+# first of three entries each (per axis) of controller.gains.
+POS_NEIGHBOUR_WEIGHT, ATT_NEIGHBOUR_WEIGHT, GRAVITY, INERTIA_X, INERTIA_Y, INERTIA_Z = range(6)
+K11, K12, K21, K22 = 6, 9, 12, 15
+LAW_PARAMS = 18
 
 
 class FormationControllerBase:
-    """Shared machinery of the controllers for the agents ``indices`` of ``scenario``."""
+    """Shared machinery of the controllers for the agents ``indices`` of ``scenario``.
+
+    Attributes
+    ----------
+    sync_weights : (m, 2) array
+        The synchronisation weights of DESIGN 1.3, columns POSITION_LOOP: X1 = omega1 +
+        omega2 L_ii and ATTITUDE_LOOP: X2 = omega3 + omega4 L_ii (also as the ``(m, 1)``
+        views ``position_sync_weight`` and ``attitude_sync_weight``).
+    k11, k12, k21, k22 : (3,) arrays
+        controller.gains.
+    law_params : (LAW_PARAMS,) array
+        The constants of the law kernels (POS_NEIGHBOUR_WEIGHT, ..., K22).
+    """
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         if not indices or any(not 0 <= i < scenario.n_agents for i in indices):
@@ -35,10 +60,22 @@ class FormationControllerBase:
         self.gravity_w_m_s2 = np.array([0.0, 0.0, -veh.gravity_m_s2])
         weights = scenario.controller.formation
         lap_diag = np.diag(laplacian(np.asarray(scenario.graph.adjacency)))[idx]
-        self.x1 = np.ascontiguousarray((weights.omega1 + weights.omega2 * lap_diag)[:, None])
-        self.x2 = np.ascontiguousarray((weights.omega3 + weights.omega4 * lap_diag)[:, None])
+        # X1 = omega1 + omega2 L_ii and X2 = omega3 + omega4 L_ii of each agent (eqs 22, 35).
+        self.sync_weights = np.empty((len(idx), 2))
+        self.sync_weights[:, POSITION_LOOP] = weights.omega1 + weights.omega2 * lap_diag
+        self.sync_weights[:, ATTITUDE_LOOP] = weights.omega3 + weights.omega4 * lap_diag
         self.omega2 = float(weights.omega2)
         self.omega4 = float(weights.omega4)
+        gains = scenario.controller.gains
+        self.k11, self.k12 = np.array(gains.k11), np.array(gains.k12)
+        self.k21, self.k22 = np.array(gains.k21), np.array(gains.k22)
+        self.law_params = np.empty(LAW_PARAMS)
+        self.law_params[POS_NEIGHBOUR_WEIGHT] = self.omega2
+        self.law_params[ATT_NEIGHBOUR_WEIGHT] = self.omega4
+        self.law_params[GRAVITY] = self.gravity_m_s2
+        self.law_params[INERTIA_X:INERTIA_Z + 1] = self.inertia_kg_m2
+        for first, gain in ((K11, self.k11), (K12, self.k12), (K21, self.k21), (K22, self.k22)):
+            self.law_params[first:first + 3] = gain
         self.reference = CircleReference.from_agents([scenario.agents[i] for i in idx])
         self._yaw_rad = np.ascontiguousarray(self.reference.yaw_rad, dtype=float)
         filt = scenario.controller.command_filter
@@ -53,6 +90,18 @@ class FormationControllerBase:
         self._attitude_ref = self._attitude_filter.value.copy()
         self._nan = np.full((len(idx), 3), np.nan)
         self._zeros = np.zeros((len(idx), 3))
+
+    @property
+    def position_sync_weight(self) -> np.ndarray:
+        """X1 = omega1 + omega2 L_ii of each agent, ``(m, 1)`` (the weight of its own e1 in
+        E1, eq 22; a view of ``sync_weights``)."""
+        return self.sync_weights[:, POSITION_LOOP:POSITION_LOOP + 1]
+
+    @property
+    def attitude_sync_weight(self) -> np.ndarray:
+        """X2 = omega3 + omega4 L_ii of each agent, ``(m, 1)`` (the weight of its own e3 in
+        E3, eq 35; a view of ``sync_weights``)."""
+        return self.sync_weights[:, ATTITUDE_LOOP:ATTITUDE_LOOP + 1]
 
     # -- the shared part of the contract ------------------------------------------------------
 
@@ -87,7 +136,7 @@ class FormationControllerBase:
         pos_ref, vel_ref, _ = self.reference_at(t_s)
         has_prev = self._prev_vel_err is not None
         prev = self._prev_vel_err if has_prev else pos_ref
-        out = np.empty((state.shape[0], 5, 3))
+        out = np.empty((state.shape[0], ERROR_ROWS, 3))
         _shared_errors(state, pos_ref, vel_ref, prev,
                        has_prev, self._attitude_filter.value, self._attitude_filter.rate,
                        self.period_s, out)
@@ -95,14 +144,13 @@ class FormationControllerBase:
 
     # -- pieces for the subclasses ------------------------------------------------------------
 
-    def _position_law(self, t_s: float, state: np.ndarray, own: np.ndarray, nsum: np.ndarray,
-                      k11: np.ndarray, k12: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _position_law(self, t_s: float, state: np.ndarray, own: np.ndarray, nsum: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Nominal input u of eq 27 and the velocity error e2 = x2 - x2d (eq 24)."""
         _, vel_ref, acc_ref = self.reference_at(t_s)
         u, vel_err = np.empty_like(vel_ref), np.empty_like(vel_ref)
-        _position_law(state, own,
-                      nsum, vel_ref, acc_ref, self.x1,
-                      self.omega2, k11, k12, self.gravity_m_s2, u, vel_err)
+        _position_law(state, own, nsum, vel_ref, acc_ref, self.sync_weights, self.law_params, u,
+                      vel_err)
         return u, vel_err
 
     def _thrust_and_attitude(self, t_s: float, accel_cmd: np.ndarray
@@ -118,17 +166,15 @@ class FormationControllerBase:
                                   'm/s^2 is not positive (eq 31 needs Uz > 0)')
         return thrust, attitude
 
-    def _attitude_law(self, state: np.ndarray, own: np.ndarray, nsum: np.ndarray,
-                      k21: np.ndarray, k22: np.ndarray
+    def _attitude_law(self, state: np.ndarray, own: np.ndarray, nsum: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nominal input ua of eq 40, the rate error e4 and the rate reference x4d (eq 37)."""
         filt = self._rate_filter
         m = state.shape[0]
         ua, rate_err, rate_des = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
-        _attitude_law(
-            state, own, nsum,
-            self._attitude_filter.rate, self._zeros if filt is None else filt.rate, self.x2,
-            self.omega4, k21, k22, self.inertia_kg_m2, ua, rate_err, rate_des)
+        _attitude_law(state, own, nsum, self._attitude_filter.rate,
+                      self._zeros if filt is None else filt.rate, self.sync_weights,
+                      self.law_params, ua, rate_err, rate_des)
         if filt is None:
             self._rate_filter = CommandFilter(*self._filter_args, initial=rate_des)
         return ua, rate_err, rate_des
@@ -161,63 +207,72 @@ def _shared_errors(state, pos_ref, vel_ref, prev_vel_err, has_prev, att_value, a
                    period_s, out):
     for i in range(state.shape[0]):
         for c in range(3):
-            vel_err = state[i, 3 + c] - vel_ref[i, c]
-            out[i, 0, c] = state[i, c] - pos_ref[i, c]
-            out[i, 1, c] = vel_err
-            out[i, 2, c] = (vel_err - prev_vel_err[i, c]) / period_s if has_prev else 0.0
-            out[i, 3, c] = _wrap(state[i, 6 + c] - att_value[i, c])
-        sphi, cphi = math.sin(state[i, 6]), math.cos(state[i, 6])
-        p, q, r = state[i, 9], state[i, 10], state[i, 11]
+            vel_err = state[i, VEL0 + c] - vel_ref[i, c]
+            out[i, E1, c] = state[i, POS0 + c] - pos_ref[i, c]
+            out[i, E1_DOT, c] = vel_err
+            out[i, E1_DDOT, c] = (vel_err - prev_vel_err[i, c]) / period_s if has_prev else 0.0
+            out[i, E3, c] = _wrap(state[i, EULER0 + c] - att_value[i, c])
+        sphi, cphi = math.sin(state[i, ROLL]), math.cos(state[i, ROLL])
+        p, q, r = state[i, P], state[i, Q], state[i, R]
         q_s_r_c = q * sphi + r * cphi
-        out[i, 4, 0] = (p + q_s_r_c * math.tan(state[i, 7])) - att_rate[i, 0]
-        out[i, 4, 1] = (q * cphi - r * sphi) - att_rate[i, 1]
-        out[i, 4, 2] = q_s_r_c / math.cos(state[i, 7]) - att_rate[i, 2]
+        out[i, E3_DOT, 0] = (p + q_s_r_c * math.tan(state[i, PITCH])) - att_rate[i, 0]
+        out[i, E3_DOT, 1] = (q * cphi - r * sphi) - att_rate[i, 1]
+        out[i, E3_DOT, 2] = q_s_r_c / math.cos(state[i, PITCH]) - att_rate[i, 2]
 
 
 @kernel
-def _position_law(state, own, nsum, vel_ref, acc_ref, x1, omega2, k11, k12, gravity_m_s2, u,
-                  vel_err):
+def _position_law(state, own, nsum, vel_ref, acc_ref, sync_weights, params, u, vel_err):
+    """u of eq 27 and e2 of eq 24 into ``u``, ``vel_err``; ``params`` is law_params."""
+    omega2, gravity_m_s2 = params[POS_NEIGHBOUR_WEIGHT], params[GRAVITY]
     for i in range(state.shape[0]):
+        x1 = sync_weights[i, POSITION_LOOP]
         for c in range(3):
-            e_sync = x1[i, 0] * own[i, 0, c] + omega2 * nsum[i, 0, c]
-            e_sync_dot = x1[i, 0] * own[i, 1, c] + omega2 * nsum[i, 1, c]
-            vel_des = vel_ref[i, c] - (k11[c] * e_sync + omega2 * nsum[i, 1, c]) / x1[i, 0]
-            vel_des_dot = acc_ref[i, c] - (k11[c] * e_sync_dot + omega2 * nsum[i, 2, c]) / x1[i, 0]
-            err = state[i, 3 + c] - vel_des
+            e_sync = x1 * own[i, E1, c] + omega2 * nsum[i, E1, c]
+            e_sync_dot = x1 * own[i, E1_DOT, c] + omega2 * nsum[i, E1_DOT, c]
+            vel_des = vel_ref[i, c] - (params[K11 + c] * e_sync + omega2 * nsum[i, E1_DOT, c]) / x1
+            vel_des_dot = acc_ref[i, c] - (params[K11 + c] * e_sync_dot
+                                           + omega2 * nsum[i, E1_DDOT, c]) / x1
+            err = state[i, VEL0 + c] - vel_des
             gravity = gravity_m_s2 if c == 2 else 0.0
-            u[i, c] = vel_des_dot + gravity - x1[i, 0] * e_sync - k12[c] * err
+            u[i, c] = vel_des_dot + gravity - x1 * e_sync - params[K12 + c] * err
             vel_err[i, c] = err
 
 
 @kernel
-def _attitude_law(state, own, nsum, att_rate, rate_filter_rate, x2, omega4, k21, k22,
-                  inertia_kg_m2, ua, rate_err, rate_des):
+def _attitude_law(state, own, nsum, att_rate, rate_filter_rate, sync_weights, params, ua,
+                  rate_err, rate_des):
+    """ua of eq 40, e4 and x4d of eq 37 into ``ua``, ``rate_err``, ``rate_des``; ``att_rate``
+    is x3d' (the attitude filter's rate), ``rate_filter_rate`` x4d'; ``params`` is
+    law_params."""
     m = state.shape[0]
-    jx, jy, jz = inertia_kg_m2[0], inertia_kg_m2[1], inertia_kg_m2[2]
+    omega4 = params[ATT_NEIGHBOUR_WEIGHT]
+    jx, jy, jz = params[INERTIA_X], params[INERTIA_Y], params[INERTIA_Z]
     e_sync = np.empty(3)
     inner = np.empty(3)
     for i in range(m):
+        x2 = sync_weights[i, ATTITUDE_LOOP]
         for c in range(3):
-            e_sync[c] = x2[i, 0] * own[i, 3, c] + omega4 * nsum[i, 3, c]
-            inner[c] = att_rate[i, c] - (k21[c] * e_sync[c] + omega4 * nsum[i, 4, c]) / x2[i, 0]
-        sphi, cphi = math.sin(state[i, 6]), math.cos(state[i, 6])
-        sth, cth = math.sin(state[i, 7]), math.cos(state[i, 7])
-        tth = math.tan(state[i, 7])
+            e_sync[c] = x2 * own[i, E3, c] + omega4 * nsum[i, E3, c]
+            inner[c] = att_rate[i, c] - (params[K21 + c] * e_sync[c]
+                                         + omega4 * nsum[i, E3_DOT, c]) / x2
+        sphi, cphi = math.sin(state[i, ROLL]), math.cos(state[i, ROLL])
+        sth, cth = math.sin(state[i, PITCH]), math.cos(state[i, PITCH])
+        tth = math.tan(state[i, PITCH])
         # x4d = H^-1 inner, H^-1 = [[1, 0, -sth], [0, cphi, sphi cth], [0, -sphi, cphi cth]]
         rate_des[i, 0] = inner[0] - sth * inner[2]
         rate_des[i, 1] = cphi * inner[1] + sphi * cth * inner[2]
         rate_des[i, 2] = -sphi * inner[1] + cphi * cth * inner[2]
-        # H^T (x2 E3), H = [[1, sphi tth, cphi tth], [0, cphi, -sphi], [0, sphi/cth, cphi/cth]]
-        v0, v1, v2 = x2[i, 0] * e_sync[0], x2[i, 0] * e_sync[1], x2[i, 0] * e_sync[2]
+        # H^T (X2 E3), H = [[1, sphi tth, cphi tth], [0, cphi, -sphi], [0, sphi/cth, cphi/cth]]
+        v0, v1, v2 = x2 * e_sync[0], x2 * e_sync[1], x2 * e_sync[2]
         coupling0 = v0
         coupling1 = sphi * tth * v0 + cphi * v1 + sphi / cth * v2
         coupling2 = cphi * tth * v0 - sphi * v1 + cphi / cth * v2
-        p, q, r = state[i, 9], state[i, 10], state[i, 11]
+        p, q, r = state[i, P], state[i, Q], state[i, R]
         gyro0 = (jy - jz) / jx * q * r
         gyro1 = (jz - jx) / jy * r * p
         gyro2 = (jx - jy) / jz * p * q
         for c in range(3):
-            rate_err[i, c] = state[i, 9 + c] - rate_des[i, c]
-        ua[i, 0] = rate_filter_rate[i, 0] - gyro0 - k22[0] * rate_err[i, 0] - coupling0
-        ua[i, 1] = rate_filter_rate[i, 1] - gyro1 - k22[1] * rate_err[i, 1] - coupling1
-        ua[i, 2] = rate_filter_rate[i, 2] - gyro2 - k22[2] * rate_err[i, 2] - coupling2
+            rate_err[i, c] = state[i, OMEGA0 + c] - rate_des[i, c]
+        ua[i, 0] = rate_filter_rate[i, 0] - gyro0 - params[K22] * rate_err[i, 0] - coupling0
+        ua[i, 1] = rate_filter_rate[i, 1] - gyro1 - params[K22 + 1] * rate_err[i, 1] - coupling1
+        ua[i, 2] = rate_filter_rate[i, 2] - gyro2 - params[K22 + 2] * rate_err[i, 2] - coupling2

@@ -11,10 +11,16 @@ import math
 
 import numpy as np
 
-from quav_controller.formation_base import FormationControllerBase
+from quav_controller.formation_base import (ATTITUDE_LOOP, FormationControllerBase,
+                                            POSITION_LOOP)
 from quav_controller.interface import Command
 from quav_core.config import Scenario
 from quav_core.jit import kernel
+
+# Columns of NussbaumController's update parameters ``(2, 3)``, one row per loop
+# (POSITION_LOOP: xi, ATTITUDE_LOOP: zeta): the adaptation gain, the control period [s], and
+# 1.0 for the semi-implicit update (0.0: forward Euler).
+GAMMA, PERIOD, SEMI_IMPLICIT = range(3)
 
 
 class NussbaumController(FormationControllerBase):
@@ -22,14 +28,17 @@ class NussbaumController(FormationControllerBase):
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         super().__init__(scenario, indices)
-        gains = scenario.controller.nussbaum
-        self.k11, self.k12 = np.array(gains.k11), np.array(gains.k12)
-        self.k21, self.k22 = np.array(gains.k21), np.array(gains.k22)
-        self.gamma_xi, self.gamma_zeta = float(gains.gamma_xi), float(gains.gamma_zeta)
-        self.semi_implicit = gains.update == 'semi_implicit'
+        nussbaum = scenario.controller.nussbaum
+        self.gamma_xi, self.gamma_zeta = float(nussbaum.gamma_xi), float(nussbaum.gamma_zeta)
+        self.semi_implicit = nussbaum.update == 'semi_implicit'
+        self._update_params = np.empty((2, 3))
+        self._update_params[POSITION_LOOP, GAMMA] = self.gamma_xi
+        self._update_params[ATTITUDE_LOOP, GAMMA] = self.gamma_zeta
+        self._update_params[:, PERIOD] = self.period_s
+        self._update_params[:, SEMI_IMPLICIT] = 1.0 if self.semi_implicit else 0.0
         m = len(self.agent_names)
-        self._xi = np.tile(np.array(gains.xi0, dtype=float), (m, 1))
-        self._zeta = np.tile(np.array(gains.zeta0, dtype=float), (m, 1))
+        self._xi = np.tile(np.array(nussbaum.xi0, dtype=float), (m, 1))
+        self._zeta = np.tile(np.array(nussbaum.zeta0, dtype=float), (m, 1))
 
     @property
     def nussbaum_xi(self) -> np.ndarray:
@@ -44,28 +53,28 @@ class NussbaumController(FormationControllerBase):
     def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """Thrust and torque of eqs 27, 31 and 40; advances xi, zeta and the filters."""
-        u, vel_err = self._position_law(t_s, state, own_errors, neighbour_sum,
-                                        self.k11, self.k12)
-        self._xi, accel_cmd = self._update(self._xi, self.gamma_xi, vel_err, u)
+        u, vel_err = self._position_law(t_s, state, own_errors, neighbour_sum)
+        self._xi, accel_cmd = self._update(self._xi, POSITION_LOOP, vel_err, u)
         thrust, attitude_des = self._thrust_and_attitude(t_s, accel_cmd)
-        ua, rate_err, rate_des = self._attitude_law(state, own_errors, neighbour_sum,
-                                                    self.k21, self.k22)
-        self._zeta, ang_accel_cmd = self._update(self._zeta, self.gamma_zeta, rate_err, ua)
+        ua, rate_err, rate_des = self._attitude_law(state, own_errors, neighbour_sum)
+        self._zeta, ang_accel_cmd = self._update(self._zeta, ATTITUDE_LOOP, rate_err, ua)
         self._commit(own_errors, attitude_des, rate_des)
         return self._command(thrust, ang_accel_cmd)
 
-    def _update(self, var: np.ndarray, gamma: float, err: np.ndarray, u: np.ndarray
+    def _update(self, var: np.ndarray, loop: int, err: np.ndarray, u: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
-        """(new Nussbaum variable, Y u) for the configured discrete update."""
+        """(new Nussbaum variable, Y u) of ``loop`` for the configured discrete update."""
         new, out = np.empty_like(var), np.empty_like(var)
-        _nussbaum_update(var, gamma, err, u, self.period_s, self.semi_implicit, new, out)
+        _nussbaum_update(var, err, u, self._update_params, loop, new, out)
         return new, out
 
 
 @kernel
-def _nussbaum_update(var, gamma, err, u, period_s, semi_implicit, new, out):
+def _nussbaum_update(var, err, u, params, loop, new, out):
     """``new = var + h gamma err u`` and ``out = Y(.) u`` with Y of the new (semi-implicit)
-    or the old (forward Euler) variable."""
+    or the old (forward Euler) variable; ``params[loop]`` holds gamma, h and the scheme."""
+    gamma, period_s = params[loop, GAMMA], params[loop, PERIOD]
+    semi_implicit = params[loop, SEMI_IMPLICIT] != 0.0
     for i in range(var.shape[0]):
         for c in range(var.shape[1]):
             new[i, c] = var[i, c] + period_s * (gamma * err[i, c] * u[i, c])

@@ -5,17 +5,25 @@ Attitude: ``J^-1 M = -Kpa E3 - Kda E3' - Kia int E3``.
 
 Gain rule (not tuned to win or lose): the closed loop of each axis has the poles of the
 Nussbaum loop at its nominal point Y = 1, ``s^2 + (K11 + K12) s + (K11 K12 + 1)`` (and
-``K21, K22`` for attitude), plus one integral pole at ``-r wn`` with ``wn = sqrt(K11 K12 + 1)``
-and ``r = controller.pid.integral_pole_ratio``:
+``K21, K22`` for attitude; all four from ``controller.gains``), plus one integral pole at
+``-r wn`` with ``wn = sqrt(K11 K12 + 1)`` and ``r = controller.pid.integral_pole_ratio``:
 ``(s^2 + a1 s + a0)(s + r wn) = s^3 + Kd s^2 + Kp s + Ki``.
 """
 
 import numpy as np
 
-from quav_controller.formation_base import FormationControllerBase
-from quav_controller.interface import Command
+from quav_controller.formation_base import (ATTITUDE_LOOP, FormationControllerBase,
+                                            POSITION_LOOP)
+from quav_controller.interface import Command, E1, E1_DOT, E3, E3_DOT
 from quav_core.config import Scenario
 from quav_core.jit import kernel
+
+# Columns of PidController's parameters ``(2, PID_PARAMS)``, one row per loop (POSITION_LOOP,
+# ATTITUDE_LOOP): the weight of the neighbours' errors (omega2, omega4), the control period
+# [s], the constant added on z (g in the position loop, for R U = a - G; 0 in the attitude
+# loop), and Kp, Kd, Ki (three entries each, per axis).
+NEIGHBOUR_WEIGHT, PERIOD, LIFT, KP, KD, KI = 0, 1, 2, 3, 6, 9
+PID_PARAMS = 12
 
 
 def pid_gains(k_a: np.ndarray, k_b: np.ndarray, integral_pole_ratio: float
@@ -32,10 +40,17 @@ class PidController(FormationControllerBase):
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         super().__init__(scenario, indices)
-        gains = scenario.controller.nussbaum
         ratio = scenario.controller.pid.integral_pole_ratio
-        self.kp, self.kd, self.ki = pid_gains(np.array(gains.k11), np.array(gains.k12), ratio)
-        self.kpa, self.kda, self.kia = pid_gains(np.array(gains.k21), np.array(gains.k22), ratio)
+        self.kp, self.kd, self.ki = pid_gains(self.k11, self.k12, ratio)
+        self.kpa, self.kda, self.kia = pid_gains(self.k21, self.k22, ratio)
+        self._pid_params = np.empty((2, PID_PARAMS))
+        for loop, weight, lift, gains in (
+                (POSITION_LOOP, self.omega2, self.gravity_m_s2, (self.kp, self.kd, self.ki)),
+                (ATTITUDE_LOOP, self.omega4, 0.0, (self.kpa, self.kda, self.kia))):
+            row = self._pid_params[loop]
+            row[NEIGHBOUR_WEIGHT], row[PERIOD], row[LIFT] = weight, self.period_s, lift
+            for first, gain in zip((KP, KD, KI), gains):
+                row[first:first + 3] = gain
         m = len(self.agent_names)
         self._int_pos = np.zeros((m, 3))
         self._int_att = np.zeros((m, 3))
@@ -44,35 +59,38 @@ class PidController(FormationControllerBase):
              neighbour_sum: np.ndarray) -> Command:
         """PID thrust and torque; advances the integrators and the filters."""
         _, _, acc_ref = self.reference_at(t_s)
-        m = acc_ref.shape[0]
-        self._int_pos, accel = self._pid(own_errors, neighbour_sum, 0, self.x1, self.omega2,
-                                         self._int_pos, acc_ref, self.kp, self.kd, self.ki,
-                                         self.gravity_m_s2)
+        self._int_pos, accel = self._pid(own_errors, neighbour_sum, POSITION_LOOP,
+                                         self._int_pos, acc_ref)
         thrust, attitude_des = self._thrust_and_attitude(t_s, accel)
-        self._int_att, ang_accel = self._pid(own_errors, neighbour_sum, 3, self.x2, self.omega4,
-                                             self._int_att, np.zeros((m, 3)), self.kpa,
-                                             self.kda, self.kia, 0.0)
+        self._int_att, ang_accel = self._pid(own_errors, neighbour_sum, ATTITUDE_LOOP,
+                                             self._int_att, self._zeros)
         self._commit(own_errors, attitude_des, None)
         return self._command(thrust, ang_accel)
 
-    def _pid(self, own, nsum, row, weight, omega, integral, base, kp, kd, ki, lift):
+    def _pid(self, own, nsum, loop, integral, base):
         new_integral, out = np.empty_like(integral), np.empty_like(integral)
-        _pid_law(own, nsum, row, weight, omega, integral, self.period_s, base, kp, kd, ki, lift,
+        _pid_law(own, nsum, loop, self.sync_weights, self._pid_params, integral, base,
                  new_integral, out)
         return new_integral, out
 
 
 @kernel
-def _pid_law(own, nsum, row, weight, omega, integral, period_s, base, kp, kd, ki, lift,
-             new_integral, out):
-    """For error rows ``row`` (E1 or E3) and ``row + 1``: the synchronised error
-    ``E = weight e + omega sum`` (eqs 22-23, 35-36), its integral advanced one period, and
-    ``out = base - Kp E - Kd E' - Ki int E`` plus ``lift`` on z (gravity, for R U = a - G)."""
+def _pid_law(own, nsum, loop, sync_weights, params, integral, base, new_integral, out):
+    """For the error rows of ``loop`` (E1 and E1' or E3 and E3'): the synchronised error
+    ``E = X e + omega sum`` (eqs 22-23, 35-36), its integral advanced one period, and
+    ``out = base - Kp E - Kd E' - Ki int E`` plus LIFT on z (gravity, for R U = a - G), with
+    the gains of ``params[loop]``."""
+    row = E1 if loop == POSITION_LOOP else E3
+    rate_row = E1_DOT if loop == POSITION_LOOP else E3_DOT
+    omega, period_s = params[loop, NEIGHBOUR_WEIGHT], params[loop, PERIOD]
+    lift = params[loop, LIFT]
     for i in range(own.shape[0]):
+        weight = sync_weights[i, loop]
         for c in range(3):
-            e = weight[i, 0] * own[i, row, c] + omega * nsum[i, row, c]
-            e_dot = weight[i, 0] * own[i, row + 1, c] + omega * nsum[i, row + 1, c]
+            e = weight * own[i, row, c] + omega * nsum[i, row, c]
+            e_dot = weight * own[i, rate_row, c] + omega * nsum[i, rate_row, c]
             new_integral[i, c] = integral[i, c] + period_s * e
-            out[i, c] = base[i, c] - kp[c] * e - kd[c] * e_dot - ki[c] * new_integral[i, c]
+            out[i, c] = (base[i, c] - params[loop, KP + c] * e - params[loop, KD + c] * e_dot
+                         - params[loop, KI + c] * new_integral[i, c])
             if c == 2:
                 out[i, c] = out[i, c] + lift

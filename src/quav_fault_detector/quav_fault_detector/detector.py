@@ -5,10 +5,24 @@ from typing import NamedTuple
 
 import numpy as np
 
-from quav_fault_detector.observer import _propagate, _residual, AuxiliaryStateObserver
+from quav_fault_detector.observer import (_propagate, _residual, AuxiliaryStateObserver,
+                                          OBS_SIZE, OBSERVER_PARAMS)
 from quav_fault_detector.threshold import Threshold
 from quav_core.config import Scenario
 from quav_core.jit import kernel
+
+# FaultDetector's parameter vector: AuxiliaryStateObserver.params (the observer kernel reads that
+# part), then the threshold chi + floor of Threshold, then START_S, the time of the first step
+# t0 [s], set at that step (NaN before).
+THRESHOLD_GAIN, DECAY_RATE, FLOOR, START_S = range(OBSERVER_PARAMS, OBSERVER_PARAMS + 4)
+DETECTOR_PARAMS = OBSERVER_PARAMS + 4
+
+# Rows of the per-agent values ``(4, m)`` of a step: |r|, chi + floor, the time of the first
+# crossing (NaN while there is none), |r(t0)|; and of the per-agent flags ``(2, m)``: the
+# threshold is exceeded at this step, the latched alarm. Each step starts from a copy of the
+# previous step's and updates it.
+NORM, THRESHOLD, DETECTED_S, INITIAL_NORM = range(4)
+EXCEEDED, ALARM = range(2)
 
 
 class DetectorSample(NamedTuple):
@@ -54,11 +68,27 @@ class FaultDetector:
             np.array(veh.inertia_kg_m2), det.floor)
         self.initial_error = np.array(det.initial_estimate_error)
         m = len(indices)
+        self._params = np.empty(DETECTOR_PARAMS)
+        self._params[:OBSERVER_PARAMS] = self.observer.params
+        self._params[THRESHOLD_GAIN] = self.threshold.gain
+        self._params[DECAY_RATE] = self.threshold.decay_rate
+        self._params[FLOOR] = self.threshold.floor
+        self._params[START_S] = np.nan
         self._t0_s: float | None = None
-        self._r0_norm = np.zeros(m)
-        self.alarm = np.zeros(m, dtype=bool)
-        self.detected_s = np.full(m, np.nan)
+        self._values = np.zeros((4, m))
+        self._values[DETECTED_S] = np.nan
+        self._flags = np.zeros((2, m), dtype=bool)
         self._nominal_thrust, self._nominal_torque = np.ones(m), np.ones((m, 3))
+
+    @property
+    def alarm(self) -> np.ndarray:
+        """Latched alarm of each agent after the last step, ``(m,)`` bool."""
+        return self._flags[ALARM]
+
+    @property
+    def detected_s(self) -> np.ndarray:
+        """Time of each agent's first crossing [s], ``(m,)``; NaN while there is none."""
+        return self._values[DETECTED_S]
 
     def step(self, t_s: float, state: np.ndarray, thrust_n: np.ndarray,
              torque_b_nm: np.ndarray) -> DetectorSample:
@@ -66,57 +96,51 @@ class FaultDetector:
         if self._t0_s is None:
             self.observer.reset(state, self.initial_error)
             self._t0_s = t_s
-        obs, thr = self.observer, self.threshold
+            self._params[START_S] = t_s
+        obs = self.observer
         m = state.shape[0]
-        residual = np.empty((m, 6))
-        norm, threshold = np.empty(m), np.empty(m)
-        exceeded, alarm = np.empty(m, dtype=bool), np.empty(m, dtype=bool)
-        detected = self.detected_s.copy()
-        new_vel, new_omega = np.empty((m, 3)), np.empty((m, 3))
-        _detector_step(state, thrust_n,
-                       torque_b_nm, self._nominal_thrust,
-                       self._nominal_torque, obs.vel_hat_w_m_s, obs.omega_hat_b_rad_s,
-                       obs.mass_kg, float(obs.gravity_w_m_s2[2]), obs.inertia_kg_m2, obs.q1,
-                       obs.q2, float(obs.period_s), self._r0_norm, t_s == self._t0_s, thr.gain,
-                       thr.decay_rate, thr.floor, float(t_s - self._t0_s), float(t_s),
-                       self.alarm, residual, norm, threshold, exceeded, alarm, detected,
-                       new_vel, new_omega)
-        obs.vel_hat_w_m_s, obs.omega_hat_b_rad_s = new_vel, new_omega
-        self.alarm, self.detected_s = alarm, detected
-        return DetectorSample(residual=residual, residual_norm=norm, threshold=threshold,
-                              exceeded=exceeded, alarm=alarm, detected_s=detected)
+        residual, new_estimate = np.empty((m, OBS_SIZE)), np.empty((m, OBS_SIZE))
+        values, flags = self._values.copy(), self._flags.copy()
+        _detector_step(state, thrust_n, torque_b_nm, self._nominal_thrust, self._nominal_torque,
+                       obs.estimate, self._params, float(t_s), residual, values, flags,
+                       new_estimate)
+        obs.estimate = new_estimate
+        self._values, self._flags = values, flags
+        return DetectorSample(residual=residual, residual_norm=values[NORM],
+                              threshold=values[THRESHOLD], exceeded=flags[EXCEEDED],
+                              alarm=flags[ALARM], detected_s=values[DETECTED_S])
 
 
 @kernel
-def _detector_step(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, vel_hat,
-                   omega_hat, mass_kg, gravity_z, inertia_kg_m2, q1, q2, h, r0_norm, first,
-                   gain, decay_rate, floor, elapsed_s, t_s, alarm, residual, norm, threshold,
-                   exceeded, new_alarm, new_detected, new_vel, new_omega):
-    """One step of FaultDetector in one call: residual, evaluation, observer propagation."""
-    _residual(state, vel_hat, omega_hat, residual)
-    _evaluate(residual, r0_norm, first, gain, decay_rate, floor, elapsed_s, t_s, alarm, norm,
-              threshold, exceeded, new_alarm, new_detected)
-    _propagate(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, vel_hat, omega_hat,
-               mass_kg, gravity_z, inertia_kg_m2, q1, q2, h, new_vel, new_omega)
+def _detector_step(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, estimate,
+                   params, t_s, residual, values, flags, new_estimate):
+    """One step of FaultDetector in one call: residual, evaluation (``values`` and ``flags``
+    updated from the previous step's), observer propagation; ``params``: FaultDetector's."""
+    _residual(state, estimate, residual)
+    _evaluate(residual, params, t_s, values, flags)
+    _propagate(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, estimate, params,
+               new_estimate)
 
 
 @kernel
-def _evaluate(residual, r0_norm, first, gain, decay_rate, floor, elapsed_s, t_s, alarm, norm,
-              threshold, exceeded, new_alarm, new_detected):
-    """|r|, chi + floor (Threshold.at), the crossing and the latched alarm (``new_alarm``,
-    ``new_detected`` holding the detection times so far) of each agent; at the first step
-    ``r0_norm`` takes |r|."""
+def _evaluate(residual, params, t_s, values, flags):
+    """|r|, chi + floor (Threshold.at), the crossing and the latched alarm of each agent at
+    ``t_s`` into ``values`` (rows NORM, THRESHOLD, DETECTED_S, INITIAL_NORM) and ``flags``
+    (rows EXCEEDED, ALARM), which hold the previous step's; at the first step (``t_s`` is
+    START_S) |r(t0)| takes |r|."""
     m = residual.shape[0]
-    decay = math.exp(-0.5 * decay_rate * elapsed_s)
+    gain, floor = params[THRESHOLD_GAIN], params[FLOOR]
+    first = t_s == params[START_S]
+    decay = math.exp(-0.5 * params[DECAY_RATE] * (t_s - params[START_S]))
     for i in range(m):
         acc = 0.0
         for j in range(residual.shape[1]):
             acc += residual[i, j] * residual[i, j]
-        norm[i] = math.sqrt(acc)
+        values[NORM, i] = math.sqrt(acc)
         if first:
-            r0_norm[i] = norm[i]
-        threshold[i] = gain * r0_norm[i] * decay + floor
-        exceeded[i] = norm[i] > threshold[i]
-        if exceeded[i] and not alarm[i]:
-            new_detected[i] = t_s
-        new_alarm[i] = alarm[i] or exceeded[i]
+            values[INITIAL_NORM, i] = values[NORM, i]
+        values[THRESHOLD, i] = gain * values[INITIAL_NORM, i] * decay + floor
+        flags[EXCEEDED, i] = values[NORM, i] > values[THRESHOLD, i]
+        if flags[EXCEEDED, i] and not flags[ALARM, i]:
+            values[DETECTED_S, i] = t_s
+        flags[ALARM, i] = flags[ALARM, i] or flags[EXCEEDED, i]

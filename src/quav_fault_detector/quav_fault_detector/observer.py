@@ -14,7 +14,21 @@ import numpy as np
 from quav_core.errors import ConfigError
 from quav_core.jit import kernel
 from quav_core.rigid_body import gyroscopic_terms, thrust_axis
-from quav_core.state_layout import OMEGA, VEL
+from quav_core.state_layout import OMEGA, OMEGA0, P, PITCH, Q, R, ROLL, VEL, VEL0, YAW
+
+# Columns of the observed part of the state, in the estimate x_hat = [x2_hat, x4_hat] and in
+# the residual r = [x2 - x2_hat, x4 - x4_hat], both (m, 6): velocity [m/s; world], then body
+# rates [rad/s; body].
+OBS_VEL, OBS_OMEGA = slice(0, 3), slice(3, 6)
+OBS_VEL0, OBS_OMEGA0 = OBS_VEL.start, OBS_OMEGA.start
+OBS_SIZE = 6
+
+# AuxiliaryStateObserver.params: the constants of the kernels in one float64 vector, made once
+# (FaultDetector's vector starts with these and adds its own). GAIN_Q1 and GAIN_Q2 are the
+# first of three entries each (per axis); GRAVITY_Z is the z component of G (-g).
+MASS, GRAVITY_Z, INERTIA_X, INERTIA_Y, INERTIA_Z = range(5)
+GAIN_Q1, GAIN_Q2, PERIOD = 5, 8, 11
+OBSERVER_PARAMS = 12
 
 
 class AuxiliaryStateObserver:
@@ -28,6 +42,13 @@ class AuxiliaryStateObserver:
         Observer gains [1/s]; ``q * period_s`` must stay below 1.
     period_s : float
         Sampling period [s].
+
+    Attributes
+    ----------
+    estimate : (m, 6) array or None
+        x_hat = [x2_hat, x4_hat] (columns OBS_VEL, OBS_OMEGA); None before ``reset``.
+    params : (OBSERVER_PARAMS,) array
+        The kernels' constants (MASS, GRAVITY_Z, ...).
     """
 
     def __init__(self, mass_kg: float, gravity_m_s2: float, inertia_kg_m2: np.ndarray,
@@ -43,21 +64,38 @@ class AuxiliaryStateObserver:
         self.q1 = np.asarray(q1, dtype=float)
         self.q2 = np.asarray(q2, dtype=float)
         self.period_s = period_s
-        self.vel_hat_w_m_s: np.ndarray | None = None
-        self.omega_hat_b_rad_s: np.ndarray | None = None
+        params = np.empty(OBSERVER_PARAMS)
+        params[MASS], params[GRAVITY_Z] = self.mass_kg, self.gravity_w_m_s2[2]
+        params[INERTIA_X:INERTIA_Z + 1] = self.inertia_kg_m2
+        params[GAIN_Q1:GAIN_Q1 + 3], params[GAIN_Q2:GAIN_Q2 + 3] = self.q1, self.q2
+        params[PERIOD] = self.period_s
+        self.params = params
+        self.estimate: np.ndarray | None = None
+
+    @property
+    def vel_hat_w_m_s(self) -> np.ndarray:
+        """x2_hat, ``(m, 3)`` [m/s; world] (a strided view of ``estimate``)."""
+        return self.estimate[:, OBS_VEL]
+
+    @property
+    def omega_hat_b_rad_s(self) -> np.ndarray:
+        """x4_hat, ``(m, 3)`` [rad/s; body] (a strided view of ``estimate``)."""
+        return self.estimate[:, OBS_OMEGA]
 
     def reset(self, state: np.ndarray, initial_error: np.ndarray | None = None) -> None:
         """Start the estimates at ``state`` (m, 12) plus ``initial_error`` (6,) or (m, 6)."""
-        err = np.zeros(6) if initial_error is None else np.asarray(initial_error, dtype=float)
-        err = np.broadcast_to(err, (state.shape[0], 6))
-        self.vel_hat_w_m_s = np.ascontiguousarray(state[:, VEL] + err[:, :3])
-        self.omega_hat_b_rad_s = np.ascontiguousarray(state[:, OMEGA] + err[:, 3:])
+        err = np.zeros(OBS_SIZE) if initial_error is None else np.asarray(initial_error,
+                                                                         dtype=float)
+        err = np.broadcast_to(err, (state.shape[0], OBS_SIZE))
+        estimate = np.empty((state.shape[0], OBS_SIZE))
+        estimate[:, OBS_VEL] = state[:, VEL] + err[:, OBS_VEL]
+        estimate[:, OBS_OMEGA] = state[:, OMEGA] + err[:, OBS_OMEGA]
+        self.estimate = estimate
 
     def residual(self, state: np.ndarray) -> np.ndarray:
         """r = [x2 - x2_hat, x4 - x4_hat], ``(m, 6)``."""
-        out = np.empty((state.shape[0], 6))
-        _residual(np.ascontiguousarray(state, dtype=float), self.vel_hat_w_m_s,
-                  self.omega_hat_b_rad_s, out)
+        out = np.empty((state.shape[0], OBS_SIZE))
+        _residual(np.ascontiguousarray(state, dtype=float), self.estimate, out)
         return out
 
     def propagate(self, state: np.ndarray, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
@@ -70,45 +108,47 @@ class AuxiliaryStateObserver:
         if not isinstance(torque_factor, np.ndarray) or torque_factor.ndim != 2:
             torque_factor = np.ascontiguousarray(np.broadcast_to(torque_factor, (m, 3)),
                                                  dtype=float)
-        new_vel, new_omega = np.empty((m, 3)), np.empty((m, 3))
+        new_estimate = np.empty((m, OBS_SIZE))
         _propagate(
             np.ascontiguousarray(state, dtype=float), np.ascontiguousarray(thrust_n, dtype=float),
             np.ascontiguousarray(torque_b_nm, dtype=float),
             np.ascontiguousarray(thrust_factor, dtype=float),
-            np.ascontiguousarray(torque_factor, dtype=float),
-            self.vel_hat_w_m_s, self.omega_hat_b_rad_s, float(self.mass_kg),
-            float(self.gravity_w_m_s2[2]), self.inertia_kg_m2, self.q1, self.q2,
-            float(self.period_s), new_vel, new_omega)
-        self.vel_hat_w_m_s, self.omega_hat_b_rad_s = new_vel, new_omega
+            np.ascontiguousarray(torque_factor, dtype=float), self.estimate, self.params,
+            new_estimate)
+        self.estimate = new_estimate
 
 
 @kernel
-def _residual(state, vel_hat, omega_hat, out):
+def _residual(state, estimate, out):
     for i in range(state.shape[0]):
         for c in range(3):
-            out[i, c] = state[i, 3 + c] - vel_hat[i, c]
-            out[i, 3 + c] = state[i, 9 + c] - omega_hat[i, c]
+            out[i, OBS_VEL0 + c] = state[i, VEL0 + c] - estimate[i, OBS_VEL0 + c]
+            out[i, OBS_OMEGA0 + c] = state[i, OMEGA0 + c] - estimate[i, OBS_OMEGA0 + c]
 
 
 @kernel
-def _propagate(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, vel_hat, omega_hat,
-               mass_kg, gravity_z, inertia_kg_m2, q1, q2, h, new_vel, new_omega):
-    """New estimates into ``new_vel``, ``new_omega``: forward Euler of the observer, o and f
-    of rigid_body."""
+def _propagate(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, estimate, params,
+               new_estimate):
+    """New estimates into ``new_estimate``: forward Euler of the observer, o and f of
+    rigid_body; ``params`` starts with AuxiliaryStateObserver.params."""
+    mass_kg, gravity_z, h = params[MASS], params[GRAVITY_Z], params[PERIOD]
+    inertia_kg_m2 = params[INERTIA_X:INERTIA_Z + 1]
     m = state.shape[0]
     accel, ang_accel = np.empty(3), np.empty(3)
     for i in range(m):
         a = thrust_factor[i] * thrust_n[i] / mass_kg
-        ox, oy, oz = thrust_axis(state[i, 6], state[i, 7], state[i, 8])
+        ox, oy, oz = thrust_axis(state[i, ROLL], state[i, PITCH], state[i, YAW])
         accel[0] = a * ox
         accel[1] = a * oy
         accel[2] = a * oz + gravity_z
-        fx, fy, fz = gyroscopic_terms(state[i, 9], state[i, 10], state[i, 11], inertia_kg_m2)
+        fx, fy, fz = gyroscopic_terms(state[i, P], state[i, Q], state[i, R], inertia_kg_m2)
         ang_accel[0] = fx + torque_factor[i, 0] * torque_b_nm[i, 0] / inertia_kg_m2[0]
         ang_accel[1] = fy + torque_factor[i, 1] * torque_b_nm[i, 1] / inertia_kg_m2[1]
         ang_accel[2] = fz + torque_factor[i, 2] * torque_b_nm[i, 2] / inertia_kg_m2[2]
         for c in range(3):
-            new_vel[i, c] = vel_hat[i, c] + h * (
-                accel[c] + q1[c] * (state[i, 3 + c] - vel_hat[i, c]))
-            new_omega[i, c] = omega_hat[i, c] + h * (
-                ang_accel[c] + q2[c] * (state[i, 9 + c] - omega_hat[i, c]))
+            vel_hat = estimate[i, OBS_VEL0 + c]
+            new_estimate[i, OBS_VEL0 + c] = vel_hat + h * (
+                accel[c] + params[GAIN_Q1 + c] * (state[i, VEL0 + c] - vel_hat))
+            omega_hat = estimate[i, OBS_OMEGA0 + c]
+            new_estimate[i, OBS_OMEGA0 + c] = omega_hat + h * (
+                ang_accel[c] + params[GAIN_Q2 + c] * (state[i, OMEGA0 + c] - omega_hat))

@@ -135,13 +135,21 @@ class CommandFilter:
 
 
 @dataclass(frozen=True, kw_only=True)
-class NussbaumGains:
-    """Gains and open choices of the Nussbaum controller (DESIGN 1.4-1.6)."""
+class ControllerGains:
+    """Backstepping gains of every controller, one per axis (DESIGN 1.4-1.5): K11 and K12 of
+    the position loop (eqs 24, 27), K21 and K22 of the attitude loop (eqs 37, 40). The
+    Nussbaum and AFO controllers use them as they are; the PID gains follow from them."""
 
     k11: tuple = spec(shape=(3,), check='positive', unit='1/s')
     k12: tuple = spec(shape=(3,), check='positive', unit='1/s')
     k21: tuple = spec(shape=(3,), check='positive', unit='1/s')
     k22: tuple = spec(shape=(3,), check='positive', unit='1/s')
+
+
+@dataclass(frozen=True, kw_only=True)
+class NussbaumGains:
+    """Adaptation of the Nussbaum controller and its open choices (DESIGN 1.4-1.6)."""
+
     xi0: tuple = spec(shape=(3,))
     zeta0: tuple = spec(shape=(3,))
     gamma_xi: float = spec(1.0, check='positive')
@@ -151,7 +159,7 @@ class NussbaumGains:
 
 @dataclass(frozen=True, kw_only=True)
 class PidGains:
-    """PID baseline: gains follow from the Nussbaum gains (see quav_controller.pid_controller)."""
+    """PID baseline: gains follow from controller.gains (see quav_controller.pid_controller)."""
 
     integral_pole_ratio: float = spec(0.1, check='nonnegative')
 
@@ -172,6 +180,7 @@ class Controller:
     type: Literal['nussbaum', 'pid', 'afo'] = spec('nussbaum')
     formation: FormationWeights = spec()
     command_filter: CommandFilter = spec()
+    gains: ControllerGains = spec()
     nussbaum: NussbaumGains = spec()
     pid: PidGains = spec(PidGains())
     afo: AfoGains = spec(AfoGains())

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from quav_core.jit import kernel
-from quav_core.state_layout import EULER, VEL
+from quav_core.state_layout import EULER, PITCH, ROLL, VEL, VX, VY, VZ, YAW
 
 
 def thrust_direction(euler_rad: np.ndarray) -> np.ndarray:
@@ -185,7 +185,7 @@ def _odometry_fields(states, quat, body_vel):
     """``euler_to_quat_xyzw`` and ``rotation_matrix(euler)^T v`` per agent (a kernel for the
     simulator, which converts the whole fleet every step; test_cdr_codec compares)."""
     for i in range(states.shape[0]):
-        hr, hp, hy = 0.5 * states[i, 6], 0.5 * states[i, 7], 0.5 * states[i, 8]
+        hr, hp, hy = 0.5 * states[i, ROLL], 0.5 * states[i, PITCH], 0.5 * states[i, YAW]
         cr, sr = math.cos(hr), math.sin(hr)
         cp, sp = math.cos(hp), math.sin(hp)
         cy, sy = math.cos(hy), math.sin(hy)
@@ -193,10 +193,10 @@ def _odometry_fields(states, quat, body_vel):
         quat[i, 1] = cr * sp * cy + sr * cp * sy
         quat[i, 2] = cr * cp * sy - sr * sp * cy
         quat[i, 3] = cr * cp * cy + sr * sp * sy
-        r, p, y = states[i, 6], states[i, 7], states[i, 8]
+        r, p, y = states[i, ROLL], states[i, PITCH], states[i, YAW]
         cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
         cy, sy = math.cos(y), math.sin(y)
-        vx, vy, vz = states[i, 3], states[i, 4], states[i, 5]
+        vx, vy, vz = states[i, VX], states[i, VY], states[i, VZ]
         body_vel[i, 0] = cy * cp * vx + sy * cp * vy - sp * vz
         body_vel[i, 1] = (cy * sp * sr - sy * cr) * vx + (sy * sp * sr + cy * cr) * vy + cp * sr * vz
         body_vel[i, 2] = (cy * sp * cr + sy * sr) * vx + (sy * sp * cr - cy * sr) * vy + cp * cr * vz

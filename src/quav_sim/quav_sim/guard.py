@@ -11,6 +11,7 @@ import numpy as np
 
 from quav_core.errors import DivergenceError
 from quav_core.jit import kernel
+from quav_core.state_layout import P, PITCH, PX, PY, PZ, Q, R, ROLL, STATE_SIZE, VX, VY, VZ
 
 STATE_CHECKS = ('state is not finite', 'roll or pitch beyond {max_tilt_rad} rad',
                 'speed above {max_speed_m_s} m/s', 'position error above {max_position_error_m} m',
@@ -18,38 +19,43 @@ STATE_CHECKS = ('state is not finite', 'roll or pitch beyond {max_tilt_rad} rad'
 COMMAND_CHECKS = ('command is not finite', 'thrust above {max_thrust_n} N',
                   'torque above {max_torque_nm} N m')
 
+# The bounds vector of the kernels (_bounds): the fields of quav_core.config.Guard, in this order.
+BOUND_FIELDS = ('max_tilt_rad', 'max_speed_m_s', 'max_position_error_m', 'max_body_rate_rad_s',
+                'max_thrust_n', 'max_torque_nm')
+MAX_TILT, MAX_SPEED, MAX_POSITION_ERROR, MAX_BODY_RATE, MAX_THRUST, MAX_TORQUE = range(6)
+
 
 @kernel
-def state_violation(state, pos_ref_w_m, max_tilt_rad, max_speed_m_s, max_position_error_m,
-                    max_body_rate_rad_s):
+def state_violation(state, pos_ref_w_m, bounds):
     """(check index, agent index) of the first violation, or (-1, -1)."""
     n = state.shape[0]
     for check in range(5):
         for i in range(n):
             if check == 0:
                 bad = False
-                for j in range(12):
+                for j in range(STATE_SIZE):
                     if not math.isfinite(state[i, j]):
                         bad = True
             elif check == 1:
-                bad = max(abs(state[i, 6]), abs(state[i, 7])) >= max_tilt_rad
+                bad = max(abs(state[i, ROLL]), abs(state[i, PITCH])) >= bounds[MAX_TILT]
             elif check == 2:
-                bad = math.sqrt(state[i, 3] ** 2 + state[i, 4] ** 2
-                                + state[i, 5] ** 2) > max_speed_m_s
+                bad = math.sqrt(state[i, VX] ** 2 + state[i, VY] ** 2
+                                + state[i, VZ] ** 2) > bounds[MAX_SPEED]
             elif check == 3:
-                bad = math.sqrt((state[i, 0] - pos_ref_w_m[i, 0]) ** 2
-                                + (state[i, 1] - pos_ref_w_m[i, 1]) ** 2
-                                + (state[i, 2] - pos_ref_w_m[i, 2]) ** 2) > max_position_error_m
+                bad = math.sqrt((state[i, PX] - pos_ref_w_m[i, 0]) ** 2
+                                + (state[i, PY] - pos_ref_w_m[i, 1]) ** 2
+                                + (state[i, PZ] - pos_ref_w_m[i, 2]) ** 2
+                                ) > bounds[MAX_POSITION_ERROR]
             else:
-                bad = math.sqrt(state[i, 9] ** 2 + state[i, 10] ** 2
-                                + state[i, 11] ** 2) > max_body_rate_rad_s
+                bad = math.sqrt(state[i, P] ** 2 + state[i, Q] ** 2
+                                + state[i, R] ** 2) > bounds[MAX_BODY_RATE]
             if bad:
                 return check, i
     return -1, -1
 
 
 @kernel
-def command_violation(thrust_n, torque_b_nm, max_thrust_n, max_torque_nm):
+def command_violation(thrust_n, torque_b_nm, bounds):
     """(check index, agent index) of the first violation, or (-1, -1)."""
     n = thrust_n.shape[0]
     for check in range(3):
@@ -59,10 +65,10 @@ def command_violation(thrust_n, torque_b_nm, max_thrust_n, max_torque_nm):
                            and math.isfinite(torque_b_nm[i, 1])
                            and math.isfinite(torque_b_nm[i, 2]))
             elif check == 1:
-                bad = abs(thrust_n[i]) > max_thrust_n
+                bad = abs(thrust_n[i]) > bounds[MAX_THRUST]
             else:
                 bad = max(abs(torque_b_nm[i, 0]), abs(torque_b_nm[i, 1]),
-                          abs(torque_b_nm[i, 2])) > max_torque_nm
+                          abs(torque_b_nm[i, 2])) > bounds[MAX_TORQUE]
             if bad:
                 return check, i
     return -1, -1
@@ -71,9 +77,7 @@ def command_violation(thrust_n, torque_b_nm, max_thrust_n, max_torque_nm):
 def check_state(names: tuple[str, ...], t_s: float, state: np.ndarray, pos_ref_w_m: np.ndarray,
                 guard) -> None:
     """Raise DivergenceError for the first agent whose state is non-finite or out of bounds."""
-    check, i = state_violation(state,
-                               pos_ref_w_m,
-                               *_bounds(guard)[:4])
+    check, i = state_violation(state, pos_ref_w_m, _bounds(guard))
     if check >= 0:
         raise DivergenceError(names[i], t_s, STATE_CHECKS[check].format(**_fields(guard)))
 
@@ -81,19 +85,15 @@ def check_state(names: tuple[str, ...], t_s: float, state: np.ndarray, pos_ref_w
 def check_command(names: tuple[str, ...], t_s: float, thrust_n: np.ndarray,
                   torque_b_nm: np.ndarray, guard) -> None:
     """Raise DivergenceError for the first agent whose command is non-finite or absurd."""
-    check, i = command_violation(thrust_n,
-                                 torque_b_nm,
-                                 *_bounds(guard)[4:])
+    check, i = command_violation(thrust_n, torque_b_nm, _bounds(guard))
     if check >= 0:
         raise DivergenceError(names[i], t_s, COMMAND_CHECKS[check].format(**_fields(guard)))
 
 
 @functools.lru_cache(maxsize=16)
-def _bounds(guard) -> tuple[float, ...]:
-    """The guard's bounds as floats, in the kernels' argument order."""
-    return tuple(float(getattr(guard, name)) for name in (
-        'max_tilt_rad', 'max_speed_m_s', 'max_position_error_m', 'max_body_rate_rad_s',
-        'max_thrust_n', 'max_torque_nm'))
+def _bounds(guard) -> np.ndarray:
+    """The bounds vector of the kernels (BOUND_FIELDS of ``guard``), made once per guard."""
+    return np.array([float(getattr(guard, name)) for name in BOUND_FIELDS])
 
 
 def _fields(guard) -> dict:

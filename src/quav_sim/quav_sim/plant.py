@@ -11,37 +11,44 @@ import numpy as np
 
 from quav_core.jit import kernel
 from quav_core.rigid_body import gyroscopic_terms, thrust_axis
+from quav_core.state_layout import (K_THRUST, K_TORQUE_X, K_TORQUE_Y, K_TORQUE_Z, P, PITCH, PX,
+                                    PY, PZ, Q, R, ROLL, STATE_SIZE, VX, VY, VZ, YAW)
+
+# QuadrotorFleet.params: the vehicle constants of the kernels in one float64 vector, made once.
+MASS, GRAVITY, INERTIA_X, INERTIA_Y, INERTIA_Z = range(5)
+PLANT_PARAMS = 5
 
 
 @kernel
-def fleet_derivative(state, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2,
-                     inertia_kg_m2, out):
-    """Write the state derivative of every agent into ``out`` (n, 12) (DESIGN 1.1)."""
+def fleet_derivative(state, thrust_n, torque_b_nm, factors, params, out):
+    """Write the state derivative of every agent into ``out`` (n, 12) (DESIGN 1.1); ``params``
+    is QuadrotorFleet.params."""
+    mass_kg, gravity_m_s2 = params[MASS], params[GRAVITY]
+    inertia_kg_m2 = params[INERTIA_X:INERTIA_Z + 1]
     for i in range(state.shape[0]):
-        phi, theta, psi = state[i, 6], state[i, 7], state[i, 8]
-        p, q, r = state[i, 9], state[i, 10], state[i, 11]
+        phi, theta, psi = state[i, ROLL], state[i, PITCH], state[i, YAW]
+        p, q, r = state[i, P], state[i, Q], state[i, R]
         cphi, sphi = math.cos(phi), math.sin(phi)
-        accel = factors[i, 0] * thrust_n[i] / mass_kg
+        accel = factors[i, K_THRUST] * thrust_n[i] / mass_kg
         ox, oy, oz = thrust_axis(phi, theta, psi)
-        out[i, 0] = state[i, 3]
-        out[i, 1] = state[i, 4]
-        out[i, 2] = state[i, 5]
-        out[i, 3] = accel * ox
-        out[i, 4] = accel * oy
-        out[i, 5] = accel * oz - gravity_m_s2
+        out[i, PX] = state[i, VX]
+        out[i, PY] = state[i, VY]
+        out[i, PZ] = state[i, VZ]
+        out[i, VX] = accel * ox
+        out[i, VY] = accel * oy
+        out[i, VZ] = accel * oz - gravity_m_s2
         q_s_r_c = q * sphi + r * cphi
-        out[i, 6] = p + q_s_r_c * math.tan(theta)
-        out[i, 7] = q * cphi - r * sphi
-        out[i, 8] = q_s_r_c / math.cos(theta)
+        out[i, ROLL] = p + q_s_r_c * math.tan(theta)
+        out[i, PITCH] = q * cphi - r * sphi
+        out[i, YAW] = q_s_r_c / math.cos(theta)
         fx, fy, fz = gyroscopic_terms(p, q, r, inertia_kg_m2)
-        out[i, 9] = fx + factors[i, 1] * torque_b_nm[i, 0] / inertia_kg_m2[0]
-        out[i, 10] = fy + factors[i, 2] * torque_b_nm[i, 1] / inertia_kg_m2[1]
-        out[i, 11] = fz + factors[i, 3] * torque_b_nm[i, 2] / inertia_kg_m2[2]
+        out[i, P] = fx + factors[i, K_TORQUE_X] * torque_b_nm[i, 0] / inertia_kg_m2[0]
+        out[i, Q] = fy + factors[i, K_TORQUE_Y] * torque_b_nm[i, 1] / inertia_kg_m2[1]
+        out[i, R] = fz + factors[i, K_TORQUE_Z] * torque_b_nm[i, 2] / inertia_kg_m2[2]
 
 
 @kernel
-def fleet_rk4(state, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2, inertia_kg_m2,
-              dt_s, substeps, x):
+def fleet_rk4(state, thrust_n, torque_b_nm, factors, params, dt_s, substeps, x):
     """``substeps`` RK4 steps of ``dt_s / substeps`` with the inputs held, into ``x``.
 
     Kernels write their results into arrays the caller allocates: numpy arrays pass into the
@@ -50,29 +57,25 @@ def fleet_rk4(state, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2, iner
     h = dt_s / substeps
     n = state.shape[0]
     x[:, :] = state
-    k1, k2 = np.empty((n, 12)), np.empty((n, 12))
-    k3, k4 = np.empty((n, 12)), np.empty((n, 12))
-    tmp = np.empty((n, 12))
+    k1, k2 = np.empty((n, STATE_SIZE)), np.empty((n, STATE_SIZE))
+    k3, k4 = np.empty((n, STATE_SIZE)), np.empty((n, STATE_SIZE))
+    tmp = np.empty((n, STATE_SIZE))
     for _ in range(substeps):
-        fleet_derivative(x, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2,
-                         inertia_kg_m2, k1)
+        fleet_derivative(x, thrust_n, torque_b_nm, factors, params, k1)
         for i in range(n):
-            for j in range(12):
+            for j in range(STATE_SIZE):
                 tmp[i, j] = x[i, j] + 0.5 * h * k1[i, j]
-        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2,
-                         inertia_kg_m2, k2)
+        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, params, k2)
         for i in range(n):
-            for j in range(12):
+            for j in range(STATE_SIZE):
                 tmp[i, j] = x[i, j] + 0.5 * h * k2[i, j]
-        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2,
-                         inertia_kg_m2, k3)
+        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, params, k3)
         for i in range(n):
-            for j in range(12):
+            for j in range(STATE_SIZE):
                 tmp[i, j] = x[i, j] + h * k3[i, j]
-        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, mass_kg, gravity_m_s2,
-                         inertia_kg_m2, k4)
+        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, params, k4)
         for i in range(n):
-            for j in range(12):
+            for j in range(STATE_SIZE):
                 x[i, j] = x[i, j] + (h / 6.0) * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j]
                                                  + k4[i, j])
 
@@ -91,21 +94,23 @@ class QuadrotorFleet:
         self.mass_kg = float(mass_kg)
         self.gravity_m_s2 = float(gravity_m_s2)
         self.inertia_kg_m2 = np.asarray(inertia_kg_m2, dtype=float)
+        self.params = np.empty(PLANT_PARAMS)      # the kernels' constants (MASS, GRAVITY, ...)
+        self.params[MASS], self.params[GRAVITY] = self.mass_kg, self.gravity_m_s2
+        self.params[INERTIA_X:INERTIA_Z + 1] = self.inertia_kg_m2
 
     def derivative(self, state: np.ndarray, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
                    factors: np.ndarray) -> np.ndarray:
         """State derivative ``(n, 12)`` with fault factors ``(n, 4)`` = [k1, k2, k3, k4]."""
-        out = np.empty((state.shape[0], 12))
-        fleet_derivative(*_floats(state, thrust_n, torque_b_nm, factors), self.mass_kg,
-                         self.gravity_m_s2, self.inertia_kg_m2, out)
+        out = np.empty((state.shape[0], STATE_SIZE))
+        fleet_derivative(*_floats(state, thrust_n, torque_b_nm, factors), self.params, out)
         return out
 
     def step(self, state: np.ndarray, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
              factors: np.ndarray, dt_s: float, substeps: int = 1) -> np.ndarray:
         """Integrate ``substeps`` RK4 steps of ``dt_s / substeps`` with the inputs held."""
-        out = np.empty((state.shape[0], 12))
-        fleet_rk4(*_floats(state, thrust_n, torque_b_nm, factors), self.mass_kg,
-                  self.gravity_m_s2, self.inertia_kg_m2, float(dt_s), int(substeps), out)
+        out = np.empty((state.shape[0], STATE_SIZE))
+        fleet_rk4(*_floats(state, thrust_n, torque_b_nm, factors), self.params, float(dt_s),
+                  int(substeps), out)
         return out
 
 
