@@ -38,6 +38,23 @@ def exercise_kernels() -> None:
     odometry_fields(np.zeros((scenario.n_agents, 12)))
 
 
+def kernel_sources(module) -> list[str]:
+    """The files whose content a kernel module's machine code depends on: the module, and the
+    quav modules it imports names from (layout constants such as quav_core.state_layout's
+    indices and quav_controller.interface's error rows are compiled in)."""
+    import ast
+    path = os.path.abspath(module.__file__)
+    with open(path, encoding='utf-8') as stream:
+        tree = ast.parse(stream.read())
+    paths = [path]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith('quav_'):
+            imported = sys.modules.get(node.module)
+            if imported is not None and getattr(imported, '__file__', None):
+                paths.append(os.path.abspath(imported.__file__))
+    return paths
+
+
 def export_signature(dispatcher, name: str):
     """The one signature (with return type) to export ``dispatcher`` under."""
     overloads = list(dispatcher.overloads.values())
@@ -70,8 +87,8 @@ def build() -> None:
         signature = export_signature(dispatcher, name)
         cc.export(name, signature)(fn)
         exports[name] = str(signature)
-        path = os.path.abspath(sys.modules[fn.__module__].__file__)
-        sources[path] = jit._file_sha(path)
+        for path in kernel_sources(sys.modules[fn.__module__]):
+            sources[path] = jit._file_sha(path)
     with tempfile.TemporaryDirectory() as tmp:
         cc.output_dir = tmp
         cc.compile()

@@ -136,3 +136,29 @@ def test_inbox_family_neighbour_sums(paper):
     np.testing.assert_array_equal(sums['int'], inbox.sums(0))
     with pytest.raises(ValueError, match='expected shape'):
         inbox.put(1, 1, errors[0, :4])
+
+
+def test_core_classes_called_directly(paper):
+    """The public methods the roles call guarantee their arrays too (a strided or int array
+    once gave wrong numbers from the kernels built ahead of time)."""
+    from quav_controller.factory import make_controller
+    from quav_fault_detector.detector import FaultDetector
+    from quav_sim.guard import check_state
+    x = near_hover(paper, seed=7)
+    thrust, torque = np.full(4, 13.7), np.array([[0.001, 0.002, -0.001]] * 4)
+
+    def detector_residuals(state, thr):
+        det = FaultDetector(paper, tuple(range(4)))
+        return np.array([det.step(k * 1e-3, state, thr, torque).residual for k in range(3)])
+    np.testing.assert_array_equal(detector_residuals(strided(x), thrust),
+                                  detector_residuals(x, thrust))
+    ints = integer_valued((4,)) + 12
+    np.testing.assert_array_equal(detector_residuals(x, ints),
+                                  detector_residuals(x, ints.astype(float)))
+
+    def controller_errors(state):
+        return make_controller(paper, tuple(range(4))).local_errors(0.0, state)
+    np.testing.assert_array_equal(controller_errors(strided(x)), controller_errors(x))
+    check_state(paper.agent_names, 0.0, strided(x), strided(x[:, :3]), paper.guard)
+    with pytest.raises(ValueError, match='state'):
+        check_state(paper.agent_names, 0.0, x[:3], x[:3, :3], paper.guard)

@@ -9,11 +9,9 @@ the inbox holds what the step needs (``inbox.missing(k)`` is empty), ``command(k
 import numpy as np
 
 from quav_controller.factory import make_controller
-from quav_controller.interface import Command, ERROR_ROWS
+from quav_controller.interface import Command
 from quav_controller.neighbour_inbox import NeighbourInbox
 from quav_core.config import Scenario
-from quav_core.jit import float_array
-from quav_core.state_layout import STATE_SIZE
 from quav_core.trace_layout import CONTROLLER, role_fields
 
 
@@ -28,19 +26,14 @@ class ControllerRole:
         self.controller = make_controller(scenario, self.indices, kind)
         self.inbox = NeighbourInbox(scenario.graph.adjacency, self.indices,
                                     scenario.timing.neighbour_delay_steps)
-        m = len(self.indices)
-        self._state_shape, self._errors_shape = (m, STATE_SIZE), (m, ERROR_ROWS, 3)
 
     def shared_errors(self, k: int, state) -> np.ndarray:
         """Errors e1, e1', e1'', e3, e3' ``(m, 5, 3)`` of step k from the states ``(m, 12)``."""
-        state = float_array(state, self._state_shape, 'state')
         return self.controller.local_errors(k * self.period_s, state)
 
     def command(self, k: int, state, own) -> Command:
         """The command of step k from the states ``(m, 12)``, the own errors ``(m, 5, 3)``
         and the inbox; advances the controllers."""
-        state = float_array(state, self._state_shape, 'state')
-        own = float_array(own, self._errors_shape, 'own errors')
         return self.controller.step(k * self.period_s, state, own, self.inbox.sums(k))
 
     def reference_w_m(self, k: int) -> np.ndarray:

@@ -16,8 +16,9 @@ from quav_controller.reference import CircleReference
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError, DivergenceError
 from quav_core.graph import laplacian
-from quav_core.jit import kernel
-from quav_core.state_layout import EULER0, OMEGA0, P, PITCH, POS0, Q, R, ROLL, VEL0
+from quav_core.jit import float_array, kernel
+from quav_core.state_layout import (EULER0, OMEGA0, P, PITCH, POS0, Q, R, ROLL, STATE_SIZE,
+                                     VEL0)
 
 # The two loops: columns of FormationControllerBase.sync_weights, and the rows of per-loop
 # parameters (pid_controller, nussbaum_controller).
@@ -52,6 +53,7 @@ class FormationControllerBase:
             raise ConfigError('agent indices', indices, f'indices in 0..{scenario.n_agents - 1}')
         idx = list(indices)
         self.agent_names = tuple(scenario.agent_names[i] for i in idx)
+        self._state_shape, self._errors_shape = (len(idx), STATE_SIZE), (len(idx), ERROR_ROWS, 3)
         self.period_s = scenario.timing.control_period_s
         veh = scenario.vehicle
         self.mass_kg = float(veh.mass_kg)
@@ -127,12 +129,21 @@ class FormationControllerBase:
             self._ref_t_s = t_s
         return self._ref
 
+    def checked_inputs(self, state, own_errors, neighbour_sum
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The inputs of ``step`` as C-contiguous float64 arrays of their shapes ``(m, 12)``,
+        ``(m, 5, 3)``, ``(m, 5, 3)`` (ValueError otherwise): the kernels read nothing else."""
+        return (float_array(state, self._state_shape, 'state'),
+                float_array(own_errors, self._errors_shape, 'own_errors'),
+                float_array(neighbour_sum, self._errors_shape, 'neighbour_sum'))
+
     def local_errors(self, t_s: float, state: np.ndarray) -> np.ndarray:
         """Errors e1, e1', e1'', e3, e3' of each agent at the start of the step, ``(m, 5, 3)``.
 
         e1'' is the backward difference of e1' (zero at the first step); e3 is measured
         against the command-filtered attitude reference.
         """
+        state = float_array(state, self._state_shape, 'state')
         pos_ref, vel_ref, _ = self.reference_at(t_s)
         has_prev = self._prev_vel_err is not None
         prev = self._prev_vel_err if has_prev else pos_ref

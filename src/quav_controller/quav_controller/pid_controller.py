@@ -58,6 +58,8 @@ class PidController(FormationControllerBase):
     def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """PID thrust and torque; advances the integrators and the filters."""
+        state, own_errors, neighbour_sum = self.checked_inputs(state, own_errors,
+                                                               neighbour_sum)
         _, _, acc_ref = self.reference_at(t_s)
         self._int_pos, accel = self._pid(own_errors, neighbour_sum, POSITION_LOOP,
                                          self._int_pos, acc_ref)

@@ -9,7 +9,8 @@ from quav_fault_detector.observer import (_propagate, _residual, AuxiliaryStateO
                                           OBS_SIZE, OBSERVER_PARAMS)
 from quav_fault_detector.threshold import Threshold
 from quav_core.config import Scenario
-from quav_core.jit import kernel
+from quav_core.jit import float_array, kernel
+from quav_core.state_layout import STATE_SIZE
 
 # FaultDetector's parameter vector: AuxiliaryStateObserver.params (the observer kernel reads that
 # part), then the threshold chi + floor of Threshold, then START_S, the time of the first step
@@ -92,7 +93,12 @@ class FaultDetector:
 
     def step(self, t_s: float, state: np.ndarray, thrust_n: np.ndarray,
              torque_b_nm: np.ndarray) -> DetectorSample:
-        """Evaluate the residual at ``t_s`` and advance the observer with the command."""
+        """Evaluate the residual at ``t_s`` and advance the observer with the command (states
+        ``(m, 12)``, thrust ``(m,)`` [N], torque ``(m, 3)`` [N m]; any array layout or dtype)."""
+        m = len(self.agent_names)
+        state = float_array(state, (m, STATE_SIZE), 'state')
+        thrust_n = float_array(thrust_n, (m,), 'thrust_n')
+        torque_b_nm = float_array(torque_b_nm, (m, 3), 'torque_b_nm')
         if self._t0_s is None:
             self.observer.reset(state, self.initial_error)
             self._t0_s = t_s

@@ -5,8 +5,6 @@ agent): residual of the observer, threshold, latched alarm, then the observer's 
 import numpy as np
 
 from quav_core.config import Scenario
-from quav_core.jit import float_array
-from quav_core.state_layout import STATE_SIZE
 from quav_core.trace_layout import DETECTOR, role_fields
 from quav_fault_detector.detector import DetectorSample, FaultDetector
 
@@ -19,7 +17,6 @@ class DetectorRole:
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         self.period_s = scenario.timing.control_period_s
         self.detector = FaultDetector(scenario, tuple(indices))
-        self._agents = len(tuple(indices))
 
     @property
     def alarm(self) -> np.ndarray:
@@ -28,10 +25,6 @@ class DetectorRole:
 
     def step(self, k: int, state, thrust_n, torque_b_nm) -> DetectorSample:
         """Evaluate step k from the states ``(m, 12)`` and the commands ``(m,)``, ``(m, 3)``."""
-        m = self._agents
-        state = float_array(state, (m, STATE_SIZE), 'state')
-        thrust_n = float_array(thrust_n, (m,), 'thrust_n')
-        torque_b_nm = float_array(torque_b_nm, (m, 3), 'torque_b_nm')
         return self.detector.step(k * self.period_s, state, thrust_n, torque_b_nm)
 
     @staticmethod

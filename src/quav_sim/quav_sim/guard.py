@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from quav_core.errors import DivergenceError
-from quav_core.jit import kernel
+from quav_core.jit import float_array, kernel
 from quav_core.state_layout import P, PITCH, PX, PY, PZ, Q, R, ROLL, STATE_SIZE, VX, VY, VZ
 
 STATE_CHECKS = ('state is not finite', 'roll or pitch beyond {max_tilt_rad} rad',
@@ -76,7 +76,11 @@ def command_violation(thrust_n, torque_b_nm, bounds):
 
 def check_state(names: tuple[str, ...], t_s: float, state: np.ndarray, pos_ref_w_m: np.ndarray,
                 guard) -> None:
-    """Raise DivergenceError for the first agent whose state is non-finite or out of bounds."""
+    """Raise DivergenceError for the first agent whose state ``(n, 12)`` is non-finite or out
+    of bounds (``pos_ref_w_m`` ``(n, 3)``)."""
+    n = len(names)
+    state = float_array(state, (n, STATE_SIZE), 'state')
+    pos_ref_w_m = float_array(pos_ref_w_m, (n, 3), 'pos_ref_w_m')
     check, i = state_violation(state, pos_ref_w_m, _bounds(guard))
     if check >= 0:
         raise DivergenceError(names[i], t_s, STATE_CHECKS[check].format(**_fields(guard)))
@@ -84,7 +88,11 @@ def check_state(names: tuple[str, ...], t_s: float, state: np.ndarray, pos_ref_w
 
 def check_command(names: tuple[str, ...], t_s: float, thrust_n: np.ndarray,
                   torque_b_nm: np.ndarray, guard) -> None:
-    """Raise DivergenceError for the first agent whose command is non-finite or absurd."""
+    """Raise DivergenceError for the first agent whose command (thrust ``(n,)``, torque
+    ``(n, 3)``) is non-finite or absurd."""
+    n = len(names)
+    thrust_n = float_array(thrust_n, (n,), 'thrust_n')
+    torque_b_nm = float_array(torque_b_nm, (n, 3), 'torque_b_nm')
     check, i = command_violation(thrust_n, torque_b_nm, _bounds(guard))
     if check >= 0:
         raise DivergenceError(names[i], t_s, COMMAND_CHECKS[check].format(**_fields(guard)))
