@@ -70,19 +70,46 @@ def test_every_kernel_is_in_the_build():
     assert set(jit.REGISTRY) <= set(exports)
 
 
-def test_all_backends_give_the_same_run(tmp_path):
-    """The paper scenario's first 50 ms, run with the kernels interpreted, compiled by numba
-    and (when built) ahead of time: the same trace to rounding."""
+@pytest.mark.parametrize('controller', ['nussbaum', 'pid', 'afo'])
+def test_all_backends_give_the_same_run(tmp_path, controller):
+    """The paper scenario's first second with each controller, run with the kernels
+    interpreted, compiled by numba and (when built) ahead of time: the same trace to rounding,
+    and each summary names the backend that ran."""
     traces = {}
-    for mode in ('0', 'numba', '1'):
-        out = tmp_path / f'trace-{mode}.npz'
+    for mode, backend in (('0', 'python'), ('numba', 'numba'), ('1', 'aot')):
+        out, summary = tmp_path / f'trace-{mode}.npz', tmp_path / f'summary-{mode}.json'
         subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'run_formation.py'),
-                        '--in-process', '--no-progress', '--duration', '0.05', '--trace',
-                        str(out)], env=dict(os.environ, QUAV_JIT=mode), check=True,
-                       capture_output=True, timeout=300)
+                        '--in-process', '--no-progress', '--duration', '1.0', '--controller',
+                        controller, '--trace', str(out), '--summary', str(summary)],
+                       env=dict(os.environ, QUAV_JIT=mode), check=True,
+                       capture_output=True, timeout=600)
         traces[mode] = dict(np.load(out))
+        assert traces[mode]['t_s'].shape == (1000,)
+        used = json.loads(summary.read_text())['kernel_backend']
+        if mode != '1' or os.path.exists(jit.AOT_MANIFEST):
+            assert used == backend, (mode, used)
     for mode in ('numba', '1'):
         for key, want in traces['0'].items():
             if want.dtype.kind == 'f':
                 np.testing.assert_allclose(traces[mode][key], want, rtol=0, atol=1e-12,
                                            err_msg=f'{key} with QUAV_JIT={mode}')
+            else:
+                np.testing.assert_array_equal(traces[mode][key], want, err_msg=key)
+
+
+def test_a_fallback_is_announced_once_and_recorded():
+    """Without a usable build, the kernels fall back (numba here) with one line on stderr,
+    and the run's summary says which backend ran."""
+    code = ('import quav_core.jit as jit\n'
+            'jit.AOT_MANIFEST = "/nonexistent/_aot_kernels.json"\n'
+            'from quav_core.config import load_scenario\n'
+            'from quav_sim.engine import InProcessEngine\n'
+            'from quav_sim.run_output import summary_dict\n'
+            'r = InProcessEngine(load_scenario("config/paper.yaml")).run(duration_s=0.01)\n'
+            'print(summary_dict(r)["kernel_backend"])\n')
+    done = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600, env=dict(os.environ, QUAV_JIT='1'))
+    assert done.returncode == 0, done.stderr
+    lines = [ln for ln in done.stderr.splitlines() if ln.startswith('quav_core.jit:')]
+    assert len(lines) == 1 and 'not used' in lines[0] and 'numba' in lines[0], done.stderr
+    assert done.stdout.strip() == 'numba'
