@@ -353,17 +353,27 @@ class Launch:
                 except (OSError, ValueError):
                     pass               # a node that died before its first chunk
         sim = parts.get(names.SIMULATOR_NODE)
+        if sim is not None and sim.meta is None:
+            sim = None     # the simulator died: its states come from the controllers' parts
         missing = []
         agent_parts = {}
+        role_node = {trace_layout.CONTROLLER: names.CONTROLLER_NODE,
+                     trace_layout.DETECTOR: names.DETECTOR_NODE}
         for i, agent in enumerate(sc.agent_names):
-            for role, node in ((trace_layout.CONTROLLER, names.CONTROLLER_NODE),
-                               (trace_layout.DETECTOR, names.DETECTOR_NODE)):
+            for role, node in role_node.items():
                 part = parts.get(f'{agent}__{node}')
                 if part is None:
                     missing.append(names.node_fqn(agent, node))
                 else:
                     agent_parts[(i, role)] = part
-        reached = [p.rows for p in agent_parts.values()] + ([sim.rows] if sim is not None else [])
+        # The steps every node that ended in order reached; a node that died (no meta.json)
+        # gives the complete chunks it wrote, the rest of its fields stay zero.
+        ended = [p for p in agent_parts.values() if p.meta is not None]
+        for (i, role), part in agent_parts.items():
+            if part.meta is None:
+                missing.append(names.node_fqn(sc.agent_names[i], role_node[role]))
+        reached = ([p.rows for p in ended or agent_parts.values()]
+                   + ([sim.rows] if sim is not None else []))
         steps = min(reached) if reached else 0
         period = sc.timing.control_period_s
         shapes = trace_layout.row_shapes(n)
@@ -386,13 +396,21 @@ class Launch:
                 chunk['t_s'][:] = np.arange(start, stop) * period
                 chunk['fault_k'][:] = [schedule.factors(k * period) for k in range(start, stop)]
             for (i, role), part in agent_parts.items():
-                for f in trace_layout.role_fields(role):
-                    chunk[f.name][:, i] = part.read(f.name, start, stop)[:, 0]
+                fields = trace_layout.role_fields(role)
                 if sim is None and role == trace_layout.CONTROLLER:
-                    x = part.read(trace_layout.RECEIVED_STATE.name, start, stop)[:, 0]
-                    chunk['pos_w_m'][:, i], chunk['vel_w_m_s'][:, i] = x[:, POS], x[:, VEL]
-                    chunk['euler_rad'][:, i], chunk['omega_b_rad_s'][:, i] = (x[:, EULER],
-                                                                               x[:, OMEGA])
+                    fields += (trace_layout.RECEIVED_STATE,)
+                for f in fields:
+                    values = part.read(f.name, start, stop)[:, 0]
+                    if f is trace_layout.RECEIVED_STATE:
+                        got = len(values)
+                        for name, part_of_state in (('pos_w_m', POS), ('vel_w_m_s', VEL),
+                                                    ('euler_rad', EULER),
+                                                    ('omega_b_rad_s', OMEGA)):
+                            chunk[name][:got, i] = values[:, part_of_state]
+                            chunk[name][got:, i] = 0
+                    else:
+                        chunk[f.name][:len(values), i] = values
+                        chunk[f.name][len(values):, i] = 0
             rows.rows = count
             rows.flush()
         diverged = None
