@@ -38,7 +38,11 @@ def test_per_edge_delays_and_a_missing_message():
     assert inbox.missing(1) == [1]       # 1's errors of step 1 have not arrived
     # Nothing arrived from 1: its edge adds nothing (a lost message).
     np.testing.assert_array_equal(inbox.sums(1)[0], 0.0 + -1.0 * errors_of(0)[3])
+    assert inbox.errors_for(0, 1, 1) is None              # nothing arrived
+    np.testing.assert_array_equal(inbox.errors_for(0, 3, 1), errors_of(0)[3])   # k - d_ij
+    assert inbox.errors_for(0, 3, 0) is None              # before step d_ij
     inbox.put(1, 1, errors_of(1)[1])
+    np.testing.assert_array_equal(inbox.errors_for(0, 1, 1), errors_of(1)[1])
     assert inbox.missing(1) == []
     np.testing.assert_array_equal(inbox.sums(1)[0],
                                   (0.0 + -1.0 * errors_of(1)[1]) + -1.0 * errors_of(0)[3])

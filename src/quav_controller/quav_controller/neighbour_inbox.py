@@ -50,6 +50,12 @@ class NeighbourInbox:
             self.weight[r, :len(v)] = lap[i, v]
             self.delay[r, :len(v)] = delay[i, v]
         self.senders = tuple(sorted({int(j) for v in nbrs for j in v}))
+        # (sender, delay) of every edge, and each sender's delay range: looked up per message.
+        self._edges = [(int(self.index[r, s]), int(self.delay[r, s]))
+                       for r in range(m) for s in range(int(self.count[r]))]
+        self._delay_range = {j: (min(d for i, d in self._edges if i == j),
+                                 max(d for i, d in self._edges if i == j))
+                             for j in self.senders}
         self.max_delay = int(self.delay.max()) if self.delay.size else 0
         # A slot is overwritten only by a step ``depth`` later, when no receiver needs it.
         self.depth = self.max_delay + 2
@@ -81,23 +87,35 @@ class NeighbourInbox:
         """True when ``sender``'s errors of ``step`` are held."""
         return step >= 0 and int(self.stamp[step % self.depth, sender]) == step
 
+    def errors_for(self, receiver: int, sender: int, step: int) -> np.ndarray | None:
+        """The errors ``(5, 3)`` of ``sender`` that ``receiver`` (an index into ``receivers``)
+        uses at ``step``, those of step ``step - d_ij``; None when nothing arrived (before
+        step ``d_ij``, or not received). ``sender`` must be a neighbour of ``receiver``."""
+        slots = np.flatnonzero(self.index[receiver, :self.count[receiver]] == sender)
+        if slots.size == 0:
+            raise ValueError(f'agent {sender} is not a neighbour of agent '
+                             f'{self.receivers[receiver]}')
+        used = step - int(self.delay[receiver, slots[0]])
+        if not self.has(sender, used):
+            return None
+        return self.errors[used % self.depth, sender].copy()
+
     def accepts(self, sender: int, step: int, next_step: int) -> bool:
         """True when ``sender``'s errors of ``step`` may still be used by a receiver whose next
         step is ``next_step`` and fit without overwriting errors still needed."""
-        edges = self.index == sender
-        if not edges.any():
+        if sender not in self._delay_range:
             return False
-        d = self.delay[edges]
-        return next_step - int(d.max()) <= step < next_step - int(d.min()) + self.depth
+        d_min, d_max = self._delay_range[sender]
+        return next_step - d_max <= step < next_step - d_min + self.depth
 
     def missing(self, step: int) -> list[int]:
         """Senders whose errors the receivers need for ``step`` and that have not arrived."""
         out = []
-        for r in range(len(self.receivers)):
-            for slot in range(int(self.count[r])):
-                j, s = int(self.index[r, slot]), step - int(self.delay[r, slot])
-                if s >= 0 and not self.has(j, s) and j not in out:
-                    out.append(j)
+        depth, stamp = self.depth, self.stamp
+        for j, d in self._edges:
+            s = step - d
+            if s >= 0 and stamp[s % depth, j] != s and j not in out:
+                out.append(j)
         return out
 
     def sums(self, step: int) -> np.ndarray:
