@@ -58,11 +58,9 @@ class AfoController(FormationControllerBase):
                        self.torque_factor, self._adapt_params, thrust_factor, torque_factor)
         self.thrust_factor, self.torque_factor = thrust_factor, torque_factor
 
-    def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
+    def step_arrays(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """Adapt k_hat from the observer residual, then command with Y = 1/k_hat."""
-        state, own_errors, neighbour_sum = self.checked_inputs(state, own_errors,
-                                                               neighbour_sum)
         self._adapt(state)
         u, _ = self._position_law(t_s, state, own_errors, neighbour_sum)
         thrust, attitude_des = self._thrust_and_attitude(t_s, _divide_rows(u, self.thrust_factor))

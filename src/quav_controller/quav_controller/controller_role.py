@@ -9,9 +9,11 @@ the inbox holds what the step needs (``inbox.missing(k)`` is empty), ``command(k
 import numpy as np
 
 from quav_controller.factory import make_controller
-from quav_controller.interface import Command
+from quav_controller.interface import Command, ERROR_ROWS
 from quav_controller.neighbour_inbox import NeighbourInbox
 from quav_core.config import Scenario
+from quav_core.jit import float_array
+from quav_core.state_layout import STATE_SIZE
 from quav_core.trace_layout import CONTROLLER, role_fields
 
 
@@ -26,15 +28,39 @@ class ControllerRole:
         self.controller = make_controller(scenario, self.indices, kind)
         self.inbox = NeighbourInbox(scenario.graph.adjacency, self.indices,
                                     scenario.timing.neighbour_delay_steps)
+        m = len(self.indices)
+        self._state_shape, self._errors_shape = (m, STATE_SIZE), (m, ERROR_ROWS, 3)
+        self._checked: tuple = (None, None)
 
     def shared_errors(self, k: int, state) -> np.ndarray:
-        """Errors e1, e1', e1'', e3, e3' ``(m, 5, 3)`` of step k from the states ``(m, 12)``."""
-        return self.controller.local_errors(k * self.period_s, state)
+        """Errors e1, e1', e1'', e3, e3' ``(m, 5, 3)`` of step k from the states ``(m, 12)``
+        (any layout or dtype: checked once here, quav_core.jit.float_array)."""
+        state = float_array(state, self._state_shape, 'state')
+        own = self.shared_errors_arrays(k, state)
+        self._checked = (state, own)
+        return own
+
+    def shared_errors_arrays(self, k: int, state: np.ndarray) -> np.ndarray:
+        """``shared_errors`` of states that are C-contiguous float64 ``(m, 12)`` already (a
+        simulator role's: the in-process engine's path)."""
+        return self.controller.local_errors_arrays(k * self.period_s, state)
 
     def command(self, k: int, state, own) -> Command:
         """The command of step k from the states ``(m, 12)``, the own errors ``(m, 5, 3)``
-        and the inbox; advances the controllers."""
-        return self.controller.step(k * self.period_s, state, own, self.inbox.sums(k))
+        and the inbox; advances the controllers. The arrays ``shared_errors`` checked and
+        returned are not checked again."""
+        checked_state, checked_own = self._checked
+        if state is not checked_state:
+            state = float_array(state, self._state_shape, 'state')
+        if own is not checked_own:
+            own = float_array(own, self._errors_shape, 'own errors')
+        return self.command_arrays(k, state, own)
+
+    def command_arrays(self, k: int, state: np.ndarray, own: np.ndarray) -> Command:
+        """``command`` for arrays that are C-contiguous float64 of their shapes already (the
+        in-process engine's path: the states of a simulator role, the errors of
+        ``shared_errors_arrays``)."""
+        return self.controller.step_arrays(k * self.period_s, state, own, self.inbox.sums(k))
 
     def reference_w_m(self, k: int) -> np.ndarray:
         """Reference positions ``(m, 3)`` [m; world] at step k."""

@@ -129,21 +129,30 @@ class FormationControllerBase:
             self._ref_t_s = t_s
         return self._ref
 
-    def checked_inputs(self, state, own_errors, neighbour_sum
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The inputs of ``step`` as C-contiguous float64 arrays of their shapes ``(m, 12)``,
-        ``(m, 5, 3)``, ``(m, 5, 3)`` (ValueError otherwise): the kernels read nothing else."""
-        return (float_array(state, self._state_shape, 'state'),
-                float_array(own_errors, self._errors_shape, 'own_errors'),
-                float_array(neighbour_sum, self._errors_shape, 'neighbour_sum'))
+    def step(self, t_s: float, state, own_errors, neighbour_sum) -> Command:
+        """The command of this step from the states ``(m, 12)``, the own errors and the
+        neighbour sums ``(m, 5, 3)`` (any layout or dtype: checked and converted once, a
+        ValueError for a wrong shape); advances the internal states by one period."""
+        return self.step_arrays(t_s, float_array(state, self._state_shape, 'state'),
+                                float_array(own_errors, self._errors_shape, 'own_errors'),
+                                float_array(neighbour_sum, self._errors_shape, 'neighbour_sum'))
 
-    def local_errors(self, t_s: float, state: np.ndarray) -> np.ndarray:
+    def step_arrays(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
+                    neighbour_sum: np.ndarray) -> Command:
+        """``step`` for C-contiguous float64 arrays of the right shapes (the controller role
+        checks them once); each controller implements it."""
+        raise NotImplementedError
+
+    def local_errors(self, t_s: float, state) -> np.ndarray:
+        """``local_errors_arrays`` of the states ``(m, 12)`` in any layout or dtype."""
+        return self.local_errors_arrays(t_s, float_array(state, self._state_shape, 'state'))
+
+    def local_errors_arrays(self, t_s: float, state: np.ndarray) -> np.ndarray:
         """Errors e1, e1', e1'', e3, e3' of each agent at the start of the step, ``(m, 5, 3)``.
 
         e1'' is the backward difference of e1' (zero at the first step); e3 is measured
         against the command-filtered attitude reference.
         """
-        state = float_array(state, self._state_shape, 'state')
         pos_ref, vel_ref, _ = self.reference_at(t_s)
         has_prev = self._prev_vel_err is not None
         prev = self._prev_vel_err if has_prev else pos_ref

@@ -50,11 +50,9 @@ class NussbaumController(FormationControllerBase):
         """Attitude-loop Nussbaum variables zeta after the last step, ``(m, 3)``."""
         return self._zeta
 
-    def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
+    def step_arrays(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """Thrust and torque of eqs 27, 31 and 40; advances xi, zeta and the filters."""
-        state, own_errors, neighbour_sum = self.checked_inputs(state, own_errors,
-                                                               neighbour_sum)
         u, vel_err = self._position_law(t_s, state, own_errors, neighbour_sum)
         self._xi, accel_cmd = self._update(self._xi, POSITION_LOOP, vel_err, u)
         thrust, attitude_des = self._thrust_and_attitude(t_s, accel_cmd)

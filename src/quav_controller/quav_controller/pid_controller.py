@@ -55,11 +55,9 @@ class PidController(FormationControllerBase):
         self._int_pos = np.zeros((m, 3))
         self._int_att = np.zeros((m, 3))
 
-    def step(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
+    def step_arrays(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
         """PID thrust and torque; advances the integrators and the filters."""
-        state, own_errors, neighbour_sum = self.checked_inputs(state, own_errors,
-                                                               neighbour_sum)
         _, _, acc_ref = self.reference_at(t_s)
         self._int_pos, accel = self._pid(own_errors, neighbour_sum, POSITION_LOOP,
                                          self._int_pos, acc_ref)

@@ -96,9 +96,14 @@ class FaultDetector:
         """Evaluate the residual at ``t_s`` and advance the observer with the command (states
         ``(m, 12)``, thrust ``(m,)`` [N], torque ``(m, 3)`` [N m]; any array layout or dtype)."""
         m = len(self.agent_names)
-        state = float_array(state, (m, STATE_SIZE), 'state')
-        thrust_n = float_array(thrust_n, (m,), 'thrust_n')
-        torque_b_nm = float_array(torque_b_nm, (m, 3), 'torque_b_nm')
+        return self.step_arrays(t_s, float_array(state, (m, STATE_SIZE), 'state'),
+                                float_array(thrust_n, (m,), 'thrust_n'),
+                                float_array(torque_b_nm, (m, 3), 'torque_b_nm'))
+
+    def step_arrays(self, t_s: float, state: np.ndarray, thrust_n: np.ndarray,
+                    torque_b_nm: np.ndarray) -> DetectorSample:
+        """``step`` for arrays that are C-contiguous float64 of their shapes already (the
+        detector role checks them once; quav_core.jit.float_array)."""
         if self._t0_s is None:
             self.observer.reset(state, self.initial_error)
             self._t0_s = t_s

@@ -5,6 +5,8 @@ agent): residual of the observer, threshold, latched alarm, then the observer's 
 import numpy as np
 
 from quav_core.config import Scenario
+from quav_core.jit import float_array
+from quav_core.state_layout import STATE_SIZE
 from quav_core.trace_layout import DETECTOR, role_fields
 from quav_fault_detector.detector import DetectorSample, FaultDetector
 
@@ -17,6 +19,7 @@ class DetectorRole:
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         self.period_s = scenario.timing.control_period_s
         self.detector = FaultDetector(scenario, tuple(indices))
+        self._agents = len(self.detector.agent_names)
 
     @property
     def alarm(self) -> np.ndarray:
@@ -24,8 +27,18 @@ class DetectorRole:
         return self.detector.alarm
 
     def step(self, k: int, state, thrust_n, torque_b_nm) -> DetectorSample:
-        """Evaluate step k from the states ``(m, 12)`` and the commands ``(m,)``, ``(m, 3)``."""
-        return self.detector.step(k * self.period_s, state, thrust_n, torque_b_nm)
+        """Evaluate step k from the states ``(m, 12)`` and the commands ``(m,)``, ``(m, 3)`` (any
+        layout or dtype: checked once here, quav_core.jit.float_array)."""
+        m = self._agents
+        return self.step_arrays(k, float_array(state, (m, STATE_SIZE), 'state'),
+                                float_array(thrust_n, (m,), 'thrust_n'),
+                                float_array(torque_b_nm, (m, 3), 'torque_b_nm'))
+
+    def step_arrays(self, k: int, state: np.ndarray, thrust_n: np.ndarray,
+                    torque_b_nm: np.ndarray) -> DetectorSample:
+        """``step`` for arrays that are C-contiguous float64 of their shapes already (the
+        in-process engine's path: a simulator role's states, a controller role's commands)."""
+        return self.detector.step_arrays(k * self.period_s, state, thrust_n, torque_b_nm)
 
     @staticmethod
     def record(rows: dict, r: int, sample: DetectorSample) -> None:

@@ -156,6 +156,9 @@ def backend() -> str:
     return 'mixed (' + ', '.join(f'{counts[k]} {k}' for k in kinds) + ')'
 
 
+_contiguous, _FLOAT64 = np.ascontiguousarray, np.float64
+
+
 def float_array(value, shape: tuple[int, ...], what: str):
     """``value`` as a C-contiguous float64 array of exactly ``shape`` (a copy only when it is
     not one already); raises ValueError naming ``what`` otherwise.
@@ -168,7 +171,7 @@ def float_array(value, shape: tuple[int, ...], what: str):
     makes itself are C-contiguous float64 by construction.
     """
     try:
-        array = np.ascontiguousarray(value, dtype=np.float64)
+        array = _contiguous(value, dtype=_FLOAT64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f'{what}: expected a float array of shape {shape}: {exc}') from None
     if array.shape != shape:

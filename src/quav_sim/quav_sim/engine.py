@@ -122,12 +122,15 @@ class InProcessEngine:
         k = 0
         try:
             for k in range(steps):
-                x = sim.observe(k, ctrl.reference_w_m(k))
-                own = ctrl.shared_errors(k, x)
+                # The roles' *_arrays entries: every array here is made by a role, C-contiguous
+                # float64 of its shape by construction (quav_core.jit.float_array is for
+                # arrays from outside).
+                x = sim.observe_arrays(k, ctrl.reference_w_m(k))
+                own = ctrl.shared_errors_arrays(k, x)
                 inbox.put_all(k, own)
-                cmd = ctrl.command(k, x, own)
-                sim.accept(k, cmd.thrust_n, cmd.torque_b_nm)
-                sample = det.step(k, x, cmd.thrust_n, cmd.torque_b_nm)
+                cmd = ctrl.command_arrays(k, x, own)
+                sim.accept_arrays(k, cmd.thrust_n, cmd.torque_b_nm)
+                sample = det.step_arrays(k, x, cmd.thrust_n, cmd.torque_b_nm)
                 r = rows.next_row()
                 sim.record(arrays, r, k)
                 ctrl.record(arrays, r, k, cmd.thrust_n, cmd.torque_b_nm)

@@ -74,25 +74,37 @@ def command_violation(thrust_n, torque_b_nm, bounds):
     return -1, -1
 
 
-def check_state(names: tuple[str, ...], t_s: float, state: np.ndarray, pos_ref_w_m: np.ndarray,
-                guard) -> None:
+def check_state(names: tuple[str, ...], t_s: float, state, pos_ref_w_m, guard) -> None:
     """Raise DivergenceError for the first agent whose state ``(n, 12)`` is non-finite or out
-    of bounds (``pos_ref_w_m`` ``(n, 3)``)."""
+    of bounds (``pos_ref_w_m`` ``(n, 3)``); any array layout or dtype."""
     n = len(names)
-    state = float_array(state, (n, STATE_SIZE), 'state')
-    pos_ref_w_m = float_array(pos_ref_w_m, (n, 3), 'pos_ref_w_m')
+    check_state_arrays(names, t_s, float_array(state, (n, STATE_SIZE), 'state'),
+                       float_array(pos_ref_w_m, (n, 3), 'pos_ref_w_m'), guard)
+
+
+def check_state_arrays(names: tuple[str, ...], t_s: float, state: np.ndarray,
+                       pos_ref_w_m: np.ndarray, guard) -> None:
+    """``check_state`` for C-contiguous float64 arrays of the right shapes."""
     check, i = state_violation(state, pos_ref_w_m, _bounds(guard))
     if check >= 0:
         raise DivergenceError(names[i], t_s, STATE_CHECKS[check].format(**_fields(guard)))
 
 
-def check_command(names: tuple[str, ...], t_s: float, thrust_n: np.ndarray,
-                  torque_b_nm: np.ndarray, guard) -> None:
+def check_command(names: tuple[str, ...], t_s: float, thrust_n, torque_b_nm, guard
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Raise DivergenceError for the first agent whose command (thrust ``(n,)``, torque
-    ``(n, 3)``) is non-finite or absurd."""
+    ``(n, 3)``, any array layout or dtype) is non-finite or absurd; returns the command as
+    C-contiguous float64 arrays."""
     n = len(names)
     thrust_n = float_array(thrust_n, (n,), 'thrust_n')
     torque_b_nm = float_array(torque_b_nm, (n, 3), 'torque_b_nm')
+    check_command_arrays(names, t_s, thrust_n, torque_b_nm, guard)
+    return thrust_n, torque_b_nm
+
+
+def check_command_arrays(names: tuple[str, ...], t_s: float, thrust_n: np.ndarray,
+                         torque_b_nm: np.ndarray, guard) -> None:
+    """``check_command`` for C-contiguous float64 arrays of the right shapes."""
     check, i = command_violation(thrust_n, torque_b_nm, _bounds(guard))
     if check >= 0:
         raise DivergenceError(names[i], t_s, COMMAND_CHECKS[check].format(**_fields(guard)))

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from quav_core.jit import kernel
+from quav_core.jit import float_array, kernel
 from quav_core.rigid_body import gyroscopic_terms, thrust_axis
 from quav_core.state_layout import (K_THRUST, K_TORQUE_X, K_TORQUE_Y, K_TORQUE_Z, P, PITCH, PX,
                                     PY, PZ, Q, R, ROLL, STATE_SIZE, VX, VY, VZ, YAW)
@@ -102,21 +102,30 @@ class QuadrotorFleet:
                    factors: np.ndarray) -> np.ndarray:
         """State derivative ``(n, 12)`` with fault factors ``(n, 4)`` = [k1, k2, k3, k4]."""
         out = np.empty((state.shape[0], STATE_SIZE))
-        fleet_derivative(*_floats(state, thrust_n, torque_b_nm, factors), self.params, out)
+        fleet_derivative(*_inputs(state, thrust_n, torque_b_nm, factors), self.params, out)
         return out
 
     def step(self, state: np.ndarray, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
              factors: np.ndarray, dt_s: float, substeps: int = 1) -> np.ndarray:
         """Integrate ``substeps`` RK4 steps of ``dt_s / substeps`` with the inputs held."""
+        return self.step_arrays(*_inputs(state, thrust_n, torque_b_nm, factors), dt_s, substeps)
+
+    def step_arrays(self, state: np.ndarray, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
+                    factors: np.ndarray, dt_s: float, substeps: int = 1) -> np.ndarray:
+        """``step`` for C-contiguous float64 arrays of the right shapes."""
         out = np.empty((state.shape[0], STATE_SIZE))
-        fleet_rk4(*_floats(state, thrust_n, torque_b_nm, factors), self.params, float(dt_s),
+        fleet_rk4(state, thrust_n, torque_b_nm, factors, self.params, float(dt_s),
                   int(substeps), out)
         return out
 
 
-def _floats(*arrays):
-    """C-contiguous float64 arrays (one compiled signature for every caller)."""
-    return tuple(np.ascontiguousarray(a, dtype=float) for a in arrays)
+def _inputs(state, thrust_n, torque_b_nm, factors) -> tuple[np.ndarray, ...]:
+    """The plant's inputs as C-contiguous float64 arrays of their shapes (jit.float_array)."""
+    n = np.shape(state)[0]
+    return (float_array(state, (n, STATE_SIZE), 'state'),
+            float_array(thrust_n, (n,), 'thrust_n'),
+            float_array(torque_b_nm, (n, 3), 'torque_b_nm'),
+            float_array(factors, (n, 4), 'factors'))
 
 
 def initial_state(agents) -> np.ndarray:

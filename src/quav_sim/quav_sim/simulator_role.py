@@ -15,8 +15,8 @@ from quav_core.jit import float_array
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_core.trace_layout import SIMULATOR, role_fields
 from quav_sim.faults import FaultSchedule
-from quav_sim.guard import check_command, check_state
-from quav_sim.plant import advance, initial_state, QuadrotorFleet
+from quav_sim.guard import check_command_arrays, check_state_arrays
+from quav_sim.plant import initial_state, QuadrotorFleet, saturate
 
 
 class SimulatorRole:
@@ -43,7 +43,15 @@ class SimulatorRole:
         t = k * self.period_s
         if pos_ref_w_m is None:
             pos_ref_w_m = self.reference.at(t)[0]
-        check_state(self.agent_names, t, self.state, pos_ref_w_m, self.scenario.guard)
+        else:
+            pos_ref_w_m = float_array(pos_ref_w_m, (len(self.agent_names), 3), 'pos_ref_w_m')
+        return self.observe_arrays(k, pos_ref_w_m)
+
+    def observe_arrays(self, k: int, pos_ref_w_m: np.ndarray) -> np.ndarray:
+        """``observe`` with reference positions that are C-contiguous float64 ``(n, 3)``
+        already (the in-process engine's, computed by its controller role)."""
+        t = k * self.period_s
+        check_state_arrays(self.agent_names, t, self.state, pos_ref_w_m, self.scenario.guard)
         self.factors = self.faults.factors(t)
         return self.state
 
@@ -51,17 +59,22 @@ class SimulatorRole:
         """Take the commands of step k, thrust ``(n,)`` [N] and torque ``(n, 3)`` [N m; body],
         after the guard's check (raises DivergenceError; ValueError for a wrong shape)."""
         n = len(self.agent_names)
-        thrust = float_array(thrust_n, (n,), 'thrust_n')
-        torque = float_array(torque_b_nm, (n, 3), 'torque_b_nm')
-        check_command(self.agent_names, k * self.period_s, thrust, torque, self.scenario.guard)
-        self._command = (thrust, torque)
+        self.accept_arrays(k, float_array(thrust_n, (n,), 'thrust_n'),
+                           float_array(torque_b_nm, (n, 3), 'torque_b_nm'))
+
+    def accept_arrays(self, k: int, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> None:
+        """``accept`` for commands that are C-contiguous float64 of their shapes already (a
+        controller role's: the in-process engine's path)."""
+        check_command_arrays(self.agent_names, k * self.period_s, thrust_n, torque_b_nm,
+                             self.scenario.guard)
+        self._command = (thrust_n, torque_b_nm)
 
     def integrate(self) -> np.ndarray:
         """Advance every plant one control period with the accepted commands held and the
         factors in force (actuator limits, then RK4); returns the new states."""
-        thrust, torque = self._command
-        self.state = advance(self.plant, self.state, thrust, torque, self.factors,
-                             self.scenario.limits, self.period_s, self.substeps)
+        thrust, torque = saturate(*self._command, self.scenario.limits)
+        self.state = self.plant.step_arrays(self.state, thrust, torque, self.factors,
+                                            self.period_s, self.substeps)
         return self.state
 
     def record(self, rows: dict, r: int, k: int) -> None:
