@@ -34,7 +34,7 @@ echo "setup: installing pinned dependencies into $venv (about a minute; log: $lo
     "$venv/bin/python" -m pip install --no-deps -e "$root/src/$pkg"
   done
 } > "$log" 2>&1 || { echo "setup: installation failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
-"$venv/bin/python" -c 'import rclpy, numpy, rosbags, numba, quav_sim.engine' \
+QUAV_JIT=0 "$venv/bin/python" -c 'import rclpy, numpy, rosbags, numba, quav_sim.engine' \
   || { echo "setup: the installed packages do not import" >&2; exit 1; }
 build_kernels
 echo "$stamp_src" > "$venv/.quav-stamp"
