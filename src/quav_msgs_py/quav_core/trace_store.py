@@ -47,10 +47,6 @@ class ChunkBuffer:
         self.rows += 1
         return row
 
-    def drop_last_row(self) -> None:
-        """Forget the row handed out last (a step that did not complete)."""
-        self.rows -= 1
-
     def flush(self) -> None:
         """Hand the rows filled so far to every sink."""
         if self.rows:
