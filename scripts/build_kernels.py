@@ -4,8 +4,8 @@
 Every ``@kernel`` function (quav_core.jit) is compiled by numba for the argument types the
 in-process engine calls it with (each controller, a few steps, and the simulator's message
 fields), then exported under one signature into a C extension module beside
-``quav_msgs_py/jit.py``, with a manifest of the SHA-256 of every source file that defines
-kernels. Processes then load machine code without importing numba (about 1 MB instead of
+``quav_core/jit.py``, with a manifest of the SHA-256 of every source file that defines
+kernels and of the quav modules they import from. Processes then load machine code without importing numba (about 1 MB instead of
 ~120 MB, and no compile or load time); a kernel source edited after the build makes the
 module unused until it is rebuilt. ``scripts/setup.sh`` runs this when the manifest is stale.
 
