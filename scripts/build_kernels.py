@@ -7,7 +7,8 @@ fields), then exported under one signature into a C extension module beside
 ``quav_core/jit.py``, with a manifest of the SHA-256 of every source file that defines
 kernels and of the quav modules they import from. Processes then load machine code without
 importing numba (about 1 MB instead of ~120 MB, and no compile or load time); a source edited
-after the build makes the module unused until it is rebuilt. ``scripts/setup.sh`` runs this when the manifest is stale.
+after the build makes the module unused until it is rebuilt. ``scripts/setup.sh`` runs this
+when the manifest is stale.
 
 Usage: build_kernels.py [--check]   (--check: exit 0 when the built module is current, else 1)
 """
