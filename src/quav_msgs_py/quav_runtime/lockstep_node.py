@@ -436,6 +436,12 @@ def run_nodes(factories, args=None) -> int:
                 print(f'error while shutting down {node.get_name()}: '
                       f'{type(exc).__name__}: {exc}', flush=True)
                 cleanup_failed = True
+        for node in nodes:
+            # The last rejection counts (the 0.5 s timer may not have fired since them).
+            try:
+                node.publish_rejections()
+            except Exception:  # noqa: BLE001 - a context already shut down: nothing to send
+                pass
         deliver_last_messages(nodes, LAST_MESSAGES_WAIT_S)
         write_process_stats(nodes, counts)
         for node in nodes:
