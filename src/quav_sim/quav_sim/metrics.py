@@ -50,12 +50,6 @@ def window_stats(t_s: np.ndarray, err: np.ndarray, window: tuple[float, float]
     return np.sqrt(np.mean(sel ** 2, axis=0)), np.max(sel, axis=0)
 
 
-def first_time(t_s: np.ndarray, flags: np.ndarray) -> float | None:
-    """Time of the first True in ``flags``, or None."""
-    hits = np.flatnonzero(flags)
-    return float(t_s[hits[0]]) if hits.size else None
-
-
 def count_false_alarms(t_s: np.ndarray, exceeded: np.ndarray, onset_s: float | None) -> int:
     """Threshold crossings (rising edges) before the fault onset, or at all with no fault."""
     rising = exceeded & ~np.concatenate(([False], exceeded[:-1]))

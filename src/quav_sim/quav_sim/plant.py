@@ -135,14 +135,6 @@ def initial_state(agents) -> np.ndarray:
                      for a in agents], dtype=float)
 
 
-def advance(plant: QuadrotorFleet, state: np.ndarray, thrust_n: np.ndarray,
-            torque_b_nm: np.ndarray, factors: np.ndarray, limits, dt_s: float,
-            substeps: int) -> np.ndarray:
-    """One control period of the plant as both hosts run it: actuator limits, then RK4."""
-    thrust, torque = saturate(thrust_n, torque_b_nm, limits)
-    return plant.step(state, thrust, torque, factors, dt_s, substeps)
-
-
 def saturate(thrust_n: np.ndarray, torque_b_nm: np.ndarray, limits
              ) -> tuple[np.ndarray, np.ndarray]:
     """Apply quav_core.config.Limits (thrust in [0, max], torque in [-max, max])."""
