@@ -24,6 +24,8 @@ os.environ['QUAV_JIT'] = 'numba'       # compile from the numba form, never from
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, 'config', 'paper.yaml')
+# The paper's plant in real-world conditions: its kernels with wind, drag and disturbances.
+REALISTIC = os.path.join(ROOT, 'config', 'realistic.yaml')
 
 
 def exercise_kernels() -> None:
@@ -36,6 +38,8 @@ def exercise_kernels() -> None:
     for controller in ('nussbaum', 'pid', 'afo'):
         InProcessEngine(scenario, controller).run(
             duration_s=3 * scenario.timing.control_period_s)
+    realistic = load_scenario(REALISTIC)
+    InProcessEngine(realistic).run(duration_s=3 * realistic.timing.control_period_s)
     odometry_fields(np.zeros((scenario.n_agents, 12)))
 
 

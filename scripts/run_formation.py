@@ -179,7 +179,8 @@ def raw_trace_writer(scenario, args):
     from quav_core import trace_layout
     from quav_core.trace_store import RawTraceWriter
     directory = args.trace + '.rows'
-    return directory, RawTraceWriter(directory, trace_layout.row_shapes(scenario.n_agents))
+    return directory, RawTraceWriter(directory, trace_layout.row_shapes(
+        scenario.n_agents, trace_layout.fields_for(scenario)))
 
 
 def run_in_process(engine, args, windows) -> int:

@@ -14,7 +14,7 @@ import numpy as np
 from quav_controller.formation_base import FormationControllerBase
 from quav_controller.interface import Command
 from quav_fault_detector.observer import AuxiliaryStateObserver, OBS_OMEGA0, OBS_VEL0
-from quav_core.config import Scenario
+from quav_core.config import model_vehicle, Scenario
 from quav_core.jit import kernel
 from quav_core.rigid_body import thrust_axis
 from quav_core.state_layout import PITCH, ROLL, YAW
@@ -36,10 +36,10 @@ class AfoController(FormationControllerBase):
         self._adapt_params[GAMMA_THRUST] = self.gamma_thrust
         self._adapt_params[GAMMA_TORQUE] = self.gamma_torque
         self._adapt_params[K_MIN] = self.k_min
-        det = scenario.detector
+        det, model = scenario.detector, model_vehicle(scenario)
         self.observer = AuxiliaryStateObserver(
-            scenario.vehicle.mass_kg, scenario.vehicle.gravity_m_s2,
-            np.array(scenario.vehicle.inertia_kg_m2), np.array(det.q1), np.array(det.q2),
+            model.mass_kg, model.gravity_m_s2,
+            np.array(model.inertia_kg_m2), np.array(det.q1), np.array(det.q2),
             self.period_s)
         m = len(self.agent_names)
         self.thrust_factor = np.ones(m)

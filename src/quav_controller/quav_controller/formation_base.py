@@ -13,7 +13,7 @@ from quav_controller.attitude_extraction import desired_attitude
 from quav_controller.command_filter import CommandFilter
 from quav_controller.interface import Command, E1, E1_DDOT, E1_DOT, E3, E3_DOT, ERROR_ROWS
 from quav_controller.reference import CircleReference
-from quav_core.config import Scenario
+from quav_core.config import model_vehicle, Scenario
 from quav_core.errors import ConfigError, DivergenceError
 from quav_core.graph import laplacian
 from quav_core.jit import float_array, kernel
@@ -55,7 +55,7 @@ class FormationControllerBase:
         self.agent_names = tuple(scenario.agent_names[i] for i in idx)
         self._state_shape, self._errors_shape = (len(idx), STATE_SIZE), (len(idx), ERROR_ROWS, 3)
         self.period_s = scenario.timing.control_period_s
-        veh = scenario.vehicle
+        veh = model_vehicle(scenario)     # the mass and inertia the controller believes
         self.mass_kg = float(veh.mass_kg)
         self.inertia_kg_m2 = np.array(veh.inertia_kg_m2)
         self.gravity_m_s2 = float(veh.gravity_m_s2)
@@ -87,6 +87,12 @@ class FormationControllerBase:
         self._attitude_filter = CommandFilter(*self._filter_args, initial=level)
         self._rate_filter: CommandFilter | None = None
         self._prev_vel_err: np.ndarray | None = None
+        # controller.e1_ddot_cutoff_hz: y(k) = y(k-1) + a (d(k) - y(k-1)) on the backward
+        # difference d, a = 1 - exp(-2 pi fc h); y starts at 0 (the first difference is 0).
+        cutoff_hz = scenario.controller.e1_ddot_cutoff_hz
+        self._e1_ddot_gain = (None if cutoff_hz is None
+                              else 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * self.period_s))
+        self._prev_e1_ddot = np.zeros((len(idx), 3))
         self._ref_t_s: float | None = None
         self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._attitude_ref = self._attitude_filter.value.copy()
@@ -150,8 +156,9 @@ class FormationControllerBase:
     def local_errors_arrays(self, t_s: float, state: np.ndarray) -> np.ndarray:
         """Errors e1, e1', e1'', e3, e3' of each agent at the start of the step, ``(m, 5, 3)``.
 
-        e1'' is the backward difference of e1' (zero at the first step); e3 is measured
-        against the command-filtered attitude reference.
+        e1'' is the backward difference of e1' (zero at the first step), low-pass filtered
+        when ``controller.e1_ddot_cutoff_hz`` is set; e3 is measured against the
+        command-filtered attitude reference.
         """
         pos_ref, vel_ref, _ = self.reference_at(t_s)
         has_prev = self._prev_vel_err is not None
@@ -160,6 +167,9 @@ class FormationControllerBase:
         _shared_errors(state, pos_ref, vel_ref, prev,
                        has_prev, self._attitude_filter.value, self._attitude_filter.rate,
                        self.period_s, out)
+        if self._e1_ddot_gain is not None:
+            prev = self._prev_e1_ddot
+            out[:, E1_DDOT] = prev + self._e1_ddot_gain * (out[:, E1_DDOT] - prev)
         return out
 
     # -- pieces for the subclasses ------------------------------------------------------------
@@ -208,6 +218,8 @@ class FormationControllerBase:
         if rate_des is not None and self._rate_filter is not None:
             self._rate_filter.update(rate_des)
         self._prev_vel_err = np.ascontiguousarray(own[:, E1_DOT])
+        if self._e1_ddot_gain is not None:
+            self._prev_e1_ddot = own[:, E1_DDOT].copy()
 
     def _command(self, thrust_n: np.ndarray, ang_accel_cmd: np.ndarray) -> Command:
         return Command(thrust_n=thrust_n, torque_b_nm=self.inertia_kg_m2 * ang_accel_cmd)

@@ -8,7 +8,7 @@ import numpy as np
 from quav_fault_detector.observer import (_propagate, _residual, AuxiliaryStateObserver,
                                           OBS_SIZE, OBSERVER_PARAMS)
 from quav_fault_detector.threshold import Threshold
-from quav_core.config import Scenario
+from quav_core.config import model_vehicle, Scenario
 from quav_core.jit import float_array, kernel
 from quav_core.state_layout import STATE_SIZE
 
@@ -59,7 +59,7 @@ class FaultDetector:
     """
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
-        det, veh = scenario.detector, scenario.vehicle
+        det, veh = scenario.detector, model_vehicle(scenario)
         self.agent_names = tuple(scenario.agent_names[i] for i in indices)
         self.observer = AuxiliaryStateObserver(
             veh.mass_kg, veh.gravity_m_s2, np.array(veh.inertia_kg_m2), np.array(det.q1),

@@ -12,6 +12,7 @@ import dataclasses
 from dataclasses import dataclass, field, fields, is_dataclass, MISSING
 import math
 import re
+import types
 import typing
 from typing import Any, Literal, Sequence
 
@@ -184,6 +185,9 @@ class Controller:
     nussbaum: NussbaumGains = spec()
     pid: PidGains = spec(PidGains())
     afo: AfoGains = spec(AfoGains())
+    # e1'' is a backward difference of the measured e1', which amplifies sensor noise by
+    # 1/h: a first-order low-pass of this cut-off filters it (absent: the raw difference).
+    e1_ddot_cutoff_hz: float | None = spec(None, check='positive', unit='Hz')
 
 
 def _convert_p(raw: Any, path: str) -> tuple:
@@ -242,6 +246,156 @@ class Limits:
     max_torque_nm: tuple = spec((2.0, 2.0, 1.0), shape=(3,), check='positive', unit='N m')
 
 
+# -- beyond the paper (DESIGN part 3): every model off by default --------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorChannel:
+    """Errors of one channel group (three axes) of the measured state, in the group's unit u
+    (position m, velocity m/s, attitude rad, body rate rad/s): white noise of standard
+    deviation ``white_std`` per sample, or of density ``noise_density`` [u/sqrt(Hz)] at the
+    control rate (sigma = N / sqrt(h), DESIGN 3.1; not both), a constant ``bias`` and a bias
+    random walk of ``bias_walk`` [u/sqrt(s)]."""
+
+    white_std: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative', unit='unit')
+    noise_density: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative',
+                                unit='unit/sqrt(Hz)')
+    bias: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='unit')
+    bias_walk: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative',
+                            unit='unit/sqrt(s)')
+
+    @property
+    def enabled(self) -> bool:
+        """Whether this channel has any error."""
+        return any(any(v != 0.0 for v in vec) for vec in
+                   (self.white_std, self.noise_density, self.bias, self.bias_walk))
+
+
+SENSOR_GROUPS = ('position', 'velocity', 'attitude', 'body_rate')
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorOverride:
+    """Sensor channels of one agent that differ from the fleet's (absent = the fleet's)."""
+
+    agent: str = spec()
+    position: SensorChannel | None = spec(None)
+    velocity: SensorChannel | None = spec(None)
+    attitude: SensorChannel | None = spec(None)
+    body_rate: SensorChannel | None = spec(None)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sensors:
+    """What the controllers and detectors measure: true state + bias + noise (DESIGN 3.1),
+    per channel group; ``agents`` overrides groups for single agents. Default: exact."""
+
+    position: SensorChannel = spec(SensorChannel())
+    velocity: SensorChannel = spec(SensorChannel())
+    attitude: SensorChannel = spec(SensorChannel())
+    body_rate: SensorChannel = spec(SensorChannel())
+    agents: tuple[SensorOverride, ...] = spec(())
+
+    @property
+    def enabled(self) -> bool:
+        """Whether any agent's measurement differs from its true state."""
+        groups = [getattr(self, g) for g in SENSOR_GROUPS]
+        groups += [getattr(o, g) for o in self.agents for g in SENSOR_GROUPS
+                   if getattr(o, g) is not None]
+        return any(c.enabled for c in groups)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Turbulence:
+    """Dryden turbulence, MIL-F-8785C low-altitude form (DESIGN 3.2). Intensities
+    ``sigma_m_s`` and scale lengths ``scale_length_m`` [u, v, w] as given, or, when absent,
+    from ``altitude_m`` and the wind speed at 6 m (20 ft), ``wind_speed_6m_m_s`` (default:
+    the mean wind's speed). ``airspeed_m_s`` is the V of the transfer functions (default: the
+    mean wind's speed, at least 1 m/s)."""
+
+    enabled: bool = spec(False)
+    sigma_m_s: tuple | None = spec(None, shape=(3,), check='nonnegative', unit='m/s')
+    scale_length_m: tuple | None = spec(None, shape=(3,), check='positive', unit='m')
+    altitude_m: float = spec(10.0, check='positive', unit='m')
+    wind_speed_6m_m_s: float | None = spec(None, check='nonnegative', unit='m/s')
+    airspeed_m_s: float | None = spec(None, check='positive', unit='m/s')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Wind:
+    """Air-relative velocity v - w with w = mean wind + turbulence, through linear drag in
+    the body frame, F = -R diag(c) R^T (v - w) (DESIGN 3.2). Default: calm air, no drag."""
+
+    mean_w_m_s: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='m/s; world')
+    turbulence: Turbulence = spec(Turbulence())
+    drag_n_s_m: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative',
+                             unit='N s/m; body x, y, z')
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the plant feels any air (a drag coefficient is not zero)."""
+        return any(c != 0.0 for c in self.drag_n_s_m)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Disturbance:
+    """An external force [N; world] and torque [N m; body] on one agent (or every agent when
+    ``agent`` is absent) from ``start_s`` to ``end_s`` (absent: to the end)."""
+
+    agent: str | None = spec(None)
+    start_s: float = spec(0.0, check='nonnegative', unit='s')
+    end_s: float | None = spec(None, check='nonnegative', unit='s')
+    force_w_n: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='N; world')
+    torque_b_nm: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='N m; body')
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelMismatch:
+    """The mass and inertia the controllers and the observer use are the plant's times these
+    factors (default 1: an exact model)."""
+
+    mass_factor: float = spec(1.0, check='positive')
+    inertia_factor: tuple = spec((1.0, 1.0, 1.0), shape=(3,), check='positive')
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the model differs from the plant."""
+        return self.mass_factor != 1.0 or any(f != 1.0 for f in self.inertia_factor)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rotors:
+    """The rotor model between (T, M) and the plant (DESIGN 3.3; quav_sim.rotors): layout,
+    arm length, yaw drag torque per newton of thrust, per-rotor thrust limit (absent: none)
+    and first-order motor lag (0: none). Off in the paper scenario."""
+
+    enabled: bool = spec(False)
+    layout: Literal['x', '+'] = spec('x')
+    arm_length_m: float = spec(0.225, check='positive', unit='m')
+    drag_torque_m: float = spec(0.016, check='positive', unit='N m per N')
+    max_thrust_n: float | None = spec(None, check='positive', unit='N per rotor')
+    motor_time_constant_s: float = spec(0.0, check='nonnegative', unit='s')
+
+
+@dataclass(frozen=True, kw_only=True)
+class RotorFaultSpec:
+    """A fault of one rotor (1-4, PX4 numbering, quav_sim.rotors): ``loss`` scales its thrust
+    by ``factor``, ``stuck`` holds it at ``thrust_n``, ``failed`` makes it 0; ``step`` from
+    ``time_s``, ``ramp`` from ``time_s`` to ``end_s`` (incipient), ``intermittent`` on for
+    ``on_s`` and off for ``off_s`` from ``time_s`` (to ``end_s`` when given)."""
+
+    agent: str = spec()
+    rotor: int = spec()
+    kind: Literal['loss', 'stuck', 'failed'] = spec()
+    factor: float | None = spec(None, unit='0..1')
+    thrust_n: float | None = spec(None, check='nonnegative', unit='N')
+    profile: Literal['step', 'ramp', 'intermittent'] = spec('step')
+    time_s: float = spec(check='nonnegative', unit='s')
+    end_s: float | None = spec(None, check='nonnegative', unit='s')
+    on_s: float | None = spec(None, check='positive', unit='s')
+    off_s: float | None = spec(None, check='positive', unit='s')
+
+
 @dataclass(frozen=True, kw_only=True)
 class Distributed:
     """Settings of the distributed system only (the in-process engine ignores them)."""
@@ -271,6 +425,13 @@ class Scenario:
     guard: Guard = spec(Guard())
     limits: Limits = spec(Limits())
     distributed: Distributed = spec(Distributed())
+    seed: int = spec(0, check='nonnegative')
+    sensors: Sensors = spec(Sensors())
+    wind: Wind = spec(Wind())
+    disturbances: tuple[Disturbance, ...] = spec(())
+    model_mismatch: ModelMismatch = spec(ModelMismatch())
+    rotors: Rotors = spec(Rotors())
+    rotor_faults: tuple[RotorFaultSpec, ...] = spec(())
 
     @property
     def n_agents(self) -> int:
@@ -353,6 +514,12 @@ def _convert(tp: Any, raw: Any, path: str, meta: typing.Mapping) -> Any:
     if meta.get('convert') is not None:
         return meta['convert'](raw, path)
     origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        # ``X | None``: absent or null is None, anything else must be an X.
+        if raw is None:
+            return None
+        (tp,) = [a for a in typing.get_args(tp) if a is not type(None)]
+        return _convert(tp, raw, path, meta)
     if is_dataclass(tp):
         return _build(tp, raw, path)
     if origin is tuple and typing.get_args(tp)[-1] is Ellipsis and is_dataclass(
@@ -467,6 +634,87 @@ def _validate(s: Scenario) -> None:
         if fault.agent not in names:
             raise ConfigError(f'faults[{k}].agent', fault.agent,
                               'the name of an agent: one of ' + ', '.join(names))
+    _validate_conditions(s)
+
+
+def _agent_name(names: tuple[str, ...], path: str, name: str) -> None:
+    if name not in names:
+        raise ConfigError(path, name, 'the name of an agent: one of ' + ', '.join(names))
+
+
+def _validate_conditions(s: Scenario) -> None:
+    """Cross-field checks of the models beyond the paper (sensors, wind, rotors)."""
+    names = s.agent_names
+    overrides = [('sensors', s.sensors)] + [(f'sensors.agents[{k}]', o)
+                                            for k, o in enumerate(s.sensors.agents)]
+    for path, holder in overrides:
+        for group in SENSOR_GROUPS:
+            channel = getattr(holder, group)
+            if channel is None:
+                continue
+            both = [a for a in range(3)
+                    if channel.white_std[a] != 0.0 and channel.noise_density[a] != 0.0]
+            if both:
+                raise ConfigError(f'{path}.{group}.noise_density', channel.noise_density,
+                                  'zero where white_std is given (one or the other per axis)')
+    seen: list[str] = []
+    for k, override in enumerate(s.sensors.agents):
+        _agent_name(names, f'sensors.agents[{k}].agent', override.agent)
+        if override.agent in seen:
+            raise ConfigError(f'sensors.agents[{k}].agent', override.agent,
+                              'an agent without another entry in sensors.agents')
+        seen.append(override.agent)
+    wind = s.wind
+    moving_air = any(v != 0.0 for v in wind.mean_w_m_s) or wind.turbulence.enabled
+    if moving_air and not wind.enabled:
+        raise ConfigError('wind.drag_n_s_m', wind.drag_n_s_m,
+                          'a non-zero drag coefficient (wind acts on the vehicle through drag)')
+    for k, dist in enumerate(s.disturbances):
+        if dist.agent is not None:
+            _agent_name(names, f'disturbances[{k}].agent', dist.agent)
+        if dist.end_s is not None and dist.end_s <= dist.start_s:
+            raise ConfigError(f'disturbances[{k}].end_s', dist.end_s,
+                              f'after start_s ({dist.start_s} s)')
+    rotors = s.rotors
+    hover_n = s.vehicle.mass_kg * s.vehicle.gravity_m_s2 / 4.0
+    if rotors.max_thrust_n is not None and rotors.max_thrust_n <= hover_n:
+        raise ConfigError('rotors.max_thrust_n', rotors.max_thrust_n,
+                          f'above the hover thrust per rotor (m g / 4 = {hover_n:.4g} N)')
+    for k, fault in enumerate(s.rotor_faults):
+        path = f'rotor_faults[{k}]'
+        if not rotors.enabled:
+            raise ConfigError(f'{path}', fault.agent, 'rotors.enabled: true (a rotor fault '
+                              'needs the rotor model)')
+        _agent_name(names, f'{path}.agent', fault.agent)
+        if not 1 <= fault.rotor <= 4:
+            raise ConfigError(f'{path}.rotor', fault.rotor, 'a rotor number 1..4 (PX4 order)')
+        if fault.kind == 'loss':
+            if fault.factor is None or not 0.0 <= fault.factor <= 1.0:
+                raise ConfigError(f'{path}.factor', fault.factor if fault.factor is not None
+                                  else _NOTHING, 'an effectiveness factor in [0, 1]')
+        elif fault.factor is not None:
+            raise ConfigError(f'{path}.factor', fault.factor, "nothing (only for kind 'loss')")
+        if fault.kind == 'stuck' and fault.thrust_n is None:
+            raise ConfigError(f'{path}.thrust_n', _NOTHING,
+                              "the thrust [N] the rotor is stuck at (kind 'stuck')")
+        if fault.kind != 'stuck' and fault.thrust_n is not None:
+            raise ConfigError(f'{path}.thrust_n', fault.thrust_n,
+                              "nothing (only for kind 'stuck')")
+        if fault.profile == 'ramp' and (fault.end_s is None or fault.end_s <= fault.time_s):
+            raise ConfigError(f'{path}.end_s', fault.end_s if fault.end_s is not None
+                              else _NOTHING, f'the end of the ramp, after time_s '
+                              f'({fault.time_s} s)')
+        if fault.profile == 'intermittent':
+            for key in ('on_s', 'off_s'):
+                if getattr(fault, key) is None:
+                    raise ConfigError(f'{path}.{key}', _NOTHING,
+                                      'a positive duration [s] (profile intermittent)')
+            if fault.end_s is not None and fault.end_s <= fault.time_s:
+                raise ConfigError(f'{path}.end_s', fault.end_s,
+                                  f'after time_s ({fault.time_s} s)')
+        if fault.profile == 'step' and fault.end_s is not None:
+            raise ConfigError(f'{path}.end_s', fault.end_s, "nothing (a step fault stays; "
+                              "use profile 'ramp' or 'intermittent')")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -558,6 +806,18 @@ def apply_override(raw: dict, assignment: str) -> None:
         else:
             node = node[tok]
         walked.append(tok)
+
+
+def model_vehicle(scenario: Scenario) -> Vehicle:
+    """The vehicle the controllers and the observer believe in: the plant's mass and inertia
+    times ``model_mismatch``'s factors (the scenario's own Vehicle when they are 1)."""
+    mismatch = scenario.model_mismatch
+    if not mismatch.enabled:
+        return scenario.vehicle
+    veh = scenario.vehicle
+    return dataclasses.replace(
+        veh, mass_kg=veh.mass_kg * mismatch.mass_factor,
+        inertia_kg_m2=tuple(j * f for j, f in zip(veh.inertia_kg_m2, mismatch.inertia_factor)))
 
 
 def resolve_delay(scenario: Scenario, distributed: bool) -> Scenario:

@@ -44,7 +44,13 @@ FIELDS: tuple[TraceField, ...] = (
     TraceField('nussbaum_xi', (3,), np.float64, CONTROLLER),
     TraceField('nussbaum_zeta', (3,), np.float64, CONTROLLER),
 )
-BY_NAME = {f.name: f for f in FIELDS}
+# Fields of the models beyond the paper, recorded when their model is on (``fields_for``): the
+# state the controllers and detectors measured [the 12 state columns, quav_core.state_layout],
+# the wind at each agent [m/s; world] and the rotor thrusts [N; PX4 rotor order 1-4].
+MEASURED_STATE = TraceField('state_measured', (12,), np.float64, SIMULATOR)
+WIND = TraceField('wind_w_m_s', (3,), np.float64, SIMULATOR)
+ROTOR_THRUST = TraceField('rotor_thrust_n', (4,), np.float64, SIMULATOR)
+BY_NAME = {f.name: f for f in FIELDS + (MEASURED_STATE, WIND, ROTOR_THRUST)}
 TIME_FIELD = 't_s'
 # The state as a controller received it: kept in the controller's part so that a run whose
 # simulator died still has the states of the steps its agents took (launcher merge).
@@ -53,11 +59,24 @@ RECEIVED_STATE = TraceField('state_received', (12,), np.float64, CONTROLLER)
 STEP_WALL = 'step_wall_s'
 
 
-def role_fields(role: str) -> tuple[TraceField, ...]:
-    """The fields ``role`` computes, in declaration order."""
+def fields_for(scenario) -> tuple[TraceField, ...]:
+    """The fields a run of ``scenario`` records: FIELDS, and the fields of the models it has on
+    (sensor errors: MEASURED_STATE; air loads: WIND; rotor model: ROTOR_THRUST)."""
+    extra = ()
+    if scenario.sensors.enabled:
+        extra += (MEASURED_STATE,)
+    if scenario.wind.enabled or scenario.disturbances:
+        extra += (WIND,)
+    if scenario.rotors.enabled:
+        extra += (ROTOR_THRUST,)
+    return FIELDS + extra
+
+
+def role_fields(role: str, fields=FIELDS) -> tuple[TraceField, ...]:
+    """The fields of ``fields`` that ``role`` computes, in declaration order."""
     if role not in ROLES:
         raise ValueError(f'unknown role {role!r}, expected one of {ROLES}')
-    return tuple(f for f in FIELDS if f.role == role)
+    return tuple(f for f in fields if f.role == role)
 
 
 def allocate(rows: int, n_agents: int, fields=FIELDS, with_time: bool = True

@@ -28,6 +28,7 @@ from quav_core.errors import DivergenceError
 from quav_core import trace_layout
 from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, Sink
 from quav_fault_detector.detector_role import DetectorRole
+from quav_sim.conditions import rotor_faults
 from quav_sim.faults import FaultSchedule
 from quav_sim.metrics import DEFAULT_WINDOWS_S, StreamingSummary
 from quav_sim.simulator_role import SimulatorRole
@@ -49,11 +50,20 @@ class RunResult:
     extra: dict = field(default_factory=dict)
 
 
+def fault_onsets_s(scenario: Scenario) -> list[float | None]:
+    """The first scheduled fault of each agent [s], on its virtual inputs (``faults``) or on
+    a rotor (``rotor_faults``), or None for an agent that stays healthy."""
+    schedule, rotor_schedule = FaultSchedule(scenario), rotor_faults(scenario)
+    onsets = []
+    for i in range(scenario.n_agents):
+        times = [t for t in (schedule.onset_s(i), rotor_schedule.onset_s(i)) if t is not None]
+        onsets.append(min(times) if times else None)
+    return onsets
+
+
 def summary_for(scenario: Scenario, windows=DEFAULT_WINDOWS_S) -> StreamingSummary:
     """An online summary of ``scenario``'s agents with their scheduled fault onsets."""
-    schedule = FaultSchedule(scenario)
-    return StreamingSummary(scenario.agent_names,
-                            [schedule.onset_s(i) for i in range(scenario.n_agents)], windows)
+    return StreamingSummary(scenario.agent_names, fault_onsets_s(scenario), windows)
 
 
 _WARMED: set[str] = set()
@@ -104,7 +114,7 @@ class InProcessEngine:
         sc = self.scenario
         period = sc.timing.control_period_s
         steps = sc.steps if duration_s is None else int(round(duration_s / period))
-        shapes = trace_layout.row_shapes(sc.n_agents)
+        shapes = trace_layout.row_shapes(sc.n_agents, trace_layout.fields_for(sc))
         memory = MemorySink(shapes) if keep_trace else None
         summary = summary_for(sc, windows)
         kept = list(trace_sinks) + ([memory] if memory is not None else [])

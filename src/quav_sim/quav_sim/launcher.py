@@ -376,7 +376,8 @@ class Launch:
                    + ([sim.rows] if sim is not None else []))
         steps = min(reached) if reached else 0
         period = sc.timing.control_period_s
-        shapes = trace_layout.row_shapes(n)
+        layout_fields = trace_layout.fields_for(sc)
+        shapes = trace_layout.row_shapes(n, layout_fields)
         memory = MemorySink(shapes) if keep_trace else None
         summary = summary_for(sc, windows)
         sinks = [summary] + [every_nth(s, trace_every) for s in (trace_sink, memory)
@@ -389,7 +390,8 @@ class Launch:
             chunk = {k: v[:count] for k, v in rows.arrays.items()}
             if sim is not None:
                 for name in (trace_layout.TIME_FIELD,) + tuple(
-                        f.name for f in trace_layout.role_fields(trace_layout.SIMULATOR)):
+                        f.name for f in trace_layout.role_fields(trace_layout.SIMULATOR,
+                                                             layout_fields)):
                     chunk[name][:] = sim.read(name, start, stop)
             else:
                 # The simulator died: the states its controllers received, the scheduled faults.

@@ -14,9 +14,15 @@ from quav_core.rigid_body import gyroscopic_terms, thrust_axis
 from quav_core.state_layout import (K_THRUST, K_TORQUE_X, K_TORQUE_Y, K_TORQUE_Z, P, PITCH, PX,
                                     PY, PZ, Q, R, ROLL, STATE_SIZE, VX, VY, VZ, YAW)
 
-# QuadrotorFleet.params: the vehicle constants of the kernels in one float64 vector, made once.
-MASS, GRAVITY, INERTIA_X, INERTIA_Y, INERTIA_Z = range(5)
-PLANT_PARAMS = 5
+# QuadrotorFleet.params: the vehicle constants of the kernels in one float64 vector, made once;
+# DRAG_X..DRAG_Z are the linear drag coefficients [N s/m] per body axis (DESIGN 3.2).
+MASS, GRAVITY, INERTIA_X, INERTIA_Y, INERTIA_Z, DRAG_X, DRAG_Y, DRAG_Z = range(8)
+PLANT_PARAMS = 8
+# The columns of the ``air`` input of fleet_rk4_air, (n, AIR_SIZE) held over the control
+# period: the wind velocity [m/s; world], an external force [N; world] and an external torque
+# [N m; body].
+WIND0, FORCE0, TORQUE0 = 0, 3, 6
+AIR_SIZE = 9
 
 
 @kernel
@@ -48,12 +54,62 @@ def fleet_derivative(state, thrust_n, torque_b_nm, factors, params, out):
 
 
 @kernel
+def fleet_derivative_air(state, thrust_n, torque_b_nm, factors, params, air, out):
+    """``fleet_derivative`` plus linear drag on the air-relative velocity,
+    F = -R diag(c) R^T (v - w), an external force (world) and torque (body), DESIGN 3.2."""
+    fleet_derivative(state, thrust_n, torque_b_nm, factors, params, out)
+    mass_kg = params[MASS]
+    for i in range(state.shape[0]):
+        cphi, sphi = math.cos(state[i, ROLL]), math.sin(state[i, ROLL])
+        cth, sth = math.cos(state[i, PITCH]), math.sin(state[i, PITCH])
+        cpsi, spsi = math.cos(state[i, YAW]), math.sin(state[i, YAW])
+        # R = Rz(psi) Ry(theta) Rx(phi), body to world.
+        r00, r01, r02 = cpsi * cth, cpsi * sth * sphi - spsi * cphi, cpsi * sth * cphi + spsi * sphi
+        r10, r11, r12 = spsi * cth, spsi * sth * sphi + cpsi * cphi, spsi * sth * cphi - cpsi * sphi
+        r20, r21, r22 = -sth, cth * sphi, cth * cphi
+        ax = state[i, VX] - air[i, WIND0]
+        ay = state[i, VY] - air[i, WIND0 + 1]
+        az = state[i, VZ] - air[i, WIND0 + 2]
+        fbx = -params[DRAG_X] * (r00 * ax + r10 * ay + r20 * az)
+        fby = -params[DRAG_Y] * (r01 * ax + r11 * ay + r21 * az)
+        fbz = -params[DRAG_Z] * (r02 * ax + r12 * ay + r22 * az)
+        out[i, VX] += (r00 * fbx + r01 * fby + r02 * fbz + air[i, FORCE0]) / mass_kg
+        out[i, VY] += (r10 * fbx + r11 * fby + r12 * fbz + air[i, FORCE0 + 1]) / mass_kg
+        out[i, VZ] += (r20 * fbx + r21 * fby + r22 * fbz + air[i, FORCE0 + 2]) / mass_kg
+        out[i, P] += air[i, TORQUE0] / params[INERTIA_X]
+        out[i, Q] += air[i, TORQUE0 + 1] / params[INERTIA_Y]
+        out[i, R] += air[i, TORQUE0 + 2] / params[INERTIA_Z]
+
+
+@kernel
 def fleet_rk4(state, thrust_n, torque_b_nm, factors, params, dt_s, substeps, x):
     """``substeps`` RK4 steps of ``dt_s / substeps`` with the inputs held, into ``x``.
 
     Kernels write their results into arrays the caller allocates: numpy arrays pass into the
     next kernel faster than arrays numba allocated.
     """
+    rk4_steps(state, thrust_n, torque_b_nm, factors, params, np.empty((0, AIR_SIZE)), dt_s,
+              substeps, x)
+
+
+@kernel
+def fleet_rk4_air(state, thrust_n, torque_b_nm, factors, params, air, dt_s, substeps, x):
+    """``fleet_rk4`` with drag, wind and external forces ``air`` (n, AIR_SIZE) held."""
+    rk4_steps(state, thrust_n, torque_b_nm, factors, params, air, dt_s, substeps, x)
+
+
+@kernel
+def _derivative(state, thrust_n, torque_b_nm, factors, params, air, with_air, out):
+    if with_air:
+        fleet_derivative_air(state, thrust_n, torque_b_nm, factors, params, air, out)
+    else:
+        fleet_derivative(state, thrust_n, torque_b_nm, factors, params, out)
+
+
+@kernel
+def rk4_steps(state, thrust_n, torque_b_nm, factors, params, air, dt_s, substeps, x):
+    """The RK4 loop of fleet_rk4 (``air`` with no rows: the paper's plant) and fleet_rk4_air."""
+    with_air = air.shape[0] != 0
     h = dt_s / substeps
     n = state.shape[0]
     x[:, :] = state
@@ -61,19 +117,19 @@ def fleet_rk4(state, thrust_n, torque_b_nm, factors, params, dt_s, substeps, x):
     k3, k4 = np.empty((n, STATE_SIZE)), np.empty((n, STATE_SIZE))
     tmp = np.empty((n, STATE_SIZE))
     for _ in range(substeps):
-        fleet_derivative(x, thrust_n, torque_b_nm, factors, params, k1)
+        _derivative(x, thrust_n, torque_b_nm, factors, params, air, with_air, k1)
         for i in range(n):
             for j in range(STATE_SIZE):
                 tmp[i, j] = x[i, j] + 0.5 * h * k1[i, j]
-        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, params, k2)
+        _derivative(tmp, thrust_n, torque_b_nm, factors, params, air, with_air, k2)
         for i in range(n):
             for j in range(STATE_SIZE):
                 tmp[i, j] = x[i, j] + 0.5 * h * k2[i, j]
-        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, params, k3)
+        _derivative(tmp, thrust_n, torque_b_nm, factors, params, air, with_air, k3)
         for i in range(n):
             for j in range(STATE_SIZE):
                 tmp[i, j] = x[i, j] + h * k3[i, j]
-        fleet_derivative(tmp, thrust_n, torque_b_nm, factors, params, k4)
+        _derivative(tmp, thrust_n, torque_b_nm, factors, params, air, with_air, k4)
         for i in range(n):
             for j in range(STATE_SIZE):
                 x[i, j] = x[i, j] + (h / 6.0) * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j]
@@ -90,13 +146,15 @@ class QuadrotorFleet:
         Principal moments of inertia [kg m^2].
     """
 
-    def __init__(self, mass_kg: float, gravity_m_s2: float, inertia_kg_m2: np.ndarray):
+    def __init__(self, mass_kg: float, gravity_m_s2: float, inertia_kg_m2: np.ndarray,
+                 drag_n_s_m: np.ndarray = (0.0, 0.0, 0.0)):
         self.mass_kg = float(mass_kg)
         self.gravity_m_s2 = float(gravity_m_s2)
         self.inertia_kg_m2 = np.asarray(inertia_kg_m2, dtype=float)
         self.params = np.empty(PLANT_PARAMS)      # the kernels' constants (MASS, GRAVITY, ...)
         self.params[MASS], self.params[GRAVITY] = self.mass_kg, self.gravity_m_s2
         self.params[INERTIA_X:INERTIA_Z + 1] = self.inertia_kg_m2
+        self.params[DRAG_X:DRAG_Z + 1] = np.asarray(drag_n_s_m, dtype=float)
 
     def derivative(self, state: np.ndarray, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
                    factors: np.ndarray) -> np.ndarray:
@@ -111,11 +169,18 @@ class QuadrotorFleet:
         return self.step_arrays(*_inputs(state, thrust_n, torque_b_nm, factors), dt_s, substeps)
 
     def step_arrays(self, state: np.ndarray, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
-                    factors: np.ndarray, dt_s: float, substeps: int = 1) -> np.ndarray:
-        """``step`` for C-contiguous float64 arrays of the right shapes."""
+                    factors: np.ndarray, dt_s: float, substeps: int = 1,
+                    air: np.ndarray | None = None) -> np.ndarray:
+        """``step`` for C-contiguous float64 arrays of the right shapes; ``air`` (n, AIR_SIZE):
+        wind, external force and torque held over the step, with the drag of ``params`` (None:
+        still air, no drag, no external force: the paper's plant)."""
         out = np.empty((state.shape[0], STATE_SIZE))
-        fleet_rk4(state, thrust_n, torque_b_nm, factors, self.params, float(dt_s),
-                  int(substeps), out)
+        if air is None:
+            fleet_rk4(state, thrust_n, torque_b_nm, factors, self.params, float(dt_s),
+                      int(substeps), out)
+        else:
+            fleet_rk4_air(state, thrust_n, torque_b_nm, factors, self.params, air, float(dt_s),
+                          int(substeps), out)
         return out
 
 

@@ -106,7 +106,7 @@ class SimulatorNode(LockstepNode):
         self.step_wall = self.started_wall
         self.run_wall_start: float | None = None
         self.failure: dict | None = None
-        shapes = trace_layout.row_shapes(n, SimulatorRole.TRACE_FIELDS)
+        shapes = trace_layout.row_shapes(n, self.role.trace_fields)
         shapes[trace_layout.STEP_WALL] = ((), np.dtype(np.float64))
         self.trace = self.open_trace(shapes)
         self._publish_status('waiting')

@@ -2,9 +2,11 @@
 fleet for one control step, without any transport (the in-process engine and the simulator
 node both hold one).
 
-A step k (t = k h) is: ``state = observe(k)`` (the guard checks x_k, the fault factors of t_k
-come into force), the commands of step k arrive, ``accept(k, thrust, torque)`` (the guard checks
-them), ``record(...)``, then ``integrate()`` to x_{k+1} with the accepted commands.
+A step k (t = k h) is: ``measured = observe(k)`` (the guard checks the true x_k, the fault
+factors of t_k come into force, the sensor errors of step k are drawn), the commands of step k
+arrive, ``accept(k, thrust, torque)`` (the guard checks them), ``record(...)``, then
+``integrate()`` to x_{k+1} with the accepted commands, through the actuator limits, the rotor
+model and the air loads when the scenario has them (quav_sim.conditions).
 """
 
 import numpy as np
@@ -13,7 +15,8 @@ from quav_controller.reference import CircleReference
 from quav_core.config import Scenario
 from quav_core.jit import float_array
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
-from quav_core.trace_layout import SIMULATOR, role_fields
+from quav_core.trace_layout import fields_for, SIMULATOR, role_fields
+from quav_sim.conditions import air_loads, rotor_faults, rotor_model, sensor_noise
 from quav_sim.faults import FaultSchedule
 from quav_sim.guard import check_command_arrays, check_state_arrays
 from quav_sim.plant import initial_state, QuadrotorFleet, saturate
@@ -22,24 +25,31 @@ from quav_sim.plant import initial_state, QuadrotorFleet, saturate
 class SimulatorRole:
     """Plants, faults and guard of every agent of ``scenario``."""
 
-    TRACE_FIELDS = role_fields(SIMULATOR)
-
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         self.agent_names = scenario.agent_names
         self.period_s = scenario.timing.control_period_s
+        self.trace_fields = role_fields(SIMULATOR, fields_for(scenario))
         veh = scenario.vehicle
-        self.plant = QuadrotorFleet(veh.mass_kg, veh.gravity_m_s2, np.array(veh.inertia_kg_m2))
+        self.plant = QuadrotorFleet(veh.mass_kg, veh.gravity_m_s2, np.array(veh.inertia_kg_m2),
+                                    np.array(scenario.wind.drag_n_s_m))
         self.substeps = int(round(self.period_s / scenario.timing.plant_step_s))
         self.faults = FaultSchedule(scenario)
+        self.sensors = sensor_noise(scenario)
+        self.air = air_loads(scenario)
+        self.rotors = rotor_model(scenario)
+        self.rotor_faults = rotor_faults(scenario)
         self.reference = CircleReference.from_agents(scenario.agents)
         self.state = initial_state(scenario.agents)
+        self.measured = self.state
         self.factors = self.faults.factors(0.0)
 
     def observe(self, k: int, pos_ref_w_m: np.ndarray | None = None) -> np.ndarray:
-        """The states ``(n, 12)`` of step k after the guard's check (raises DivergenceError);
-        the fault factors of t_k come into force. ``pos_ref_w_m`` ``(n, 3)``: the reference
-        positions of step k when the caller has them already (else computed)."""
+        """The measured states ``(n, 12)`` of step k (the true states, ``state``, when the
+        sensors are exact) after the guard's check of the true states (raises
+        DivergenceError); the fault factors of t_k come into force. ``pos_ref_w_m``
+        ``(n, 3)``: the reference positions of step k when the caller has them already (else
+        computed)."""
         t = k * self.period_s
         if pos_ref_w_m is None:
             pos_ref_w_m = self.reference.at(t)[0]
@@ -53,7 +63,13 @@ class SimulatorRole:
         t = k * self.period_s
         check_state_arrays(self.agent_names, t, self.state, pos_ref_w_m, self.scenario.guard)
         self.factors = self.faults.factors(t)
-        return self.state
+        if self.air is not None:
+            self._air = self.air.at(k)
+        if self.sensors is not None:
+            self.measured = self.sensors.measure(k, self.state)
+        else:
+            self.measured = self.state
+        return self.measured
 
     def accept(self, k: int, thrust_n, torque_b_nm) -> None:
         """Take the commands of step k, thrust ``(n,)`` [N] and torque ``(n, 3)`` [N m; body],
@@ -67,14 +83,21 @@ class SimulatorRole:
         controller role's: the in-process engine's path)."""
         check_command_arrays(self.agent_names, k * self.period_s, thrust_n, torque_b_nm,
                              self.scenario.guard)
-        self._command = (thrust_n, torque_b_nm)
+        thrust, torque = saturate(thrust_n, torque_b_nm, self.scenario.limits)
+        if self.rotors is not None:
+            # What the rotors make of the command (saturation, lag, rotor faults of t_k).
+            thrust, torque = self.rotors.step(k * self.period_s, thrust, torque,
+                                              self.rotor_faults)
+        self._wrench = (thrust, torque)
 
     def integrate(self) -> np.ndarray:
         """Advance every plant one control period with the accepted commands held and the
-        factors in force (actuator limits, then RK4); returns the new states."""
-        thrust, torque = saturate(*self._command, self.scenario.limits)
+        factors in force (the wrench ``accept`` made of the command, the air loads of the
+        step, then RK4); returns the new true states."""
+        thrust, torque = self._wrench
         self.state = self.plant.step_arrays(self.state, thrust, torque, self.factors,
-                                            self.period_s, self.substeps)
+                                            self.period_s, self.substeps,
+                                            None if self.air is None else self._air)
         return self.state
 
     def record(self, rows: dict, r: int, k: int) -> None:
@@ -86,3 +109,9 @@ class SimulatorRole:
         rows['euler_rad'][r] = x[:, EULER]
         rows['omega_b_rad_s'][r] = x[:, OMEGA]
         rows['fault_k'][r] = self.factors
+        if self.sensors is not None:
+            rows['state_measured'][r] = self.measured
+        if self.air is not None:
+            rows['wind_w_m_s'][r] = self.air.wind_w_m_s()
+        if self.rotors is not None:
+            rows['rotor_thrust_n'][r] = self.rotors.rotor_thrust_n
