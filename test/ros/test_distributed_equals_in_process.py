@@ -52,3 +52,19 @@ def test_d0_distributed_equals_in_process(tmp_path):
         assert proc.returncode == 0, proc.stderr
         files[mode] = np.load(trace)
     assert_traces_agree(files['in-process'], files['distributed'])
+
+
+def test_realistic_conditions_distributed_equals_in_process(tmp_path):
+    """Sensor noise, turbulence, drag, model mismatch and the rotor model are computed once, by
+    the simulator role with the run's seed: the distributed system (per-agent layout) and the
+    in-process engine agree to 1e-9 over 5 s of config/realistic.yaml (PID: the Nussbaum
+    controller diverges there at 0.03 s, see the README), the measured and the true state
+    included."""
+    files = run_both(tmp_path, 5.0, '--config', 'config/realistic.yaml', '--controller', 'pid',
+                     '--layout', 'per-agent')
+    (t_in, _), (t_ds, s_ds) = files['in-process'], files['distributed']
+    for name in ('state_measured', 'wind_w_m_s', 'rotor_thrust_n'):
+        assert name in t_ds.files and name in t_in.files, name
+    assert not np.array_equal(t_in['state_measured'][:, :, :3], t_in['pos_w_m'])
+    assert_traces_agree(t_in, t_ds)
+    assert s_ds['completed'] and s_ds['duration_s'] == pytest.approx(5.0)

@@ -53,6 +53,9 @@ def test_bag_is_mcap_with_metadata(recorded):
     qos = topics['/quav1/fault_alarm']['topic_metadata']['offered_qos_profiles']
     assert qos[0]['durability'] == 'transient_local' and qos[0]['reliability'] == 'reliable'
     assert topics['/quav2/state']['message_count'] == 1500
+    # The true state, at the telemetry rate (here the control rate), recorded by default.
+    assert topics['/quav2/ground_truth']['message_count'] == 1500
+    assert topics['/quav2/ground_truth']['topic_metadata']['type'] == 'nav_msgs/msg/Odometry'
     assert meta['custom_data']['controller'] == 'nussbaum'
 
 
@@ -81,7 +84,8 @@ def test_independent_reader_agrees_with_rosbags(recorded):
     expected = {'/clock', '/diagnostics', '/quav_sim/run_status'} | {
         f'/quav{i}/{t}' for i in range(1, 5) for t in ('residual', 'controller_state',
                                                      'reference', 'fault_truth', 'fault_alarm',
-                                                     'state', 'command', 'formation_error')}
+                                                     'state', 'command', 'formation_error',
+                                                     'ground_truth')}
     assert set(counts) == expected
 
 

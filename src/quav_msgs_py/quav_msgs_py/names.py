@@ -11,7 +11,9 @@ DETECTOR_NODE = 'fault_detector'
 RECORDER_NODE = 'recorder'
 
 # Per-agent topics (relative to /<agent>)
-STATE = 'state'                       # nav_msgs/Odometry, control rate, from the simulator
+STATE = 'state'                       # nav_msgs/Odometry, control rate, simulator: the measured
+                                      #   state (the true one when sensors are exact)
+GROUND_TRUTH = 'ground_truth'         # nav_msgs/Odometry, telemetry rate, simulator: true state
 COMMAND = 'command'                   # geometry_msgs/WrenchStamped, control rate, controller
 FORMATION_ERROR = 'formation_error'   # sensor_msgs/JointState, control rate, controller
 CONTROLLER_STATE = 'controller_state'  # sensor_msgs/JointState, telemetry rate, controller

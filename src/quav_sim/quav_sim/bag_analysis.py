@@ -1,7 +1,9 @@
 """Metrics of a recorded run, computed from the bag alone (through RunData arrays).
 
-The controller telemetry carries each agent's position and attitude errors, Nussbaum
-variables, attitude reference, thrust and torque; the residual telemetry its residual,
+The controller telemetry carries each agent's position and attitude errors (of the measured
+state), Nussbaum variables, attitude reference, thrust and torque; the ground truth the true
+position and attitude (used for the errors when the bag has it: the same numbers when the
+sensors are exact); the residual telemetry its residual,
 threshold and crossing flag; the alarm its exact detection time; the fault truth the onsets.
 At the default telemetry rate (100 Hz) the window errors and false-alarm counts are sampled;
 with ``distributed.telemetry_period_s`` equal to the control period they are exactly the
@@ -58,6 +60,11 @@ def trace_from_run(data: RunData) -> dict[str, np.ndarray]:
         trace['euler_ref_rad'][:, i] = tel[:, f('roll_ref'):f('yaw_ref') + 1]
         trace['euler_rad'][:, i] = (trace['euler_ref_rad'][:, i]
                                     + tel[:, f('e3_roll'):f('e3_yaw') + 1])
+        truth_t, truth = a.ground_truth.arrays()
+        if truth_t.size and np.isin(common, _keys(truth_t)).all():
+            truth = truth[np.searchsorted(_keys(truth_t), common)]
+            trace['pos_w_m'][:, i] = truth[:, :3]
+            trace['euler_rad'][:, i] = truth[:, 3:]
         trace['nussbaum_xi'][:, i] = tel[:, f('xi_x'):f('xi_z') + 1]
         trace['nussbaum_zeta'][:, i] = tel[:, f('zeta_x'):f('zeta_z') + 1]
         trace['thrust_n'][:, i] = tel[:, f('thrust')]

@@ -72,6 +72,8 @@ class AgentData:
     reference: Series = field(default_factory=lambda: Series(['x', 'y', 'z']))
     state: Series = field(default_factory=lambda: Series(
         ['x', 'y', 'z', 'roll', 'pitch', 'yaw']))
+    ground_truth: Series = field(default_factory=lambda: Series(
+        ['x', 'y', 'z', 'roll', 'pitch', 'yaw']))
     command: Series = field(default_factory=lambda: Series(
         ['thrust', 'torque_x', 'torque_y', 'torque_z']))
     fault_truth: Series = field(default_factory=lambda: Series(list(FAULT_FIELDS)))
@@ -146,11 +148,12 @@ def read_run(bag: str) -> RunData:
             data.fault_truth.rows.append(list(msg.position))
         elif kind == names.FAULT_ALARM:
             data.alarm = _values(msg)
-        elif kind == names.STATE:
+        elif kind in (names.STATE, names.GROUND_TRUTH):
             p, o = msg.pose.pose.position, msg.pose.pose.orientation
             euler = quat_xyzw_to_euler(np.array([o.x, o.y, o.z, o.w]))
-            data.state.t_s.append(_stamp_s(msg.header.stamp))
-            data.state.rows.append([p.x, p.y, p.z, *euler])
+            series = data.state if kind == names.STATE else data.ground_truth
+            series.t_s.append(_stamp_s(msg.header.stamp))
+            series.rows.append([p.x, p.y, p.z, *euler])
         elif kind == names.COMMAND:
             w = msg.wrench
             data.command.t_s.append(_stamp_s(msg.header.stamp))

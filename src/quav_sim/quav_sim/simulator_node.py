@@ -3,9 +3,11 @@
 Lockstep (DESIGN 2.2): publish ``/<agent>/state`` for step k, integrate to k + 1 only when
 every controller's ``/<agent>/command`` stamped k has arrived and no detector lags more than
 ``distributed.detector_max_lag_steps``. A node that keeps the step waiting longer than
-``distributed.lockstep_timeout_s`` ends the run with an error naming it. Also publishes
-``/clock``, the true fault factors ``/<agent>/fault_truth`` (latched, on change) and the
-latched ``/quav_sim/run_status``.
+``distributed.lockstep_timeout_s`` ends the run with an error naming it. ``/<agent>/state`` is
+the measured state (the simulator role adds the scenario's sensor errors); the true state goes
+to ``/<agent>/ground_truth`` at the telemetry rate. Also publishes ``/clock``, the true fault
+factors ``/<agent>/fault_truth`` (latched, on change) and the latched
+``/quav_sim/run_status``.
 """
 
 import os
@@ -62,6 +64,7 @@ class SimulatorNode(LockstepNode):
         odometry_fields(self.role.state)
         dist = sc.distributed
         self.clock_every = max(1, int(round(dist.clock_period_s / self.period_s)))
+        self.telemetry_every = max(1, int(round(dist.telemetry_period_s / self.period_s)))
         self.max_lag = dist.detector_max_lag_steps
         self.timeout_s = dist.lockstep_timeout_s
         self.startup_timeout_s = dist.startup_timeout_s
@@ -69,6 +72,10 @@ class SimulatorNode(LockstepNode):
         self.state_pubs = [self.create_publisher(Odometry, names.agent_topic(a, names.STATE),
                                                  CONTROL_QOS) for a in self.agents]
         self.state_wires = [StateWire(a) for a in self.agents]
+        self.ground_truth_pubs = [self.create_publisher(
+            Odometry, names.agent_topic(a, names.GROUND_TRUTH), TELEMETRY_QOS)
+            for a in self.agents]
+        self.ground_truth_wires = [StateWire(a) for a in self.agents]
         self.truth_pubs = [self.create_publisher(JointState,
                                                  names.agent_topic(a, names.FAULT_TRUTH),
                                                  LATCHED_QOS) for a in self.agents]
@@ -223,6 +230,13 @@ class SimulatorNode(LockstepNode):
         for i, wire in enumerate(self.state_wires):
             self.state_pubs[i].publish(wire.encode(stamp_ns, state[i], quats[i],
                                                    body_vels[i]))
+        if k % self.telemetry_every == 0:
+            truth = role.state
+            if truth is not state:
+                quats, body_vels = odometry_fields(truth)
+            for i, wire in enumerate(self.ground_truth_wires):
+                self.ground_truth_pubs[i].publish(wire.encode(stamp_ns, truth[i], quats[i],
+                                                              body_vels[i]))
         if k % self.clock_every == 0:
             self.clock_pub.publish(cdr_codec.encode_clock(stamp_ns))
 
