@@ -167,7 +167,8 @@ model_mismatch:                 # the controllers and the observer believe a veh
 
 rotors:
   enabled: true
-  layout: x                     # PX4 quad X: 1 front right, 2 rear left, 3 front left, 4 rear right
+  layout: x                     # PX4 quad X: 1 front right, 2 rear left, 3 front left,
+                                #   4 rear right
   arm_length_m: 0.225
   drag_torque_m: 0.016          # [N m per N] yaw torque of a rotor per newton of its thrust
   max_thrust_n: 9.0             # [N] per rotor: a thrust-to-weight ratio of 2.6

@@ -2,13 +2,16 @@
 """Measure quav-ftc's speed on this machine and write BENCHMARKS.md (tables and a plot).
 
     benchmark.py [--quick] [--runs N] [--out BENCHMARKS.md] [--work-dir DIR]
-                 [--only inprocess,scaling,ceiling,distributed,period5,dscaling]
+                 [--only inprocess,realistic,scaling,ceiling,distributed,period5,dscaling]
 
 Every figure is the median of ``--runs`` runs (default 3), each in a fresh process started the
 way a user starts it (``run_formation.py``):
 
 - in-process engine, paper scenario (60 s at 1 ms), each controller: wall time, real-time
   factor (RTF = simulated / wall time of the stepping);
+- in-process engine, config/realistic.yaml (sensor noise, turbulence, drag, model mismatch,
+  rotor model), 10 s before the first rotor fault, PID and AFO (the Nussbaum controller
+  diverges there at 0.03 s);
 - in-process engine, ring fleets of 4 to 256 agents (``quav_sim.fleet_scaling``);
 - the bare lockstep ceiling (``quav_sim.bare_lockstep``): the same exchange with no maths;
 - distributed paper scenario in each layout with recording on: RTF, per-step wall latency
@@ -36,13 +39,14 @@ sys.path.insert(0, os.path.join(ROOT, 'scripts'))
 RUN = os.path.join(ROOT, 'scripts', 'run_formation.py')
 PAPER = os.path.join(ROOT, 'config', 'paper.yaml')
 PAPER_5MS = os.path.join(ROOT, 'config', 'paper_5ms.yaml')
-PARTS = ('inprocess', 'scaling', 'ceiling', 'distributed', 'period5', 'dscaling')
+REALISTIC = os.path.join(ROOT, 'config', 'realistic.yaml')
+PARTS = ('inprocess', 'realistic', 'scaling', 'ceiling', 'distributed', 'period5', 'dscaling')
 LAYOUTS = ('per-node', 'per-agent', 'single')
 
-FULL = {'paper_s': 60.0, 'scaling_agents': (4, 8, 16, 32, 64, 128, 256), 'scaling_s': 10.0,
-        'ceiling_steps': 5000, 'dscaling_agents': (4, 8, 16), 'dscaling_s': 5.0}
-QUICK = {'paper_s': 0.3, 'scaling_agents': (4, 8), 'scaling_s': 0.2, 'ceiling_steps': 200,
-         'dscaling_agents': (4,), 'dscaling_s': 0.2}
+FULL = {'paper_s': 60.0, 'realistic_s': 10.0, 'scaling_agents': (4, 8, 16, 32, 64, 128, 256),
+        'scaling_s': 10.0, 'ceiling_steps': 5000, 'dscaling_agents': (4, 8, 16), 'dscaling_s': 5.0}
+QUICK = {'paper_s': 0.3, 'realistic_s': 0.3, 'scaling_agents': (4, 8), 'scaling_s': 0.2,
+         'ceiling_steps': 200, 'dscaling_agents': (4,), 'dscaling_s': 0.2}
 
 
 def log(message: str) -> None:
@@ -212,6 +216,14 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
             res['inprocess'][ctrl] = in_process(PAPER, d, runs, work, f'ip-{ctrl}',
                                                 ['--controller', ctrl])
             _save_partial(res, work)
+    if 'realistic' in parts:
+        res['realistic'] = {}
+        for ctrl in ('pid', 'afo'):
+            d_r = sizes['realistic_s']
+            log(f'in-process realistic scenario, {ctrl}, {runs} x {d_r:g} s')
+            res['realistic'][ctrl] = in_process(REALISTIC, d_r, runs, work, f'real-{ctrl}',
+                                                ['--controller', ctrl])
+            _save_partial(res, work)
     if 'scaling' in parts:
         res['scaling'] = {}
         for n in sizes['scaling_agents']:
@@ -287,6 +299,18 @@ def markdown(res: dict, plot_name: str | None) -> str:
                   '| controller | wall [s] | RTF |', '|---|---:|---:|']
         for ctrl, r in res['inprocess'].items():
             lines.append(f'| {ctrl} | {r["wall_s"]:.2f} | {r["rtf"]:.2f} |')
+        lines.append('')
+    if 'realistic' in res:
+        d_r = res['sizes'].get('realistic_s', 10.0)
+        paper_rtf = res.get('inprocess', {}).get('pid', {}).get('rtf')
+        lines += [f'## In-process engine, config/realistic.yaml ({d_r:g} s, 1 ms)', '',
+                  'Sensor noise, Dryden turbulence with drag, 5 % model mismatch and the rotor '
+                  'model with limits and lag (the target is 8x real time).', '',
+                  '| controller | wall [s] | RTF | RTF / paper PID RTF (same run) |',
+                  '|---|---:|---:|---:|']
+        for ctrl, r in res['realistic'].items():
+            ratio = f'{r["rtf"] / paper_rtf:.2f}' if paper_rtf else '-'
+            lines.append(f'| {ctrl} | {r["wall_s"]:.2f} | {r["rtf"]:.2f} | {ratio} |')
         lines.append('')
     if 'scaling' in res:
         lines += [f'## In-process engine, ring fleets ({res["sizes"]["scaling_s"]:g} s, 1 ms)',

@@ -64,8 +64,12 @@ def fleet_derivative_air(state, thrust_n, torque_b_nm, factors, params, air, out
         cth, sth = math.cos(state[i, PITCH]), math.sin(state[i, PITCH])
         cpsi, spsi = math.cos(state[i, YAW]), math.sin(state[i, YAW])
         # R = Rz(psi) Ry(theta) Rx(phi), body to world.
-        r00, r01, r02 = cpsi * cth, cpsi * sth * sphi - spsi * cphi, cpsi * sth * cphi + spsi * sphi
-        r10, r11, r12 = spsi * cth, spsi * sth * sphi + cpsi * cphi, spsi * sth * cphi - cpsi * sphi
+        r00 = cpsi * cth
+        r01 = cpsi * sth * sphi - spsi * cphi
+        r02 = cpsi * sth * cphi + spsi * sphi
+        r10 = spsi * cth
+        r11 = spsi * sth * sphi + cpsi * cphi
+        r12 = spsi * sth * cphi - cpsi * sphi
         r20, r21, r22 = -sth, cth * sphi, cth * cphi
         ax = state[i, VX] - air[i, WIND0]
         ay = state[i, VY] - air[i, WIND0 + 1]
