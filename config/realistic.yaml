@@ -72,6 +72,9 @@ controller:
     gamma_xi: 1.0               # adaptation gains (paper: 1)
     gamma_zeta: 1.0
     update: semi_implicit       # semi_implicit | forward_euler (diverges above ~0.4 ms)
+  # e1'' = backward difference of the measured e1': 2.8 m/s^2 of noise at 1 kHz with the
+  # velocity noise below; a 20 Hz first-order low-pass takes it to about 0.25 m/s^2.
+  e1_ddot_cutoff_hz: 20.0
   pid:
     # Poles = the Nussbaum loop's nominal (Y = 1) poles plus one integral pole at
     # -integral_pole_ratio * natural frequency of that loop.
@@ -85,7 +88,11 @@ detector:
   q1: [40.0, 40.0, 40.0]        # [1/s] observer gain, translational
   q2: [50.0, 50.0, 50.0]        # [1/s] observer gain, rotational
   p: 0.01                       # P = p I6; P = I leaves Upsilon indefinite (DESIGN 1.2)
-  floor: 0.01                   # epsilon [mixed m/s, rad/s] added to the Theorem 1 threshold
+  floor: 0.06958                # epsilon [mixed m/s, rad/s] added to the Theorem 1 threshold
+  # floor calibrated by scripts/calibrate_detector.py on 2026-12-16: 1.1 x the 0.95-quantile of max(|r| - chi) over 20 fault-free runs of 20 s, seeds 1000-1019, controller pid
+  # The rotors saturate in the first 60 ms (the paper's start needs up to 220 N per rotor):
+  # the observer, fed with the commands, sees that as a fault. Armed from 1 s.
+  arm_after_s: 1.0
   initial_estimate_error: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # x_hat(t0) - x(t0)
 
 # The paper's faults are on the virtual inputs (T, Mx, My, Mz); here the same agents and times

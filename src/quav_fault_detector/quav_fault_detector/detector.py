@@ -14,9 +14,13 @@ from quav_core.state_layout import STATE_SIZE
 
 # FaultDetector's parameter vector: AuxiliaryStateObserver.params (the observer kernel reads that
 # part), then the threshold chi + floor of Threshold, then START_S, the time of the first step
-# t0 [s], set at that step (NaN before).
-THRESHOLD_GAIN, DECAY_RATE, FLOOR, START_S = range(OBSERVER_PARAMS, OBSERVER_PARAMS + 4)
-DETECTOR_PARAMS = OBSERVER_PARAMS + 4
+# t0 [s], set at that step (NaN before), ARM_S, the time from which the detector is armed
+# (t0 + detector.arm_after_s, less a tolerance), and ARM_AFTER (detector.arm_after_s).
+THRESHOLD_GAIN, DECAY_RATE, FLOOR, START_S, ARM_S, ARM_AFTER = range(OBSERVER_PARAMS,
+                                                                     OBSERVER_PARAMS + 6)
+DETECTOR_PARAMS = OBSERVER_PARAMS + 6
+# Sim times are k * period: arming at t0 + 1.0 s starts at the step whose time rounds to it.
+_TIME_TOLERANCE_S = 1e-9
 
 # Rows of the per-agent values ``(4, m)`` of a step: |r|, chi + floor, the time of the first
 # crossing (NaN while there is none), |r(t0)|; and of the per-agent flags ``(2, m)``: the
@@ -75,6 +79,8 @@ class FaultDetector:
         self._params[DECAY_RATE] = self.threshold.decay_rate
         self._params[FLOOR] = self.threshold.floor
         self._params[START_S] = np.nan
+        self._params[ARM_S] = np.nan
+        self._params[ARM_AFTER] = det.arm_after_s
         self._t0_s: float | None = None
         self._values = np.zeros((4, m))
         self._values[DETECTED_S] = np.nan
@@ -108,6 +114,7 @@ class FaultDetector:
             self.observer.reset(state, self.initial_error)
             self._t0_s = t_s
             self._params[START_S] = t_s
+            self._params[ARM_S] = t_s + self._params[ARM_AFTER] - _TIME_TOLERANCE_S
         obs = self.observer
         m = state.shape[0]
         residual, new_estimate = np.empty((m, OBS_SIZE)), np.empty((m, OBS_SIZE))
@@ -138,11 +145,13 @@ def _evaluate(residual, params, t_s, values, flags):
     """|r|, chi + floor (Threshold.at), the crossing and the latched alarm of each agent at
     ``t_s`` into ``values`` (rows NORM, THRESHOLD, DETECTED_S, INITIAL_NORM) and ``flags``
     (rows EXCEEDED, ALARM), which hold the previous step's; at the first step (``t_s`` is
-    START_S) |r(t0)| takes |r|."""
+    START_S) |r(t0)| takes |r|. Before ARM_S the threshold is infinite: nothing is exceeded
+    and no alarm latches (detector.arm_after_s)."""
     m = residual.shape[0]
     gain, floor = params[THRESHOLD_GAIN], params[FLOOR]
     first = t_s == params[START_S]
     decay = math.exp(-0.5 * params[DECAY_RATE] * (t_s - params[START_S]))
+    armed = t_s >= params[ARM_S]
     for i in range(m):
         acc = 0.0
         for j in range(residual.shape[1]):
@@ -150,7 +159,10 @@ def _evaluate(residual, params, t_s, values, flags):
         values[NORM, i] = math.sqrt(acc)
         if first:
             values[INITIAL_NORM, i] = values[NORM, i]
-        values[THRESHOLD, i] = gain * values[INITIAL_NORM, i] * decay + floor
+        if armed:
+            values[THRESHOLD, i] = gain * values[INITIAL_NORM, i] * decay + floor
+        else:
+            values[THRESHOLD, i] = math.inf
         flags[EXCEEDED, i] = values[NORM, i] > values[THRESHOLD, i]
         if flags[EXCEEDED, i] and not flags[ALARM, i]:
             values[DETECTED_S, i] = t_s

@@ -214,6 +214,10 @@ class Detector:
     p: tuple = spec(convert=_convert_p)
     floor: float = spec(check='positive', unit='mixed m/s and rad/s')
     initial_estimate_error: tuple = spec((0.0,) * 6, shape=(6,), unit='m/s and rad/s')
+    # The alarm is armed this long after the first step (the threshold is infinite before):
+    # a start transient the threshold does not cover (rotors saturating at take-off, say)
+    # raises no alarm. 0: armed from the first step, as the paper.
+    arm_after_s: float = spec(0.0, check='nonnegative', unit='s')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -257,12 +261,10 @@ class SensorChannel:
     control rate (sigma = N / sqrt(h), DESIGN 3.1; not both), a constant ``bias`` and a bias
     random walk of ``bias_walk`` [u/sqrt(s)]."""
 
-    white_std: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative', unit='unit')
-    noise_density: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative',
-                                unit='unit/sqrt(Hz)')
-    bias: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='unit')
-    bias_walk: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative',
-                            unit='unit/sqrt(s)')
+    white_std: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
+    noise_density: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
+    bias: tuple = spec((0.0, 0.0, 0.0), shape=(3,))
+    bias_walk: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
 
     @property
     def enabled(self) -> bool:
@@ -272,6 +274,8 @@ class SensorChannel:
 
 
 SENSOR_GROUPS = ('position', 'velocity', 'attitude', 'body_rate')
+# The MIL-F-8785C low-altitude turbulence form holds up to 1000 ft.
+LOW_ALTITUDE_MAX_M = 304.8
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -657,6 +661,10 @@ def _validate_conditions(s: Scenario) -> None:
             if both:
                 raise ConfigError(f'{path}.{group}.noise_density', channel.noise_density,
                                   'zero where white_std is given (one or the other per axis)')
+            sigma = [d / math.sqrt(s.timing.control_period_s) for d in channel.noise_density]
+            if not all(math.isfinite(v) for v in sigma):
+                raise ConfigError(f'{path}.{group}.noise_density', channel.noise_density,
+                                  'a density whose per-sample deviation N / sqrt(h) is finite')
     seen: list[str] = []
     for k, override in enumerate(s.sensors.agents):
         _agent_name(names, f'sensors.agents[{k}].agent', override.agent)
@@ -669,6 +677,17 @@ def _validate_conditions(s: Scenario) -> None:
     if moving_air and not wind.enabled:
         raise ConfigError('wind.drag_n_s_m', wind.drag_n_s_m,
                           'a non-zero drag coefficient (wind acts on the vehicle through drag)')
+    turb = wind.turbulence
+    derived = turb.sigma_m_s is None or turb.scale_length_m is None
+    if turb.enabled and derived and turb.altitude_m > LOW_ALTITUDE_MAX_M:
+        raise ConfigError('wind.turbulence.altitude_m', turb.altitude_m,
+                          f'at most {LOW_ALTITUDE_MAX_M} m (1000 ft: the MIL-F-8785C '
+                          'low-altitude form), or sigma_m_s and scale_length_m given')
+    if (turb.enabled and turb.sigma_m_s is None and turb.wind_speed_6m_m_s is None
+            and not any(v != 0.0 for v in wind.mean_w_m_s)):
+        raise ConfigError('wind.turbulence.wind_speed_6m_m_s', _NOTHING,
+                          'a wind speed at 6 m (or sigma_m_s, or a mean wind): turbulence of '
+                          'calm air has no intensity')
     for k, dist in enumerate(s.disturbances):
         if dist.agent is not None:
             _agent_name(names, f'disturbances[{k}].agent', dist.agent)
@@ -683,8 +702,8 @@ def _validate_conditions(s: Scenario) -> None:
     for k, fault in enumerate(s.rotor_faults):
         path = f'rotor_faults[{k}]'
         if not rotors.enabled:
-            raise ConfigError(f'{path}', fault.agent, 'rotors.enabled: true (a rotor fault '
-                              'needs the rotor model)')
+            raise ConfigError('rotors.enabled', rotors.enabled, f'true: {path} needs the '
+                              'rotor model')
         _agent_name(names, f'{path}.agent', fault.agent)
         if not 1 <= fault.rotor <= 4:
             raise ConfigError(f'{path}.rotor', fault.rotor, 'a rotor number 1..4 (PX4 order)')
@@ -712,6 +731,11 @@ def _validate_conditions(s: Scenario) -> None:
             if fault.end_s is not None and fault.end_s <= fault.time_s:
                 raise ConfigError(f'{path}.end_s', fault.end_s,
                                   f'after time_s ({fault.time_s} s)')
+        if fault.profile != 'intermittent':
+            for key in ('on_s', 'off_s'):
+                if getattr(fault, key) is not None:
+                    raise ConfigError(f'{path}.{key}', getattr(fault, key),
+                                      "nothing (only for profile 'intermittent')")
         if fault.profile == 'step' and fault.end_s is not None:
             raise ConfigError(f'{path}.end_s', fault.end_s, "nothing (a step fault stays; "
                               "use profile 'ramp' or 'intermittent')")

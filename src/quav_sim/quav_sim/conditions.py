@@ -54,10 +54,12 @@ def turbulence_parameters(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, f
     turb = wind.turbulence
     mean = np.asarray(wind.mean_w_m_s)
     speed = float(np.linalg.norm(mean))
-    w20 = turb.wind_speed_6m_m_s if turb.wind_speed_6m_m_s is not None else speed
-    sigma_std, length_std = low_altitude_parameters(turb.altitude_m, w20)
-    sigma = np.asarray(turb.sigma_m_s) if turb.sigma_m_s is not None else sigma_std
-    length = np.asarray(turb.scale_length_m) if turb.scale_length_m is not None else length_std
+    sigma, length = turb.sigma_m_s, turb.scale_length_m
+    if sigma is None or length is None:
+        w20 = turb.wind_speed_6m_m_s if turb.wind_speed_6m_m_s is not None else speed
+        sigma_std, length_std = low_altitude_parameters(turb.altitude_m, w20)
+        sigma = sigma_std if sigma is None else sigma
+        length = length_std if length is None else length
     airspeed = turb.airspeed_m_s if turb.airspeed_m_s is not None else max(speed, 1.0)
     return np.asarray(sigma, dtype=float), np.asarray(length, dtype=float), float(airspeed)
 
