@@ -171,6 +171,10 @@ def main(argv: list[str] | None = None) -> int:
         InProcessEngine(free)         # builds the detector: checks P (ConfigError)
     except ConfigError as exc:
         return fail(str(exc))
+    arm_s = scenario.detector.arm_after_s
+    if args.duration <= arm_s + scenario.timing.control_period_s:
+        return fail(f'--duration: got {args.duration:g}, expected longer than '
+                    f'detector.arm_after_s ({arm_s:g} s): the detector is not armed before')
     return calibrate(args, scenario, free, write_text)
 
 

@@ -175,12 +175,12 @@ def test_tracker_maximum_is_the_floor_where_the_detector_starts_to_alarm():
     """The detector does not act on the loop, so a run's residual is the same whatever the
     floor: the engine's own latched alarm at a floor just above the tracked maximum is
     silent, and just below it fires on the agent of the maximum."""
-    tracker, _ = realistic_run(REALISTIC, 7, 1.0)
+    tracker, _ = realistic_run(REALISTIC, 7, 2.0)      # armed from 1 s (detector.arm_after_s)
     agent = int(np.argmax(tracker.max))
     m = float(tracker.max[agent])
-    _, above = realistic_run(REALISTIC, 7, 1.0, [f'detector.floor={m * (1 + 1e-9)!r}'])
+    _, above = realistic_run(REALISTIC, 7, 2.0, [f'detector.floor={m * (1 + 1e-9)!r}'])
     assert all(a['false_alarms'] == 0 for a in above.agents.values())
-    again, below = realistic_run(REALISTIC, 7, 1.0, [f'detector.floor={m * (1 - 1e-9)!r}'])
+    again, below = realistic_run(REALISTIC, 7, 2.0, [f'detector.floor={m * (1 - 1e-9)!r}'])
     names = list(below.agents)
     assert below.agents[names[agent]]['false_alarms'] == 1
     np.testing.assert_allclose(again.max, tracker.max, rtol=0, atol=1e-12)
@@ -252,9 +252,13 @@ def test_write_changes_only_the_floor_line_and_adds_its_comment(calibrated):
         after = stream.read().splitlines(keepends=True)
     stats = calibrated['stats']
     i = next(k for k, line in enumerate(before) if line.startswith('  floor: '))
-    assert after[:i] == before[:i] and after[i + 2:] == before[i + 1:]   # byte for byte
+    # The shipped file is calibrated already: its calibration note is replaced, not repeated.
+    old_note = before[i + 1].startswith(f'  {dc.CALIBRATION_MARK}')
+    assert after[:i] == before[:i]                                      # byte for byte
+    assert after[i + 2:] == before[i + 1 + old_note:]
+    old_value = before[i].split()[1]
     value = dc.format_floor(stats['floor'])
-    assert after[i] == before[i].replace('0.01    ', value.ljust(8), 1)   # comment kept
+    assert after[i] == before[i].replace(old_value.ljust(8), value.ljust(8), 1)   # comment kept
     note = after[i + 1]
     assert note.startswith(f'  {dc.CALIBRATION_MARK} on 20') and note.endswith('\n')
     for part in ('5 fault-free runs of 2 s', 'seeds 100-104', 'the 1-quantile', '1.1 x',
@@ -262,7 +266,7 @@ def test_write_changes_only_the_floor_line_and_adds_its_comment(calibrated):
         assert part in note, note
     assert f'wrote floor: {value} into' in calibrated['proc'].stdout
     raw = read_yaml(calibrated['path'])
-    raw['detector']['floor'] = 0.01
+    raw['detector']['floor'] = float(old_value)
     assert raw == read_yaml(REALISTIC)                                 # nothing else moved
 
 
@@ -310,7 +314,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, args, field):
 def test_diverging_controller_exits_1_naming_the_seed(tmp_path):
     out = tmp_path / 'out.json'
     proc = run_script('--config', REALISTIC, '--controller', 'nussbaum', '--runs', '3',
-                      '--duration', '1', '--json', str(out), '--no-progress')
+                      '--duration', '1.5', '--json', str(out), '--no-progress')
     assert proc.returncode == 1
     lines = error_lines(proc.stderr)
     assert len(lines) == 1, proc.stderr
