@@ -41,11 +41,11 @@ def row(config: str, controller: str, duration_s: float | None, overrides: list[
     err = position_error_m(trace)
     before = (t >= 5.0) & (t < (first if first is not None else np.inf))
     agents = result.agents
-    delays = {name: agents[name]['detection_delay_s'] for name, onset in
-              zip(scenario.agent_names, onsets) if onset is not None}
     simulated_s = result.steps_done * scenario.timing.control_period_s
+    delays = {name: agents[name]['detection_delay_s'] for name, onset in
+              zip(scenario.agent_names, onsets) if onset is not None and onset < simulated_s}
     missed = [name for name, onset in zip(scenario.agent_names, onsets)
-              if onset is not None and onset <= simulated_s and agents[name]['detected_s'] is None]
+              if onset is not None and onset < simulated_s and agents[name]['detected_s'] is None]
     exc = result.diverged
     return {
         'scenario': scenario.name, 'controller': controller,
@@ -68,7 +68,8 @@ def markdown(rows: list[dict]) -> str:
         d = r['diverged']
         outcome = ('flies to the end' if d is None else
                    f'diverges at {d["t_s"]:.3f} s ({d["agent"]}: {d["what"]})')
-        delays = ', '.join(f'{a} {_ms(v)}' for a, v in r['detection_delay_s'].items()) or '-'
+        delays = ', '.join(f'{a} {_ms(v)}' for a, v in r['detection_delay_s'].items()) or \
+            'no fault reached'
         if r['missed']:
             delays += ' (missed: ' + ', '.join(r['missed']) + ')'
         rms = '-' if r['pos_rms_before_fault_m'] is None else \
