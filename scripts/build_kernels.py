@@ -113,6 +113,23 @@ def build() -> None:
     cache.cleanup()
 
 
+def new_kernel_module() -> str | None:
+    """A source file under src/ that defines a kernel but is not in the build (a module that
+    had none when the kernels were built), or None."""
+    from quav_core import jit
+    with open(jit.AOT_MANIFEST, encoding='utf-8') as stream:
+        built = set(json.load(stream).get('sources', {}))
+    for folder, _, files in os.walk(os.path.join(ROOT, 'src')):
+        for name in files:
+            path = os.path.abspath(os.path.join(folder, name))
+            if not name.endswith('.py') or path in built:
+                continue
+            with open(path, encoding='utf-8') as stream:
+                if any(line.startswith('@kernel') for line in stream):
+                    return f'{path} defines kernels the build does not have'
+    return None
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--check', action='store_true',
@@ -120,7 +137,7 @@ def main() -> int:
     args = parser.parse_args()
     if args.check:
         from quav_core import jit
-        why = jit.aot_staleness()
+        why = jit.aot_staleness() or new_kernel_module()
         if why is not None:
             print(f'build_kernels: the built kernels are stale: {why}', file=sys.stderr)
             return 1

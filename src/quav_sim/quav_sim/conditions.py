@@ -77,6 +77,9 @@ class AirLoads:
             sigma, length, airspeed = turbulence_parameters(scenario)
             self.turbulence = DrydenTurbulence(n, sigma, length, airspeed, self.period_s,
                                                scenario.seed)
+            # gust_to_world's rotation for the mean wind, made once: world = uvw @ rotation_t.
+            self._rotation_t = gust_to_world(np.eye(3), self.mean_w_m_s)
+            self._gust_w = np.empty((n, 3))
         self.disturbances = []
         for d in scenario.disturbances:
             who = (list(range(n)) if d.agent is None else [scenario.agent_index(d.agent)])
@@ -91,8 +94,8 @@ class AirLoads:
         t = k * self.period_s
         air = self._air
         if self.turbulence is not None:
-            air[:, WIND0:WIND0 + 3] = self.mean_w_m_s + gust_to_world(
-                self.turbulence.velocity(k), self.mean_w_m_s)
+            gust = np.matmul(self.turbulence.velocity(k), self._rotation_t, out=self._gust_w)
+            np.add(gust, self.mean_w_m_s, out=air[:, WIND0:WIND0 + 3])
         if self.disturbances:
             air[:, FORCE0:] = 0.0
             for start, end, who, force, torque in self.disturbances:

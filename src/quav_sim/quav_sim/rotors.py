@@ -72,6 +72,8 @@ import math
 
 import numpy as np
 
+from quav_core.jit import kernel
+
 # Sim times are k * period; a fault at 10.0 s takes effect at the step whose time rounds to it
 # (as in quav_sim.faults).
 _TIME_TOLERANCE_S = 1e-9
@@ -439,16 +441,12 @@ class RotorModel:
         # exp(-h / tau) of the lag; 0 without lag.
         self.decay = (math.exp(-self.period_s / self.motor_time_constant_s)
                       if self.motor_time_constant_s > 0.0 else 0.0)
-        # Made once, used by every step: transposed matrices for row-vector products, buffers.
-        self._inverse_t = np.ascontiguousarray(self.inverse.T)
-        self._thrust_row = np.ascontiguousarray(self.allocation[0])
-        self._torque_rows_t = np.ascontiguousarray(self.allocation[1:].T)
-        self._wrench = np.empty((self.n, N_ROTORS))
-        self._f_cmd = np.empty((self.n, N_ROTORS))
-        self._clipped = np.empty((self.n, N_ROTORS))
+        # Made once, used by every step (the kernel _rotor_step writes into them).
         self._f = np.empty((self.n, N_ROTORS))          # lag state (before faults)
         self._faulty = np.empty((self.n, N_ROTORS))
-        self._rotor_thrust_n = np.zeros((self.n, N_ROTORS))   # one of the buffers above
+        self._rotor_thrust_n = np.zeros((self.n, N_ROTORS))   # then self._faulty
+        self._limit = math.nan if self.max_thrust_n is None else float(self.max_thrust_n)
+        self._no_alpha, self._no_beta = np.ones((self.n, N_ROTORS)), np.zeros((self.n, N_ROTORS))
         self.saturated = np.zeros((self.n, N_ROTORS), dtype=bool)
         self._started = False
 
@@ -490,34 +488,47 @@ class RotorModel:
         torque_b_nm : (n, 3) ndarray
             Produced torque [N m], body FLU (new, C-contiguous).
         """
-        w = self._wrench
-        w[:, 0] = thrust_n
-        w[:, 1:] = torque_b_nm
-        f_cmd = np.matmul(w, self._inverse_t, out=self._f_cmd)
-        if self.max_thrust_n is not None:
-            clipped = self._clipped
-            np.maximum(f_cmd, 0.0, out=clipped)
-            np.minimum(clipped, self.max_thrust_n, out=clipped)
-            np.not_equal(clipped, f_cmd, out=self.saturated)
-            f_cmd = clipped
-        if self.decay > 0.0:
-            f = self._f
-            if self._started:
-                np.subtract(f, f_cmd, out=f)
-                np.multiply(f, self.decay, out=f)
-                np.add(f, f_cmd, out=f)
-            else:
-                f[...] = f_cmd
-        else:
-            f = f_cmd
-        self._started = True
         aff = None
         if faults is not None:
             if faults.n != self.n:
                 raise ValueError(f'fault schedule of {faults.n} agents for {self.n} agents')
             aff = faults.affine(t_s)
-        if aff is not None:
-            f = np.multiply(f, aff[0], out=self._faulty)
-            np.add(f, aff[1], out=f)
-        self._rotor_thrust_n = f
-        return np.matmul(f, self._thrust_row), np.matmul(f, self._torque_rows_t)
+        alpha, beta = (self._no_alpha, self._no_beta) if aff is None else aff
+        thrust_out, torque_out = np.empty(self.n), np.empty((self.n, 3))
+        _rotor_step(np.ascontiguousarray(thrust_n, dtype=float),
+                    np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse,
+                    self.allocation, self._limit, self.decay, self._started, aff is not None,
+                    alpha, beta, self._f, self._faulty, self.saturated, thrust_out, torque_out)
+        self._started = True
+        self._rotor_thrust_n = self._faulty
+        return thrust_out, torque_out
+
+
+@kernel
+def _rotor_step(thrust_n, torque_b_nm, inverse, allocation, limit_n, decay, started, faulty,
+                alpha, beta, lag, f_out, saturated, thrust_out, torque_out):
+    """RotorModel.step for every agent: f_cmd = B^-1 [T, M], clip to [0, limit_n] (NaN: no
+    clipping) into ``saturated``, the lag ``lag`` (its state, updated; ``decay`` 0: none), the
+    faults ``alpha f + beta`` when ``faulty``, into ``f_out``; then [T, M] = B f."""
+    clip = not math.isnan(limit_n)
+    for i in range(thrust_n.shape[0]):
+        for j in range(4):
+            cmd = inverse[j, 0] * thrust_n[i]
+            for c in range(3):
+                cmd += inverse[j, c + 1] * torque_b_nm[i, c]
+            if clip:
+                clipped = min(max(cmd, 0.0), limit_n)
+                saturated[i, j] = clipped != cmd
+                cmd = clipped
+            if decay > 0.0 and started:
+                lag[i, j] = (lag[i, j] - cmd) * decay + cmd
+            else:
+                lag[i, j] = cmd
+            f_out[i, j] = alpha[i, j] * lag[i, j] + beta[i, j] if faulty else lag[i, j]
+        thrust_out[i] = (allocation[0, 0] * f_out[i, 0] + allocation[0, 1] * f_out[i, 1]
+                         + allocation[0, 2] * f_out[i, 2] + allocation[0, 3] * f_out[i, 3])
+        for c in range(3):
+            torque_out[i, c] = (allocation[c + 1, 0] * f_out[i, 0]
+                                + allocation[c + 1, 1] * f_out[i, 1]
+                                + allocation[c + 1, 2] * f_out[i, 2]
+                                + allocation[c + 1, 3] * f_out[i, 3])
