@@ -76,7 +76,7 @@ class ControllerNode(LockstepNode):
         self.diverged: DivergenceError | None = None
         # The state as received too: the run's summary survives the simulator's death.
         self.trace = self.open_trace(trace_layout.row_shapes(
-            1, ControllerRole.TRACE_FIELDS + (trace_layout.RECEIVED_STATE,), with_time=False))
+            1, self.role.trace_fields + (trace_layout.RECEIVED_STATE,), with_time=False))
 
     def _on_state(self, data: bytes, info) -> None:
         checked = checked_state(self, data, info, self.next_step, self.pending, self.steps)
@@ -122,7 +122,7 @@ class ControllerNode(LockstepNode):
             if k not in self.own:
                 own = self.role.shared_errors(k, x)
                 self.own[k] = own
-                if self.delay == 0:
+                if self.role.errors_before_command:
                     self._publish_errors(k, own)
             if self.inbox.missing(k):
                 self.waiting_for_neighbours = True
@@ -130,7 +130,7 @@ class ControllerNode(LockstepNode):
             self.waiting_for_neighbours = False
             own = self.own.pop(k)
             self._step(k, t, x, own)
-            if self.delay > 0:
+            if not self.role.errors_before_command:
                 self._publish_errors(k, own)
             del self.pending[k]
             self.next_step = k + 1

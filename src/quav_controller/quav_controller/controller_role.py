@@ -10,11 +10,12 @@ import numpy as np
 
 from quav_controller.factory import make_controller
 from quav_controller.interface import Command, ERROR_ROWS
+from quav_controller.network_inbox import network_links, NetworkInbox
 from quav_controller.neighbour_inbox import NeighbourInbox
 from quav_core.config import Scenario
 from quav_core.jit import float_array
 from quav_core.state_layout import STATE_SIZE
-from quav_core.trace_layout import CONTROLLER, role_fields
+from quav_core.trace_layout import CONTROLLER, fields_for, role_fields
 
 
 class ControllerRole:
@@ -26,8 +27,21 @@ class ControllerRole:
         self.indices = tuple(indices)
         self.period_s = scenario.timing.control_period_s
         self.controller = make_controller(scenario, self.indices, kind)
-        self.inbox = NeighbourInbox(scenario.graph.adjacency, self.indices,
-                                    scenario.timing.neighbour_delay_steps)
+        self.trace_fields = role_fields(CONTROLLER, fields_for(scenario))
+        self.network = scenario.network.enabled
+        if self.network:
+            self.inbox = NetworkInbox(scenario, self.indices)
+            weights = scenario.controller.formation
+            self._omegas = (weights.omega1, weights.omega2, weights.omega3, weights.omega4)
+            # Errors needed by a neighbour in the same step (an outgoing link of delay 0)
+            # go out before the command in the distributed system.
+            outgoing = [lk for lk in network_links(scenario, tuple(range(scenario.n_agents)))
+                        if lk.sender in self.indices]
+            self.errors_before_command = any(lk.delay_steps == 0 for lk in outgoing)
+        else:
+            self.inbox = NeighbourInbox(scenario.graph.adjacency, self.indices,
+                                        scenario.timing.neighbour_delay_steps)
+            self.errors_before_command = scenario.timing.neighbour_delay_steps == 0
         m = len(self.indices)
         self._state_shape, self._errors_shape = (m, STATE_SIZE), (m, ERROR_ROWS, 3)
         self._checked: tuple = (None, None)
@@ -60,7 +74,14 @@ class ControllerRole:
         """``command`` for arrays that are C-contiguous float64 of their shapes already (the
         in-process engine's path: the states of a simulator role, the errors of
         ``shared_errors_arrays``)."""
-        return self.controller.step_arrays(k * self.period_s, state, own, self.inbox.sums(k))
+        nsum = self.inbox.sums(k)
+        if self.network:
+            # X1 = omega1 + omega2 deg, X2 = omega3 + omega4 deg over the edges of this step.
+            w1, w2, w3, w4 = self._omegas
+            sync = self.controller.sync_weights
+            sync[:, 0] = w1 + w2 * self.inbox.degree
+            sync[:, 1] = w3 + w4 * self.inbox.degree
+        return self.controller.step_arrays(k * self.period_s, state, own, nsum)
 
     def reference_w_m(self, k: int) -> np.ndarray:
         """Reference positions ``(m, 3)`` [m; world] at step k."""
@@ -75,3 +96,13 @@ class ControllerRole:
         rows['torque_b_nm'][r] = torque_b_nm
         rows['nussbaum_xi'][r] = ctrl.nussbaum_xi
         rows['nussbaum_zeta'][r] = ctrl.nussbaum_zeta
+        if self.network:
+            inbox = self.inbox
+            dest = (inbox.live_rows, inbox.live_senders)
+            src = (inbox.live_rows, inbox.live_cols)
+            for q, name, empty in ((inbox.age_steps, 'neighbour_age_steps', np.nan),
+                                   (inbox.missed, 'neighbour_missed', 0),
+                                   (inbox.stale, 'neighbour_stale', 0)):
+                row = rows[name][r]
+                row[...] = empty
+                row[dest] = q[src]

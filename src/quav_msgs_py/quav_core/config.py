@@ -400,6 +400,81 @@ class RotorFaultSpec:
     off_s: float | None = spec(None, check='positive', unit='s')
 
 
+def _convert_names(raw: Any, path: str) -> tuple:
+    """A list of agent names."""
+    if not isinstance(raw, (list, tuple)) or not all(isinstance(v, str) and v for v in raw):
+        raise ConfigError(path, raw, 'a list of agent names')
+    return tuple(raw)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkLoss:
+    """Loss of a link (DESIGN 3.4): ``independent`` (each sample lost with ``probability``) or
+    ``gilbert_elliott`` (states good and bad with loss probabilities ``good`` and ``bad``,
+    switching good -> bad with ``good_to_bad`` and bad -> good with ``bad_to_good`` per
+    sample: mean burst 1 / bad_to_good, stationary loss (good r + bad q) / (q + r))."""
+
+    model: Literal['none', 'independent', 'gilbert_elliott'] = spec('none')
+    probability: float = spec(0.0, unit='0..1')
+    good: float = spec(0.0, unit='0..1')
+    bad: float = spec(1.0, unit='0..1')
+    good_to_bad: float = spec(0.0, unit='0..1')
+    bad_to_good: float = spec(1.0, unit='0..1')
+
+
+@dataclass(frozen=True, kw_only=True)
+class EdgeOverride:
+    """The link ``sender`` -> ``receiver`` where it differs from the network's defaults."""
+
+    sender: str = spec()
+    receiver: str = spec()
+    delay_steps: int | None = spec(None, unit='control steps')
+    jitter_steps: int | None = spec(None, unit='control steps')
+    loss: LinkLoss | None = spec(None)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkCut:
+    """The link between ``agents`` [a, b] down from ``start_s`` to ``end_s``: ``both``
+    directions, or ``forward`` only (a -> b: b hears nothing from a)."""
+
+    agents: tuple = spec(convert=lambda raw, path: _convert_names(raw, path))
+    start_s: float = spec(check='nonnegative', unit='s')
+    end_s: float = spec(check='nonnegative', unit='s')
+    direction: Literal['both', 'forward'] = spec('both')
+
+
+@dataclass(frozen=True, kw_only=True)
+class GraphSwitch:
+    """From ``time_s`` on, the communication graph is ``adjacency`` (validated like
+    graph.adjacency)."""
+
+    time_s: float = spec(check='positive', unit='s')
+    adjacency: tuple = spec(shape=('n', 'n'), check='nonnegative')
+
+
+@dataclass(frozen=True, kw_only=True)
+class Network:
+    """The communication network in sim time, per directed edge j -> i (DESIGN 3.4;
+    quav_controller.network_model): every edge's delay is timing.neighbour_delay_steps plus a
+    uniform jitter in [0, ``jitter_steps``] (in order unless ``reorder``), with ``loss``;
+    ``edges`` override single links; ``cuts`` take links down; ``graphs`` switch the graph.
+    Without fresh data (nothing of age <= ``max_age_steps``, default: delay + jitter) a
+    controller uses zeros for that neighbour (``zero``, the paper's exchange before step d),
+    the latest errors it has (``hold``), or leaves the edge out of the step (``drop``: the
+    Laplacian row and X1, X2 of eqs 21, 34 over the edges present). Absent: a perfect network."""
+
+    enabled: bool = spec(False)
+    jitter_steps: int = spec(0, check='nonnegative', unit='control steps')
+    reorder: bool = spec(False)
+    loss: LinkLoss = spec(LinkLoss())
+    edges: tuple[EdgeOverride, ...] = spec(())
+    cuts: tuple[LinkCut, ...] = spec(())
+    graphs: tuple[GraphSwitch, ...] = spec(())
+    missing_data: Literal['zero', 'hold', 'drop'] = spec('zero')
+    max_age_steps: int | None = spec(None, check='nonnegative', unit='control steps')
+
+
 @dataclass(frozen=True, kw_only=True)
 class Distributed:
     """Settings of the distributed system only (the in-process engine ignores them)."""
@@ -436,6 +511,7 @@ class Scenario:
     model_mismatch: ModelMismatch = spec(ModelMismatch())
     rotors: Rotors = spec(Rotors())
     rotor_faults: tuple[RotorFaultSpec, ...] = spec(())
+    network: Network = spec(Network())
 
     @property
     def n_agents(self) -> int:
@@ -639,6 +715,73 @@ def _validate(s: Scenario) -> None:
             raise ConfigError(f'faults[{k}].agent', fault.agent,
                               'the name of an agent: one of ' + ', '.join(names))
     _validate_conditions(s)
+    _validate_network(s)
+
+
+def _check_graph(path: str, raw, adj: np.ndarray, n: int) -> None:
+    if adj.shape != (n, n):
+        raise ConfigError(path, raw, f'a {n}x{n} matrix (one row and column per agent)')
+    if not np.allclose(adj, adj.T, rtol=0.0, atol=0.0):
+        raise ConfigError(path, raw, 'a symmetric matrix (the graph is undirected)')
+    if np.any(np.diag(adj) != 0):
+        raise ConfigError(path, raw, 'zeros on the diagonal')
+    if not is_connected(adj):
+        raise ConfigError(path, raw, 'a connected graph (the consensus needs every agent '
+                          'reachable)')
+
+
+def _check_loss(path: str, loss: 'LinkLoss') -> None:
+    for key in ('probability', 'good', 'bad', 'good_to_bad', 'bad_to_good'):
+        value = getattr(loss, key)
+        if not 0.0 <= value <= 1.0:
+            raise ConfigError(f'{path}.{key}', value, 'a probability in [0, 1]')
+
+
+def _validate_network(s: Scenario) -> None:
+    """Cross-field checks of the network model (DESIGN 3.4)."""
+    net, names, n = s.network, s.agent_names, s.n_agents
+    _check_loss('network.loss', net.loss)
+    union = np.asarray(s.graph.adjacency) > 0
+    last = 0.0
+    for k, g in enumerate(net.graphs):
+        path = f'network.graphs[{k}]'
+        if g.time_s <= last:
+            raise ConfigError(f'{path}.time_s', g.time_s, f'after the previous switch ({last} s)'
+                              if k else 'a time after 0 s')
+        last = g.time_s
+        adj = np.asarray(g.adjacency)
+        _check_graph(f'{path}.adjacency', g.adjacency, adj, n)
+        union |= adj > 0
+    for k, e in enumerate(net.edges):
+        path = f'network.edges[{k}]'
+        _agent_name(names, f'{path}.sender', e.sender)
+        _agent_name(names, f'{path}.receiver', e.receiver)
+        if not union[s.agent_index(e.receiver), s.agent_index(e.sender)]:
+            raise ConfigError(f'{path}', f'{e.sender} -> {e.receiver}',
+                              'an edge of graph.adjacency or of a network.graphs entry')
+        for key in ('delay_steps', 'jitter_steps'):
+            value = getattr(e, key)
+            if value is not None and value < 0:
+                raise ConfigError(f'{path}.{key}', value, 'a whole number of steps >= 0')
+        if e.loss is not None:
+            _check_loss(f'{path}.loss', e.loss)
+    for k, c in enumerate(net.cuts):
+        path = f'network.cuts[{k}]'
+        if len(c.agents) != 2:
+            raise ConfigError(f'{path}.agents', list(c.agents), 'two agent names [a, b]')
+        for a in c.agents:
+            _agent_name(names, f'{path}.agents', a)
+        i, j = (s.agent_index(a) for a in c.agents)
+        if i == j or not union[i, j]:
+            raise ConfigError(f'{path}.agents', list(c.agents),
+                              'the two ends of an edge of the graph (graph.adjacency or a '
+                              'network.graphs entry)')
+        if c.end_s <= c.start_s:
+            raise ConfigError(f'{path}.end_s', c.end_s, f'after start_s ({c.start_s} s)')
+    if not net.enabled and (net.edges or net.cuts or net.graphs or net.loss.model != 'none'
+                            or net.jitter_steps or net.missing_data != 'zero'):
+        raise ConfigError('network.enabled', net.enabled, 'true (the network section sets a '
+                          'model that is off)')
 
 
 def _agent_name(names: tuple[str, ...], path: str, name: str) -> None:

@@ -59,9 +59,19 @@ RECEIVED_STATE = TraceField('state_received', (12,), np.float64, CONTROLLER)
 STEP_WALL = 'step_wall_s'
 
 
+def network_fields(n_agents: int) -> tuple[TraceField, ...]:
+    """The network diagnostics of each receiver, one column per sender (NaN or 0 where no
+    edge): the age [control steps] of the errors used (NaN: none used), the samples lost so
+    far, the steps without fresh data so far."""
+    return (TraceField('neighbour_age_steps', (n_agents,), np.float64, CONTROLLER),
+            TraceField('neighbour_missed', (n_agents,), np.int64, CONTROLLER),
+            TraceField('neighbour_stale', (n_agents,), np.int64, CONTROLLER))
+
+
 def fields_for(scenario) -> tuple[TraceField, ...]:
     """The fields a run of ``scenario`` records: FIELDS, and the fields of the models it has on
-    (sensor errors: MEASURED_STATE; air loads: WIND; rotor model: ROTOR_THRUST)."""
+    (sensor errors: MEASURED_STATE; air loads: WIND; rotor model: ROTOR_THRUST; network model:
+    network_fields)."""
     extra = ()
     if scenario.sensors.enabled:
         extra += (MEASURED_STATE,)
@@ -69,6 +79,8 @@ def fields_for(scenario) -> tuple[TraceField, ...]:
         extra += (WIND,)
     if scenario.rotors.enabled:
         extra += (ROTOR_THRUST,)
+    if scenario.network.enabled:
+        extra += network_fields(scenario.n_agents)
     return FIELDS + extra
 
 

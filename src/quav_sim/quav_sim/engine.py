@@ -19,6 +19,8 @@ in bounded memory.
 from dataclasses import dataclass, field
 import gc
 import time
+
+import numpy as np
 from typing import Callable
 
 from quav_controller.controller_role import ControllerRole
@@ -62,8 +64,23 @@ def fault_onsets_s(scenario: Scenario) -> list[float | None]:
 
 
 def summary_for(scenario: Scenario, windows=DEFAULT_WINDOWS_S) -> StreamingSummary:
-    """An online summary of ``scenario``'s agents with their scheduled fault onsets."""
-    return StreamingSummary(scenario.agent_names, fault_onsets_s(scenario), windows)
+    """An online summary of ``scenario``'s agents with their scheduled fault onsets and the
+    shape error over the edges of its (first) graph."""
+    return StreamingSummary(scenario.agent_names, fault_onsets_s(scenario), windows,
+                            adjacency=np.asarray(scenario.graph.adjacency))
+
+
+def summary_extra(scenario: Scenario, summary: StreamingSummary) -> dict:
+    """What the summary says beyond the agents: the formation shape error, and per edge what
+    the network model did (with ``network.enabled``)."""
+    out = {'formation': summary.formation()}
+    union = np.asarray(scenario.graph.adjacency) > 0
+    for g in scenario.network.graphs:
+        union |= np.asarray(g.adjacency) > 0
+    network = summary.network(union)
+    if network is not None:
+        out['network'] = {'missing_data': scenario.network.missing_data, 'edges': network}
+    return out
 
 
 _WARMED: set[str] = set()
@@ -156,4 +173,5 @@ class InProcessEngine:
         rows.flush()
         return RunResult(scenario=sc, controller=self.controller_kind, steps_done=k,
                          agents=summary.result(k * period), wall_s=wall,
-                         trace=None if memory is None else memory.arrays(), diverged=diverged)
+                         trace=None if memory is None else memory.arrays(), diverged=diverged,
+                         extra=summary_extra(sc, summary))

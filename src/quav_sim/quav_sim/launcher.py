@@ -33,7 +33,7 @@ from quav_runtime.interrupts import EXIT_CODE as SIGNAL_EXIT_CODE
 from quav_core import jit, trace_layout
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, RawTrace, Sink
-from quav_sim.engine import RunResult, summary_for
+from quav_sim.engine import summary_extra, RunResult, summary_for
 from quav_sim.faults import FaultSchedule
 from quav_sim.metrics import DEFAULT_WINDOWS_S
 
@@ -398,7 +398,7 @@ class Launch:
                 chunk['t_s'][:] = np.arange(start, stop) * period
                 chunk['fault_k'][:] = [schedule.factors(k * period) for k in range(start, stop)]
             for (i, role), part in agent_parts.items():
-                fields = trace_layout.role_fields(role)
+                fields = trace_layout.role_fields(role, layout_fields)
                 if sim is None and role == trace_layout.CONTROLLER:
                     fields += (trace_layout.RECEIVED_STATE,)
                 for f in fields:
@@ -440,7 +440,7 @@ class Launch:
                  'total_wall_s': time.monotonic() - self.started,
                  'missing_trace_parts': missing, 'failure': self.failure,
                  'failure_noticed_monotonic_s': self.noticed_monotonic_s,
-                 'interrupted': self.interrupted}
+                 'interrupted': self.interrupted, **summary_extra(sc, summary)}
         if sim is not None and steps > 1:
             step_wall = sim.read(trace_layout.STEP_WALL, 1, steps)
             extra['step_wall_p50_ms'] = float(np.percentile(step_wall, 50) * 1e3)

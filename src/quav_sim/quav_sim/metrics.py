@@ -58,6 +58,10 @@ def count_false_alarms(t_s: np.ndarray, exceeded: np.ndarray, onset_s: float | N
     return int(np.count_nonzero(rising))
 
 
+# The formation shape error is taken after the start transient (the network study's measure).
+SHAPE_AFTER_S = 10.0
+
+
 class StreamingSummary:
     """The per-agent scores of :func:`summarize`, accumulated chunk by chunk (any run length,
     bounded memory). Feed it consecutive rows with :meth:`add` (a trace_store sink), then
@@ -75,8 +79,15 @@ class StreamingSummary:
     NEEDS = ('t_s', 'pos_w_m', 'pos_ref_w_m', 'euler_rad', 'euler_ref_rad', 'exceeded', 'alarm')
 
     def __init__(self, agent_names: tuple[str, ...], onsets_s: list[float | None],
-                 windows: tuple[tuple[float, float], ...] = DEFAULT_WINDOWS_S):
+                 windows: tuple[tuple[float, float], ...] = DEFAULT_WINDOWS_S,
+                 adjacency: np.ndarray | None = None, shape_after_s: float = SHAPE_AFTER_S):
         n = len(agent_names)
+        # The formation shape error: edges (i < j) of ``adjacency``, after ``shape_after_s``.
+        self._pairs = (None if adjacency is None else
+                       np.argwhere(np.triu(np.asarray(adjacency) > 0, k=1)))
+        self.shape_after_s = shape_after_s
+        self._shape_sq, self._shape_count, self._shape_max = 0.0, 0, 0.0
+        self._network: dict | None = None
         self.agent_names = tuple(agent_names)
         self.onsets_s = list(onsets_s)
         self.windows = tuple(windows)
@@ -121,6 +132,24 @@ class StreamingSummary:
         self._false_alarms += np.count_nonzero(rising, axis=0)
         self._last_exceeded = exceeded[-1].copy()
         self.last_t_s = float(t[-1])
+        if self._pairs is not None and len(self._pairs):
+            late = t >= self.shape_after_s - 1e-9
+            if late.any():
+                i, j = self._pairs[:, 0], self._pairs[:, 1]
+                rel = chunk['pos_w_m'][:rows][late] - chunk['pos_ref_w_m'][:rows][late]
+                err = np.linalg.norm(rel[:, i] - rel[:, j], axis=-1)     # (T, edges)
+                self._shape_sq += float(np.sum(err ** 2))
+                self._shape_count += err.size
+                self._shape_max = max(self._shape_max, float(err.max()))
+        if 'neighbour_missed' in chunk:
+            age = chunk['neighbour_age_steps'][:rows]
+            net = self._network or {'max_age': np.full(age.shape[1:], -np.inf)}
+            net['missed'] = chunk['neighbour_missed'][rows - 1].copy()
+            net['stale'] = chunk['neighbour_stale'][rows - 1].copy()
+            with np.errstate(invalid='ignore'):
+                net['max_age'] = np.fmax(net['max_age'], np.nanmax(
+                    np.where(np.isnan(age), -np.inf, age), axis=0))
+            self._network = net
 
     __call__ = add
 
@@ -155,6 +184,30 @@ class StreamingSummary:
                 'windows': per_window,
             }
         return agents
+
+
+    def formation(self) -> dict:
+        """The formation shape error: RMS and max over the graph's edges (i, j) of
+        |(x_i - x_i^d) - (x_j - x_j^d)| [m] from ``shape_after_s`` on (None before)."""
+        has = self._shape_count > 0
+        return {'shape_after_s': self.shape_after_s,
+                'shape_rms_m': float(np.sqrt(self._shape_sq / self._shape_count)) if has
+                else None,
+                'shape_max_m': self._shape_max if has else None}
+
+    def network(self, adjacency_union: np.ndarray) -> dict | None:
+        """Per directed edge ``'sender->receiver'``: samples lost, steps without fresh data and
+        the largest age of the errors used [steps] (None without the network model)."""
+        if self._network is None:
+            return None
+        net, names, out = self._network, self.agent_names, {}
+        for i, j in np.argwhere(np.asarray(adjacency_union) > 0):
+            age = net['max_age'][i, j]
+            out[f'{names[j]}->{names[i]}'] = {
+                'missed_samples': int(net['missed'][i, j]),
+                'stale_steps': int(net['stale'][i, j]),
+                'max_age_steps': int(age) if np.isfinite(age) else None}
+        return out
 
 
 def summarize(trace: dict, agent_names: tuple[str, ...], onsets_s: list[float | None],
