@@ -13,7 +13,8 @@ N - 1 when smaller), drawn with --seed S (default 0): a uniform random spanning 
 uniformly drawn extra edges up to round(D N / 2) edges (quav_sim.scenario_maker). D must lie
 between 2 (N - 1) / N (a tree) and N - 1 (complete). Faults, rotor faults, disturbances,
 per-agent sensor settings and network links of BASE stay on the agents they name when those
-exist; the others are dropped, each named on stderr. The scenario is named
+exist (links: when linked in the new graph; network.graphs switches only when the graph is
+BASE's own); the others are dropped, all named in one note on stderr. The scenario is named
 ``<BASE name>_<graph>_<N>``; a comment at the top of the file gives the command that made it
 (BASE's comments are not copied).
 
@@ -24,7 +25,9 @@ agents.quav9.initial.euler_rad=[0,0,0.2] addresses the new ninth agent), as run_
 
 Prints one line: the file, the agents, the graph, its edges and mean degree.
 Exit codes: 0 written; 2 bad input (one line on stderr naming the flag or the field, nothing
-written).
+written): N outside 2..1000 (3.. for a ring), an unknown graph, D out of range, --mean-degree
+or --seed with a graph other than random, a bad --set or BASE, an --out that cannot be
+written or is BASE itself.
 """
 
 import argparse
@@ -33,6 +36,7 @@ import os
 import shlex
 import sys
 import tempfile
+import textwrap
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 PROG = 'make_scenario.py'
@@ -55,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                            formatter_class=argparse.RawDescriptionHelpFormatter,
                            epilog=__doc__.split('\n\n', 2)[2])
     parser.add_argument('--agents', type=int, required=True, metavar='N',
-                        help=f'number of agents (at least {MIN_AGENTS})')
+                        help=f'number of agents ({MIN_AGENTS} to 1000; a ring 3 or more)')
     parser.add_argument('--graph', required=True, choices=GRAPH_KINDS,
                         help='communication graph')
     parser.add_argument('--mean-degree', type=float, metavar='D',
@@ -72,7 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def plural(count: int, noun: str) -> str:
-    return f'{count} {noun}' + ('' if count == 1 else 's')
+    if count == 1:
+        return f'1 {noun}'
+    return f'{count} ' + (noun[:-1] + 'ies' if noun.endswith('y') else noun + 's')
 
 
 def fail(message: str) -> int:
@@ -84,9 +90,19 @@ def _ceil(value: float, digits: int = 4) -> str:
     return f'{math.ceil(value * 10 ** digits - 1e-9) / 10 ** digits:g}'
 
 
+def same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (through links too)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
 def check_args(args) -> str | None:
     """The one-line complaint about the flags, or None."""
     from quav_sim.scenario_maker import MAX_AGENTS, mean_degree_ok, mean_degree_range
+    if same_file(args.out, args.config):
+        return f'--out: {args.out} is the --config file; write the new scenario elsewhere'
     n = args.agents
     if not MIN_AGENTS <= n <= MAX_AGENTS:
         return (f'--agents: got {n}, expected {MIN_AGENTS} to {MAX_AGENTS} agents (a '
@@ -105,8 +121,6 @@ def check_args(args) -> str | None:
         return (f'--mean-degree: got {args.mean_degree:g}, expected {_ceil(lo)} to {hi:g} for '
                 f'{n} agents (a connected graph has N - 1 to N (N - 1) / 2 edges, mean degree '
                 f'2 E / N)')
-    if os.path.abspath(args.out) == os.path.abspath(args.config):
-        return f'--out: {args.out} is the --config file; write the new scenario elsewhere'
     return None
 
 
@@ -169,9 +183,11 @@ def main(argv: list[str] | None = None) -> int:
         '  ' + shlex.join(['scripts/make_scenario.py', *argv]),
         f'{n} agents on the first agent\'s circle (phases 2 pi i / {n}), graph {kind}{asked}: '
         f'{plural(edges, "edge")}, mean degree {degree:.3g}.',
-        *([f'Dropped (naming agents or links not among quav1..quav{n}): {", ".join(dropped)}.']
+        *([f'Dropped from the base (agents or links not in this fleet): {", ".join(dropped)}.']
           if dropped else []),
         'The comments of the base file are not copied: see it for the meaning of each value.'])
+    header = '\n'.join(textwrap.fill(line, 94, subsequent_indent='  ', break_on_hyphens=False)
+                       if not line.startswith('  ') else line for line in header.splitlines())
     text = sm.to_yaml(raw, header)
     # What is written is what loads: validate the very text (to_yaml checks that it loads
     # back to the mapping validated above; this checks the loader agrees).
@@ -181,8 +197,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         return fail(f'--out: cannot write {args.out}: {exc.strerror or exc}')
     if dropped:
-        sys.stderr.write(f'{PROG}: note: dropped, naming agents or links not among '
-                         f'quav1..quav{n}: {", ".join(dropped)}\n')
+        sys.stderr.write(f'{PROG}: note: dropped {plural(len(dropped), "entry")} of the base '
+                         f'naming agents or links not in the new fleet (quav1..quav{n}, '
+                         f'{kind} graph): {", ".join(dropped)}\n')
     faults = [plural(len(made.faults), 'fault')]
     if made.rotor_faults:
         faults.append(plural(len(made.rotor_faults), 'rotor fault'))

@@ -68,3 +68,23 @@ def test_realistic_conditions_distributed_equals_in_process(tmp_path):
     assert not np.array_equal(t_in['state_measured'][:, :, :3], t_in['pos_w_m'])
     assert_traces_agree(t_in, t_ds)
     assert s_ds['completed'] and s_ds['duration_s'] == pytest.approx(5.0)
+
+
+def test_lossy_network_distributed_equals_in_process(tmp_path):
+    """The network model lives in the controllers' inboxes: with the same seed the distributed
+    system (per-agent layout: each receiver's process holds the models of its incoming links,
+    DDS delivers every sample) and the in-process engine decide alike: 25 s of
+    config/lossy_network.yaml (5-step delays with jitter, bursty loss, the quav1-quav2 cut
+    from 20 s) agree to 1e-9, the per-edge diagnostics included; the bag reports the per-edge
+    counts and the formation shape error."""
+    files = run_both(tmp_path, 25.0, '--config', 'config/lossy_network.yaml',
+                     '--set', 'timing.neighbour_delay_steps=5', '--layout', 'per-agent')
+    (t_in, s_in), (t_ds, s_ds) = files['in-process'], files['distributed']
+    for name in ('neighbour_age_steps', 'neighbour_missed', 'neighbour_stale'):
+        assert name in t_ds.files, name
+    assert_traces_agree(t_in, t_ds)
+    assert s_ds['network'] == s_in['network']
+    cut = s_in['network']['edges']['quav2->quav1']
+    assert cut['missed_samples'] > 4000 and cut['max_age_steps'] >= 4900   # the 5 s cut
+    assert s_ds['formation']['shape_rms_m'] == pytest.approx(s_in['formation']['shape_rms_m'],
+                                                            rel=1e-9)

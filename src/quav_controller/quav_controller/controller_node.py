@@ -3,13 +3,17 @@
 On ``state`` stamped k it computes its shared errors (``formation_error``) and, as soon as every
 neighbour's errors of step k - d are in (d = timing.neighbour_delay_steps; none are needed
 before step d), its ``command`` stamped k; the errors go out before the command when d = 0,
-right after it otherwise. Telemetry (``controller_state``:
-Nussbaum variables and attitude reference; ``reference``) goes out every
-``distributed.telemetry_period_s``.
+right after it otherwise (with the network model: before it when some neighbour hears this
+agent with no delay). Telemetry (``controller_state``: Nussbaum variables and attitude
+reference, and with the network model, per neighbour N, ``age_N`` (steps; NaN: none used),
+``missed_N`` (samples lost so far) and ``stale_N`` (steps without fresh data so far);
+``reference``) goes out every ``distributed.telemetry_period_s``; with the network model the
+same per-neighbour values go to ``/diagnostics`` too.
 """
 
 import sys
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -21,7 +25,8 @@ from quav_msgs_py import names
 from quav_core.config import Scenario
 from quav_msgs_py.cdr_codec import CdrError
 from quav_msgs_py.converters import (CommandWire, CONTROLLER_FIELDS, decode_errors, ErrorsWire,
-                                     NamedValuesWire, ns_of_step, PoseWire, step_of_ns)
+                                     NamedValuesWire, network_fields, ns_of_step, PoseWire,
+                                     status, step_of_ns, time_of_ns)
 from quav_core.errors import DivergenceError
 from quav_core import trace_layout
 from quav_runtime.lockstep_node import checked_state, LockstepNode, run_nodes
@@ -62,7 +67,12 @@ class ControllerNode(LockstepNode):
         self.quiet_subscriptions = list(self.error_subs)
         self.waiting_for_neighbours = False
         self.error_wire, self.command_wire = ErrorsWire(), CommandWire(self.agent)
-        self.telemetry_wire, self.reference_wire = NamedValuesWire(CONTROLLER_FIELDS), PoseWire()
+        self.network_names = (network_fields(self.neighbours) if self.role.network else [])
+        self.telemetry_wire = NamedValuesWire(CONTROLLER_FIELDS + self.network_names)
+        self.reference_wire = PoseWire()
+        self.diagnostics_pub = (self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                                      TELEMETRY_QOS)
+                                if self.role.network else None)
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_pub, 2, 'command subscribers')
         self.expect_peers(self.error_pub, len(self.neighbours), 'formation_error subscribers')
@@ -159,11 +169,34 @@ class ControllerNode(LockstepNode):
         self.role.record(self.trace.arrays, r, k, thrust, torque)
         self.trace.arrays[trace_layout.RECEIVED_STATE.name][r] = x
         if k % self.telemetry_every == 0:
+            network = self._network_values()
             self.telemetry_pub.publish(self.telemetry_wire.encode(stamp_ns, np.concatenate(
                 (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0],
-                 errors[E1], errors[E3], [thrust], torque))))
+                 errors[E1], errors[E3], [thrust], torque, network))))
+            if self.diagnostics_pub is not None:
+                self._publish_network_status(stamp_ns, network)
             self.reference_pub.publish(self.reference_wire.encode(
                 stamp_ns, ctrl.reference_at(t)[0][0], ctrl.attitude_ref_rad[0]))
+
+    def _network_values(self) -> np.ndarray:
+        """Per neighbour (slot order = ``neighbours``): age, missed, stale (network_fields)."""
+        if not self.network_names:
+            return np.zeros(0)
+        inbox, width = self.inbox, len(self.neighbours)
+        return np.stack((inbox.age_steps[0, :width], inbox.missed[0, :width],
+                         inbox.stale[0, :width]), axis=1).ravel().astype(float)
+
+    def _publish_network_status(self, stamp_ns: int, values: np.ndarray) -> None:
+        stale = values[2::3]
+        level = DiagnosticStatus.WARN if np.any(np.isnan(values[0::3])) else DiagnosticStatus.OK
+        msg = status(f'{self.agent}: neighbour links', level,
+                     'a neighbour without data' if level else 'every neighbour heard',
+                     self.agent, dict(zip(self.network_names, (float(v) for v in values)))
+                     | {'stale_steps_total': int(stale.sum())})
+        array = DiagnosticArray()
+        array.header.stamp = time_of_ns(stamp_ns)
+        array.status = [msg]
+        self.diagnostics_pub.publish(array)
 
     def check_finished(self) -> None:
         if self.caught_up(self.next_step):

@@ -20,6 +20,7 @@ leaves the edge out: the sum and the degree that makes X1 = omega1 + omega2 deg 
 X2 = omega3 + omega4 deg (eqs 22, 35) count only the fresh edges.
 """
 
+from collections import deque
 import heapq
 
 import numpy as np
@@ -84,8 +85,8 @@ class NetworkInbox:
     age_steps : (m, width) array
         Age of the errors used at the last step per slot (NaN: none used).
     missed, stale : (m, width) int arrays
-        Samples lost on each link so far (loss, cuts, never received); steps without fresh
-        data so far.
+        Samples lost on each link (loss, cuts, never received) among those sent by step
+        k - d_ij; steps without fresh data so far.
     """
 
     def __init__(self, scenario: Scenario, receivers: tuple[int, ...]):
@@ -126,6 +127,11 @@ class NetworkInbox:
         self.stamp = np.full((self.depth, n), -1, dtype=np.int64)
         self.last_put = {j: -1 for j in self.senders}
         self._pending: list[list] = [[] for _ in links]       # heaps of (arrival, k', seq)
+        # Steps of the lost samples, counted in ``missed`` once the receiver is at the step
+        # they would have arrived by (k' + d_ij): the same count in every host, whenever the
+        # inbox learnt of them.
+        self._lost: list[deque] = [deque() for _ in links]
+        self._delay = np.array([lk.delay_steps for lk in links], dtype=np.int64)
         self._seq = 0
         self._current_step = np.full(len(links), -1, dtype=np.int64)
         self._current = np.zeros((len(links), ERROR_ROWS, 3))
@@ -155,7 +161,7 @@ class NetworkInbox:
             for e in self._edges_of[j]:
                 arrival = self.models[e].send(k)
                 if arrival < 0 or k < step:          # lost, or never received (skipped)
-                    self.missed[self._slot_of[e]] += 1
+                    self._lost[e].append(k)
                 else:
                     heapq.heappush(self._pending[e], (arrival, k, self._seq))
                     self._seq += 1
@@ -216,6 +222,11 @@ class NetworkInbox:
         return adj
 
     def _arrive(self, step: int) -> None:
+        for e, lost in enumerate(self._lost):
+            due = step - self._delay[e]
+            while lost and lost[0] <= due:
+                lost.popleft()
+                self.missed[self._slot_of[e]] += 1
         for e, heap in enumerate(self._pending):
             while heap and heap[0][0] <= step:
                 _, k, _ = heapq.heappop(heap)

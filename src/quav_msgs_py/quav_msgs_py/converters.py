@@ -43,6 +43,15 @@ RESIDUAL_FIELDS = ['r_vx', 'r_vy', 'r_vz', 'r_wx', 'r_wy', 'r_wz', 'norm', 'thre
 CONTROLLER_FIELDS = ['xi_x', 'xi_y', 'xi_z', 'zeta_x', 'zeta_y', 'zeta_z', 'roll_ref',
                      'pitch_ref', 'yaw_ref', 'e1_x', 'e1_y', 'e1_z', 'e3_roll', 'e3_pitch',
                      'e3_yaw', 'thrust', 'torque_x', 'torque_y', 'torque_z']
+
+
+def network_fields(neighbours: list[str]) -> list[str]:
+    """The controller telemetry's network values after CONTROLLER_FIELDS, per neighbour in
+    order: ``age_<nbr>`` [steps; NaN when none used], ``missed_<nbr>`` (samples lost so far),
+    ``stale_<nbr>`` (steps without fresh data so far)."""
+    return [f'{kind}_{nbr}' for nbr in neighbours for kind in ('age', 'missed', 'stale')]
+
+
 FAULT_FIELDS = ['k1_thrust', 'k2_roll_torque', 'k3_pitch_torque', 'k4_yaw_torque']
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from quav_sim.bag_reader import RunData
-from quav_sim.metrics import DEFAULT_WINDOWS_S, summarize
+from quav_sim.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S, summarize
 
 _NS = 1e9
 
@@ -115,7 +115,7 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
     if status.get('message') == 'diverged':
         diverged = {'agent': status.get('agent'), 't_s': float(status.get('diverged_t_s', 'nan')),
                     'what': status.get('what')}
-    return {
+    out = {
         'controller': custom.get('controller'),
         'mode': 'distributed',
         'scenario': scenario.get('name'),
@@ -130,6 +130,36 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
         'telemetry_period_s': float(np.median(np.diff(trace['t_s']))) if trace['t_s'].size > 1
         else None,
     }
+    adjacency = (scenario.get('graph') or {}).get('adjacency')
+    if adjacency is not None:
+        late = trace['t_s'] >= SHAPE_AFTER_S - 1e-9
+        shape = formation_shape_error_m({k: v[late] for k, v in trace.items()
+                                         if k in ('pos_w_m', 'pos_ref_w_m')}, adjacency)
+        out['formation'] = {'shape_after_s': SHAPE_AFTER_S,
+                            'shape_rms_m': float(np.sqrt(np.mean(shape ** 2))) if shape.size
+                            else None,
+                            'shape_max_m': None}
+    edges = network_edges(data)
+    if edges:
+        out['network'] = {'edges': edges}
+    return out
+
+
+def network_edges(data: RunData) -> dict:
+    """Per directed edge ``'sender->receiver'``: samples lost and steps without fresh data so
+    far, from each receiver's last controller telemetry (at the telemetry rate: the counts of
+    the run's last telemetry sample)."""
+    out = {}
+    for agent in data.agent_names:
+        values = data.agents[agent].network
+        for key, value in values.items():
+            kind, _, sender = key.partition('_')
+            entry = out.setdefault(f'{sender}->{agent}', {})
+            if kind == 'missed':
+                entry['missed_samples'] = int(value)
+            elif kind == 'stale':
+                entry['stale_steps'] = int(value)
+    return out
 
 
 def formation_shape_error_m(trace: dict, adjacency: np.ndarray) -> np.ndarray:

@@ -78,6 +78,8 @@ class AgentData:
         ['thrust', 'torque_x', 'torque_y', 'torque_z']))
     fault_truth: Series = field(default_factory=lambda: Series(list(FAULT_FIELDS)))
     alarm: dict[str, str] = field(default_factory=dict)
+    # The network values of the last controller telemetry (network_fields), by name.
+    network: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -135,7 +137,10 @@ def read_run(bag: str) -> RunData:
         data = agents[name]
         if kind == names.CONTROLLER_STATE:
             data.telemetry.t_s.append(_stamp_s(msg.header.stamp))
-            data.telemetry.rows.append(list(msg.position))
+            width = len(CONTROLLER_FIELDS)
+            data.telemetry.rows.append(list(msg.position[:width]))
+            if len(msg.name) > width:
+                data.network = dict(zip(msg.name[width:], msg.position[width:]))
         elif kind == names.RESIDUAL:
             data.residual.t_s.append(_stamp_s(msg.header.stamp))
             data.residual.rows.append(list(msg.position))

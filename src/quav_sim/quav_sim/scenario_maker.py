@@ -14,13 +14,16 @@ are rounded to 1e-12 so that the paper's values come out exactly (0.4, not
 ``config/paper.yaml`` are the paper scenario to the last bit.
 
 **The graphs** (:func:`adjacency`, unit weights): ``ring`` i ~ i +- 1 (n >= 3), ``line`` the
-path 1-2-...-n, ``star`` agent 1 the hub, ``complete`` every pair, ``random`` (:func:`random_connected`):
-a uniformly drawn labelled spanning tree (a random Pruefer sequence, so the graph is connected),
-then edges drawn uniformly without replacement from the pairs not yet linked until the graph
-has E = round(d n / 2) edges (halves up), d the asked mean degree; the mean degree 2 E / n is
-then within 1 / n of d. Like an Erdos-Renyi G(n, E) graph, but connected by construction (it is
-not G(n, E) conditioned on connectivity: tree edges are a little over-represented). The
-draw is ``numpy.random.default_rng(seed)``: the same seed gives the same graph.
+path 1-2-...-n, ``star`` agent 1 the hub, ``complete`` every pair, ``random``
+(:func:`random_connected`): a uniformly drawn labelled spanning tree (a random Pruefer
+sequence, so the graph is connected), then edges drawn uniformly without replacement from the
+pairs not yet linked until the graph has E = round(d n / 2) edges (halves up), d the asked
+mean degree; the mean degree 2 E / n is then within 1 / n of d, and d must lie in
+[2 (n - 1) / n, n - 1] (a tree to the complete graph). Like an Erdos-Renyi G(n, E) graph, but
+connected by construction (it is not G(n, E) conditioned on connectivity: tree edges are a
+little over-represented). The draw is ``numpy.random.default_rng(seed)``: the same seed gives
+the same graph (for a given numpy: its Generator streams are stable across versions in
+practice, not by promise).
 
 **What names agents** (:func:`keep_existing_agents`): ``faults``, ``rotor_faults``,
 ``disturbances`` (those for one agent; those for every agent are kept), ``sensors.agents``, and
@@ -177,14 +180,18 @@ def edge_count(adj) -> int:
 # Entries that name agents
 
 
-def _linked(adj, names: list[str], a: str, b: str) -> bool:
-    return a != b and adj[names.index(a)][names.index(b)] > 0
+def _agent(item: dict) -> str:
+    return f"agent {item.get('agent')}"
+
+
+def _linked(adj: np.ndarray, names: list[str], a: str, b: str) -> bool:
+    return a != b and bool(adj[names.index(a), names.index(b)])
 
 
 def keep_existing_agents(raw: dict, graph_changed: bool) -> list[str]:
     """Drop, in place, the entries of ``raw`` (whose ``agents`` and ``graph`` are already the
-    new fleet's) that name agents it does not have (module doc); return one note per section
-    that lost entries, e.g. ``'faults[2] (quav3)'``."""
+    new fleet's) that name agents it does not have (module doc); return one note per
+    dropped entry, e.g. ``'faults[2] (agent quav3)'``."""
     names = [a['name'] for a in raw['agents']]
     adj = raw['graph']['adjacency']
     notes = []
@@ -206,29 +213,32 @@ def keep_existing_agents(raw: dict, graph_changed: bool) -> list[str]:
     def exists(key):
         return lambda item: item.get(key) in names
 
-    filter_list(raw, 'faults', 'faults', exists('agent'), lambda f: f.get('agent'))
-    filter_list(raw, 'rotor_faults', 'rotor_faults', exists('agent'), lambda f: f.get('agent'))
+    filter_list(raw, 'faults', 'faults', exists('agent'), _agent)
+    filter_list(raw, 'rotor_faults', 'rotor_faults', exists('agent'), _agent)
     filter_list(raw, 'disturbances', 'disturbances',
-                lambda d: d.get('agent') is None or d.get('agent') in names,
-                lambda d: d.get('agent'))
+                lambda d: d.get('agent') is None or d.get('agent') in names, _agent)
     sensors = raw.get('sensors')
     if isinstance(sensors, dict):
-        filter_list(sensors, 'agents', 'sensors.agents', exists('agent'),
-                    lambda o: o.get('agent'))
+        filter_list(sensors, 'agents', 'sensors.agents', exists('agent'), _agent)
     network = raw.get('network')
     if isinstance(network, dict):
-        filter_list(network, 'edges', 'network.edges',
-                    lambda e: (e.get('sender') in names and e.get('receiver') in names
-                               and _linked(adj, names, e['sender'], e['receiver'])),
-                    lambda e: f"{e.get('sender')} -> {e.get('receiver')}")
-        filter_list(network, 'cuts', 'network.cuts',
-                    lambda c: (isinstance(c.get('agents'), list) and len(c['agents']) == 2
-                               and all(a in names for a in c['agents'])
-                               and _linked(adj, names, *c['agents'])),
-                    lambda c: '-'.join(map(str, c.get('agents', []))))
         if graph_changed:
             filter_list(network, 'graphs', 'network.graphs', lambda g: False,
                         lambda g: f"switch at {g.get('time_s')} s to a graph of the base")
+        # Links are checked against the graph and the switches kept, as the loader does.
+        union = np.asarray(adj, dtype=float) > 0
+        for switch in network.get('graphs') or []:
+            if isinstance(switch, dict) and np.shape(switch.get('adjacency')) == union.shape:
+                union |= np.asarray(switch['adjacency'], dtype=float) > 0
+        filter_list(network, 'edges', 'network.edges',
+                    lambda e: (e.get('sender') in names and e.get('receiver') in names
+                               and _linked(union, names, e['sender'], e['receiver'])),
+                    lambda e: f"link {e.get('sender')} -> {e.get('receiver')}")
+        filter_list(network, 'cuts', 'network.cuts',
+                    lambda c: (isinstance(c.get('agents'), list) and len(c['agents']) == 2
+                               and all(a in names for a in c['agents'])
+                               and _linked(union, names, *c['agents'])),
+                    lambda c: 'link ' + '-'.join(map(str, c.get('agents', []))))
     return notes
 
 
