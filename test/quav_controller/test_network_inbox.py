@@ -1,0 +1,103 @@
+"""The neighbour inbox with the network model: defaults change nothing, and zero / hold / drop
+do what DESIGN 3.4 says (checked against hand computations)."""
+
+import numpy as np
+import pytest
+
+from conftest import scenario_with
+from quav_controller.controller_role import ControllerRole
+from quav_controller.interface import E1, E1_DOT
+from quav_sim.engine import InProcessEngine
+
+OMEGA1, OMEGA2 = 1.0, 0.5
+
+
+def network_scenario(paper_raw, **network):
+    raw = paper_raw
+    raw['timing']['neighbour_delay_steps'] = 0
+    raw['controller']['formation'].update(omega2=OMEGA2, omega4=OMEGA2)
+    raw['network'] = {'enabled': True, **network}
+    return scenario_with(raw)
+
+
+def errors_of(step: int) -> np.ndarray:
+    """Distinct errors (4, 5, 3) per agent and step."""
+    e = np.zeros((4, 5, 3))
+    for j in range(4):
+        e[j] = (j + 1) * 10.0 + step + np.arange(15).reshape(5, 3) * 0.01
+    return e
+
+
+def test_an_enabled_network_without_impairments_is_the_perfect_exchange(paper_raw):
+    perfect = InProcessEngine(scenario_with(paper_raw)).run(duration_s=0.5).trace
+    raw = dict(paper_raw, network={'enabled': True})
+    model = InProcessEngine(scenario_with(raw)).run(duration_s=0.5).trace
+    for name, array in perfect.items():
+        assert np.array_equal(array, model[name]), name
+    assert np.all(model['neighbour_missed'] == 0) and np.all(model['neighbour_stale'] == 0)
+
+
+@pytest.mark.parametrize('policy', ['zero', 'hold', 'drop'])
+def test_policies_without_fresh_data(paper_raw, policy):
+    """quav1 (index 0) hears quav2 (1) and quav4 (3) in the ring; the quav1-quav2 link is cut
+    from step 3 on, delay 0: at step 5, quav2's errors of step 2 are the newest quav1 has."""
+    sc = network_scenario(paper_raw, missing_data=policy,
+                          cuts=[{'agents': ['quav1', 'quav2'], 'start_s': 0.003,
+                                 'end_s': 1.0}])
+    role = ControllerRole(sc, (0,))
+    inbox = role.inbox
+    for k in range(6):
+        for j in (1, 3):
+            inbox.put(j, k, errors_of(k)[j])
+        nsum = inbox.sums(k)
+    k = 5
+    fresh_4 = -1.0 * errors_of(k)[3]          # L_14 e_4 with a_14 = 1
+    held_2 = -1.0 * errors_of(2)[1]           # quav2's last errors before the cut
+    if policy == 'zero':
+        expected, degree = fresh_4, 2.0
+    elif policy == 'hold':
+        expected, degree = fresh_4 + held_2, 2.0
+    else:
+        expected, degree = fresh_4, 1.0
+    np.testing.assert_array_equal(nsum[0], expected)
+    assert inbox.degree[0] == degree
+    slot_2 = list(inbox.index[0, :inbox.count[0]]).index(1)
+    assert inbox.missed[0, slot_2] == 3                       # steps 3, 4, 5 lost
+    assert inbox.stale[0, slot_2] == 3
+    age = inbox.age_steps[0, slot_2]
+    assert (age == 3) if policy == 'hold' else np.isnan(age)
+
+
+def test_drop_renormalises_the_synchronisation_weights(paper_raw):
+    """With quav2 dropped, quav1's X1 = omega1 + omega2 * 1 (one edge left) and E1 uses only
+    quav4: the controller's weights for that step are those of a graph without the edge."""
+    sc = network_scenario(paper_raw, missing_data='drop',
+                          cuts=[{'agents': ['quav1', 'quav2'], 'start_s': 0.0, 'end_s': 1.0}])
+    engine = InProcessEngine(sc)
+    engine.run(duration_s=0.003)
+    sync = engine.controllers.controller.sync_weights
+    np.testing.assert_allclose(sync[:, 0], [OMEGA1 + OMEGA2 * 1, OMEGA1 + OMEGA2 * 1,
+                                            OMEGA1 + OMEGA2 * 2, OMEGA1 + OMEGA2 * 2], rtol=0)
+    # The synchronised error of eq 22 over the edges present, by hand for quav1:
+    # E1 = X1 e1_1 + omega2 sum_j L_1j e1_j = (1 + 0.5) e1_1 - 0.5 e1_4.
+    inbox = engine.controllers.inbox
+    own = errors_of(7)
+    inbox.put_all(7, own)        # (a step past the run: the inbox alone)
+    nsum = inbox.sums(7)
+    e_sync = sync[0, 0] * own[0, E1] + OMEGA2 * nsum[0, E1]
+    np.testing.assert_allclose(e_sync, 1.5 * own[0, E1] - 0.5 * own[3, E1], rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(nsum[0, E1_DOT], -own[3, E1_DOT], rtol=0)
+
+
+def test_switching_graph_changes_the_weights_at_the_switch(paper_raw):
+    line = [[0, 1, 0, 0], [1, 0, 1, 0], [0, 1, 0, 1], [0, 0, 1, 0]]
+    sc = network_scenario(paper_raw, graphs=[{'time_s': 0.005, 'adjacency': line}])
+    engine = InProcessEngine(sc)
+    engine.run(duration_s=0.005)
+    np.testing.assert_array_equal(engine.controllers.inbox.degree, [2, 2, 2, 2])
+    engine = InProcessEngine(sc)
+    engine.run(duration_s=0.006)
+    np.testing.assert_array_equal(engine.controllers.inbox.degree, [1, 2, 2, 1])
+    sync = engine.controllers.controller.sync_weights
+    np.testing.assert_allclose(sync[:, 1], 1.0 + OMEGA2 * np.array([1, 2, 2, 1]), rtol=0)
