@@ -63,6 +63,11 @@ def main(argv: list[str] | None = None) -> int:
         if stats:
             print(f'  {label:>8} s: rms {stats["rms_m"] * 1e3:8.2f} mm, '
                   f'max {stats["max_m"] * 1e3:8.2f} mm')
+    if summary.get('network'):
+        print('network (per directed edge, at the last telemetry sample)')
+        for edge, counts in summary['network']['edges'].items():
+            print(f'  {edge:>16}: {counts.get("missed_samples", 0):7d} samples lost, '
+                  f'{counts.get("stale_steps", 0):7d} steps without fresh data')
     print(f'telemetry period {summary["telemetry_period_s"]} s; messages per topic: '
           f'{sum(data.counts.values())} in {len(data.counts)} topics')
     if not args.no_figures:

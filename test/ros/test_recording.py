@@ -176,3 +176,28 @@ def test_bag_complete_after_ctrl_c_and_after_divergence(tmp_path, how):
     if how == 'diverged':
         assert data.run_status['message'] == 'diverged'
         assert data.run_status['agent'].startswith('quav')
+
+
+def test_bag_reports_the_network_per_edge(tmp_path):
+    """With the network model the bag alone gives the per-edge lost-sample counts (from the
+    controllers' telemetry) and the formation shape error, as the run's summary does."""
+    bag, summary = tmp_path / 'bag', tmp_path / 'run.json'
+    proc = run_cli('--no-progress', '--duration', '1.5', '--layout', 'per-agent', '--config',
+                   'config/lossy_network.yaml', '--set', 'network.cuts.0.start_s=0.5',
+                   '--set', 'network.cuts.0.end_s=1.0', '--record', str(bag), '--summary',
+                   str(summary))
+    assert proc.returncode == 0, proc.stderr
+    done = subprocess.run([sys.executable, ANALYZE, str(bag), '--no-figures', '--out',
+                           str(tmp_path / 'analysis')], capture_output=True, text=True,
+                          timeout=120, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    from_bag = json.loads((tmp_path / 'analysis' / 'summary.json').read_text())
+    run = json.loads(summary.read_text())
+    assert 'samples lost' in done.stdout
+    for edge in ('quav2->quav1', 'quav1->quav2'):
+        bag_missed = from_bag['network']['edges'][edge]['missed_samples']
+        run_missed = run['network']['edges'][edge]['missed_samples']
+        # The cut loses 500 samples each way; the bag's count is that of the last telemetry
+        # sample (every 10 steps), at most 10 samples of loss behind the run's final count.
+        assert 500 <= bag_missed <= run_missed <= bag_missed + 10, (bag_missed, run_missed)
+    assert 'formation_shape_error' in from_bag
