@@ -70,9 +70,7 @@ class ControllerNode(LockstepNode):
         self.network_names = (network_fields(self.neighbours) if self.role.network else [])
         self.telemetry_wire = NamedValuesWire(CONTROLLER_FIELDS + self.network_names)
         self.reference_wire = PoseWire()
-        self.diagnostics_pub = (self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
-                                                      TELEMETRY_QOS)
-                                if self.role.network else None)
+        # /diagnostics: LockstepNode's publisher (its rejection reports) carries the links too.
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_pub, 2, 'command subscribers')
         self.expect_peers(self.error_pub, len(self.neighbours), 'formation_error subscribers')
@@ -173,7 +171,7 @@ class ControllerNode(LockstepNode):
             self.telemetry_pub.publish(self.telemetry_wire.encode(stamp_ns, np.concatenate(
                 (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0],
                  errors[E1], errors[E3], [thrust], torque, network))))
-            if self.diagnostics_pub is not None:
+            if self.role.network:
                 self._publish_network_status(stamp_ns, network)
             self.reference_pub.publish(self.reference_wire.encode(
                 stamp_ns, ctrl.reference_at(t)[0][0], ctrl.attitude_ref_rad[0]))
