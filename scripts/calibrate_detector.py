@@ -118,16 +118,11 @@ def fail(message: str, code: int = EXIT_BAD_INPUT) -> int:
 
 def probe_output(flag: str, path: str) -> str | None:
     """None if ``path`` can be written (parent directories are made), else the reason."""
-    if os.path.isdir(path):
-        return f'{flag}: {path} is a directory, expected a file path'
-    probe = f'{path}.partial'
+    from quav_sim.output_paths import OutputPathError, probe_file
     try:
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        with open(probe, 'wb'):
-            pass
-        os.remove(probe)
-    except OSError as exc:
-        return f'{flag}: cannot write {path}: {exc.strerror or exc}'
+        probe_file(flag, path)
+    except OutputPathError as exc:
+        return str(exc)
     return None
 
 

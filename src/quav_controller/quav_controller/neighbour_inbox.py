@@ -65,23 +65,11 @@ class NeighbourInbox:
 
     def put(self, sender: int, step: int, errors: np.ndarray) -> None:
         """The errors ``(5, 3)`` ``sender`` shared for ``step``."""
-        errors = np.asarray(errors)
-        if errors.shape != (ERROR_ROWS, 3):
-            raise ValueError(f'errors of {sender}: expected shape ({ERROR_ROWS}, 3), got '
-                             f'{errors.shape}')
-        slot = step % self.depth
-        self.errors[slot, sender] = errors      # a copy into float64 storage
-        self.stamp[slot, sender] = step
+        store_errors(self.errors, self.stamp, step, errors, sender)
 
     def put_all(self, step: int, errors: np.ndarray) -> None:
         """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange)."""
-        errors = np.asarray(errors)
-        if errors.shape != self.errors.shape[1:]:
-            raise ValueError(f'errors: expected shape {self.errors.shape[1:]}, got '
-                             f'{errors.shape}')
-        slot = step % self.depth
-        self.errors[slot] = errors              # a copy into float64 storage
-        self.stamp[slot] = step
+        store_errors(self.errors, self.stamp, step, errors)
 
     def has(self, sender: int, step: int) -> bool:
         """True when ``sender``'s errors of ``step`` are held."""
@@ -125,6 +113,25 @@ class NeighbourInbox:
         _inbox_sums(self.errors, self.stamp, step, self.index, self.weight, self.delay,
                     self.count, self._sums)
         return self._sums
+
+
+def store_errors(ring: np.ndarray, stamp: np.ndarray, step: int, errors,
+                 sender: int | None = None) -> None:
+    """Copy ``errors`` of ``step`` into the ring buffer ``ring`` (depth, n, 5, 3) and its
+    ``stamp`` (depth, n): one sender's ``(5, 3)``, or every agent's ``(n, 5, 3)`` when
+    ``sender`` is None (ValueError for another shape)."""
+    errors = np.asarray(errors)
+    shape = ring.shape[2:] if sender is not None else ring.shape[1:]
+    if errors.shape != shape:
+        who = f'errors of {sender}' if sender is not None else 'errors'
+        raise ValueError(f'{who}: expected shape {shape}, got {errors.shape}')
+    slot = step % ring.shape[0]
+    if sender is None:
+        ring[slot] = errors                      # a copy into float64 storage
+        stamp[slot] = step
+    else:
+        ring[slot, sender] = errors
+        stamp[slot, sender] = step
 
 
 @kernel

@@ -26,6 +26,7 @@ import heapq
 import numpy as np
 
 from quav_controller.interface import ERROR_ROWS
+from quav_controller.neighbour_inbox import store_errors
 from quav_controller.network_model import Link, LinkModel
 from quav_core.config import Scenario
 
@@ -169,27 +170,15 @@ class NetworkInbox:
 
     def put(self, sender: int, step: int, errors: np.ndarray) -> None:
         """The errors ``(5, 3)`` ``sender`` shared for ``step`` (steps of a sender in order)."""
-        errors = np.asarray(errors)
-        if errors.shape != (ERROR_ROWS, 3):
-            raise ValueError(f'errors of {sender}: expected shape ({ERROR_ROWS}, 3), got '
-                             f'{errors.shape}')
         if sender not in self.last_put or step <= self.last_put[sender]:
             raise ValueError(f'errors of {sender} for step {step}: not a sender here, or not '
                              'after its last step')
-        slot = step % self.depth
-        self.errors[slot, sender] = errors
-        self.stamp[slot, sender] = step
+        store_errors(self.errors, self.stamp, step, errors, sender)
         self._send(sender, step)
 
     def put_all(self, step: int, errors: np.ndarray) -> None:
         """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange)."""
-        errors = np.asarray(errors)
-        if errors.shape != self.errors.shape[1:]:
-            raise ValueError(f'errors: expected shape {self.errors.shape[1:]}, got '
-                             f'{errors.shape}')
-        slot = step % self.depth
-        self.errors[slot] = errors
-        self.stamp[slot] = step
+        store_errors(self.errors, self.stamp, step, errors)
         for j in self.senders:
             self._send(j, step)
 

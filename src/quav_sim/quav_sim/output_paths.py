@@ -12,8 +12,9 @@ class OutputPathError(QuavError):
     """An output path that cannot be written (bad input: nothing is run)."""
 
 
-def _probe_file(flag: str, path: str) -> None:
-    """Create (and remove) ``path.partial``, creating missing parent directories."""
+def probe_file(flag: str, path: str) -> None:
+    """Create (and remove) ``path.partial``, creating missing parent directories; an
+    OutputPathError naming ``flag`` when that fails."""
     if os.path.isdir(path):
         raise OutputPathError(f'{flag}: {path} is a directory, expected a file path')
     probe = f'{path}.partial'
@@ -50,9 +51,9 @@ def check_output_paths(summary: str | None = None, trace: str | None = None,
     """Raise OutputPathError (one line naming the flag) for an output path that cannot be
     written, before anything runs."""
     if summary:
-        _probe_file('--summary', summary)
+        probe_file('--summary', summary)
     if trace:
-        _probe_file('--trace', trace)
+        probe_file('--trace', trace)
         if summary and os.path.abspath(summary) == os.path.abspath(trace):
             raise OutputPathError(f'--trace: {trace} is also the --summary path')
     if record:
