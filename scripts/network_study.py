@@ -70,7 +70,8 @@ JSONL, CSV_NAME, PNG_NAME, JSON_NAME = ('network_study.jsonl', 'network_study.cs
 CSV_FIELDS = ('agents', 'coupling', 'delay_steps', 'loss', 'policy', 'cut', 'cut_start_s',
               'cut_end_s', 'duration_s', 'seed', 'status', 'simulated_s', 'diverged_t_s',
               'diverged_agent', 'diverged_what', 'error', 'shape_after_s', 'shape_rms_m',
-              'shape_max_m', 'pos_max_m', 'pos_max_after_m', 'missed_samples', 'stale_steps', 'wall_s')
+              'shape_max_m', 'pos_max_m', 'pos_max_after_m', 'missed_samples', 'stale_steps',
+              'wall_s')
 
 
 class BadInput(Exception):

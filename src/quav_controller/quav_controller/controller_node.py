@@ -42,7 +42,6 @@ class ControllerNode(LockstepNode):
         self.agent = self.agent_name(sc)
         i = sc.agent_index(self.agent)
         self.period_s = sc.timing.control_period_s
-        self.delay = sc.timing.neighbour_delay_steps
         self.steps = sc.steps
         self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s
                                                 / self.period_s)))
