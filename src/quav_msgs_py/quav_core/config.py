@@ -34,7 +34,8 @@ def spec(default: Any = MISSING, *, shape: tuple | None = None, check: str | Non
     ----------
     default : optional value used when the key is absent.
     shape : array shape for vector and matrix fields, e.g. ``(3,)``; ``'n'`` is any length.
-    check : one of ``'positive'``, ``'nonnegative'``, ``'unit_interval'`` (0 < x <= 1).
+    check : one of ``'positive'``, ``'nonnegative'``, ``'unit_interval'`` (0 < x <= 1),
+        ``'probability'`` (0 <= x <= 1).
     unit : unit shown in error messages.
     convert : custom converter ``f(raw, path) -> value`` that replaces the generic one.
     """
@@ -391,7 +392,7 @@ class RotorFaultSpec:
     agent: str = spec()
     rotor: int = spec()
     kind: Literal['loss', 'stuck', 'failed'] = spec()
-    factor: float | None = spec(None, unit='0..1')
+    factor: float | None = spec(None, check='probability')
     thrust_n: float | None = spec(None, check='nonnegative', unit='N')
     profile: Literal['step', 'ramp', 'intermittent'] = spec('step')
     time_s: float = spec(check='nonnegative', unit='s')
@@ -415,11 +416,11 @@ class LinkLoss:
     sample: mean burst 1 / bad_to_good, stationary loss (good r + bad q) / (q + r))."""
 
     model: Literal['none', 'independent', 'gilbert_elliott'] = spec('none')
-    probability: float = spec(0.0, unit='0..1')
-    good: float = spec(0.0, unit='0..1')
-    bad: float = spec(1.0, unit='0..1')
-    good_to_bad: float = spec(0.0, unit='0..1')
-    bad_to_good: float = spec(1.0, unit='0..1')
+    probability: float = spec(0.0, check='probability')
+    good: float = spec(0.0, check='probability')
+    bad: float = spec(1.0, check='probability')
+    good_to_bad: float = spec(0.0, check='probability')
+    bad_to_good: float = spec(1.0, check='probability')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -581,6 +582,8 @@ def _check(value: Any, raw: Any, path: str, check: str | None, unit: str) -> Non
         raise ConfigError(path, raw, 'non-negative value(s)' + suffix)
     if check == 'unit_interval' and not np.all((arr > 0) & (arr <= 1)):
         raise ConfigError(path, raw, 'value(s) in (0, 1]' + suffix)
+    if check == 'probability' and not np.all((arr >= 0) & (arr <= 1)):
+        raise ConfigError(path, raw, 'value(s) in [0, 1]' + suffix)
 
 
 def _to_tuple(arr: np.ndarray) -> tuple:
@@ -730,17 +733,9 @@ def _check_graph(path: str, raw, adj: np.ndarray, n: int) -> None:
                           'reachable)')
 
 
-def _check_loss(path: str, loss: 'LinkLoss') -> None:
-    for key in ('probability', 'good', 'bad', 'good_to_bad', 'bad_to_good'):
-        value = getattr(loss, key)
-        if not 0.0 <= value <= 1.0:
-            raise ConfigError(f'{path}.{key}', value, 'a probability in [0, 1]')
-
-
 def _validate_network(s: Scenario) -> None:
     """Cross-field checks of the network model (DESIGN 3.4)."""
     net, names, n = s.network, s.agent_names, s.n_agents
-    _check_loss('network.loss', net.loss)
     union = np.asarray(s.graph.adjacency) > 0
     last = 0.0
     for k, g in enumerate(net.graphs):
@@ -763,8 +758,6 @@ def _validate_network(s: Scenario) -> None:
             value = getattr(e, key)
             if value is not None and value < 0:
                 raise ConfigError(f'{path}.{key}', value, 'a whole number of steps >= 0')
-        if e.loss is not None:
-            _check_loss(f'{path}.loss', e.loss)
     for k, c in enumerate(net.cuts):
         path = f'network.cuts[{k}]'
         if len(c.agents) != 2:
@@ -851,9 +844,9 @@ def _validate_conditions(s: Scenario) -> None:
         if not 1 <= fault.rotor <= 4:
             raise ConfigError(f'{path}.rotor', fault.rotor, 'a rotor number 1..4 (PX4 order)')
         if fault.kind == 'loss':
-            if fault.factor is None or not 0.0 <= fault.factor <= 1.0:
-                raise ConfigError(f'{path}.factor', fault.factor if fault.factor is not None
-                                  else _NOTHING, 'an effectiveness factor in [0, 1]')
+            if fault.factor is None:
+                raise ConfigError(f'{path}.factor', _NOTHING, 'an effectiveness factor in '
+                                  "[0, 1] (kind 'loss')")
         elif fault.factor is not None:
             raise ConfigError(f'{path}.factor', fault.factor, "nothing (only for kind 'loss')")
         if fault.kind == 'stuck' and fault.thrust_n is None:
