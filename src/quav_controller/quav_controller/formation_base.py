@@ -98,6 +98,8 @@ class FormationControllerBase:
         self._attitude_ref = self._attitude_filter.value.copy()
         self._nan = np.full((len(idx), 3), np.nan)
         self._zeros = np.zeros((len(idx), 3))
+        # A batch of runs (quav_sim.batch) sets a quav_sim.guard.DivergenceCollector here.
+        self.divergence = None
 
     @property
     def position_sync_weight(self) -> np.ndarray:
@@ -190,10 +192,21 @@ class FormationControllerBase:
         attitude, thrust = np.empty((m, 3)), np.empty(m)
         bad = desired_attitude(accel_cmd, self._yaw_rad,
                                self.mass_kg, attitude, thrust)
-        if bad >= 0:
-            raise DivergenceError(self.agent_names[bad], t_s,
-                                  f'vertical acceleration command Uz = {accel_cmd[bad, 2]:.4g} '
-                                  'm/s^2 is not positive (eq 31 needs Uz > 0)')
+        while bad >= 0:
+            error = DivergenceError(self.agent_names[bad], t_s,
+                                    f'vertical acceleration command Uz = {accel_cmd[bad, 2]:.4g} '
+                                    'm/s^2 is not positive (eq 31 needs Uz > 0)')
+            if self.divergence is None:
+                raise error
+            # A batch of runs: the run of agent ``bad`` stops, the others go on (the agents
+            # after it still need their outputs; an agent of a stopped run is not reported).
+            if self.divergence.active[bad]:
+                self.divergence.report(bad, error)
+            attitude[bad] = (0.0, 0.0, self._yaw_rad[bad])
+            thrust[bad] = self.mass_kg * self.gravity_m_s2
+            rest = desired_attitude(accel_cmd[bad + 1:], self._yaw_rad[bad + 1:], self.mass_kg,
+                                    attitude[bad + 1:], thrust[bad + 1:])
+            bad = -1 if rest < 0 else bad + 1 + rest
         return thrust, attitude
 
     def _attitude_law(self, state: np.ndarray, own: np.ndarray, nsum: np.ndarray

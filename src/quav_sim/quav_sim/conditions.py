@@ -25,8 +25,9 @@ _COLUMNS = {'position': POS, 'velocity': VEL, 'attitude': EULER, 'body_rate': OM
 _TIME_TOLERANCE_S = 1e-9
 
 
-def sensor_noise(scenario: Scenario) -> SensorNoise | None:
-    """The sensor errors of every agent (None when every measurement is exact)."""
+def sensor_noise(scenario: Scenario, stream_keys=None) -> SensorNoise | None:
+    """The sensor errors of every agent (None when every measurement is exact);
+    ``stream_keys``: each agent's (seed, agent index) when not ``(scenario.seed, i)``."""
     sensors = scenario.sensors
     if not sensors.enabled:
         return None
@@ -44,7 +45,7 @@ def sensor_noise(scenario: Scenario) -> SensorNoise | None:
                               + white_std_from_density(np.asarray(channel.noise_density), h))
             bias[i, cols] = channel.bias
             walk[i, cols] = channel.bias_walk
-    return SensorNoise(n, h, scenario.seed, white, bias, walk)
+    return SensorNoise(n, h, scenario.seed, white, bias, walk, stream_keys=stream_keys)
 
 
 def turbulence_parameters(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, float]:
@@ -68,7 +69,7 @@ class AirLoads:
     """Wind velocity (mean + Dryden turbulence) and external disturbances of every agent per
     control step: the ``air`` input (n, AIR_SIZE) of quav_sim.plant.fleet_rk4_air."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, stream_keys=None):
         n = scenario.n_agents
         self.period_s = scenario.timing.control_period_s
         self.mean_w_m_s = np.asarray(scenario.wind.mean_w_m_s, dtype=float)
@@ -76,7 +77,7 @@ class AirLoads:
         if scenario.wind.turbulence.enabled:
             sigma, length, airspeed = turbulence_parameters(scenario)
             self.turbulence = DrydenTurbulence(n, sigma, length, airspeed, self.period_s,
-                                               scenario.seed)
+                                               scenario.seed, stream_keys=stream_keys)
             # gust_to_world's rotation for the mean wind, made once: world = uvw @ rotation_t.
             self._rotation_t = gust_to_world(np.eye(3), self.mean_w_m_s)
             self._gust_w = np.empty((n, 3))
@@ -109,11 +110,12 @@ class AirLoads:
         return self._air[:, WIND0:WIND0 + 3]
 
 
-def air_loads(scenario: Scenario) -> AirLoads | None:
-    """The air loads of the scenario (None in still air without drag or disturbances)."""
+def air_loads(scenario: Scenario, stream_keys=None) -> AirLoads | None:
+    """The air loads of the scenario (None in still air without drag or disturbances);
+    ``stream_keys`` as for sensor_noise."""
     if not scenario.wind.enabled and not scenario.disturbances:
         return None
-    return AirLoads(scenario)
+    return AirLoads(scenario, stream_keys)
 
 
 def rotor_faults(scenario: Scenario) -> RotorFaultSchedule:

@@ -118,3 +118,56 @@ def _bounds(guard) -> np.ndarray:
 
 def _fields(guard) -> dict:
     return {name: getattr(guard, name) for name in guard.__dataclass_fields__}
+
+
+class DivergenceCollector:
+    """The guard of a batch of independent runs stepped as one fleet (quav_sim.batch): a
+    divergence stops its own run only.
+
+    ``groups[i]`` is the run of agent i. The checks (``state``, ``command`` and the controllers'
+    ``report``) record a DivergenceError per run in ``found`` instead of raising, and leave the
+    agents of a run that diverged out of every later check (``active``). Each run's error is
+    the one the same run alone raises: the first check any of its agents fails, for the first
+    agent failing it (the kernels' order restricted to the run).
+    """
+
+    def __init__(self, groups):
+        self.groups = np.asarray(groups, dtype=np.int64)
+        self.active = np.ones(len(self.groups), dtype=bool)
+        self.all_active = True
+        self.found: list[tuple[int, DivergenceError]] = []    # (agent index, error), in order
+
+    def report(self, agent: int, error: DivergenceError) -> None:
+        """Record ``error`` of agent ``agent`` and leave its run out from now on."""
+        self.found.append((int(agent), error))
+        self.active[self.groups == self.groups[agent]] = False
+        self.all_active = False
+
+    def take(self) -> list[tuple[int, DivergenceError]]:
+        """The divergences recorded since the last call."""
+        found, self.found = self.found, []
+        return found
+
+    def _collect(self, violation, arrays, messages, names, t_s, guard) -> None:
+        while True:
+            idx = None if self.all_active else np.flatnonzero(self.active)
+            if idx is not None and idx.size == 0:
+                return
+            args = arrays if idx is None else [np.ascontiguousarray(a[idx]) for a in arrays]
+            check, i = violation(*args, _bounds(guard))
+            if check < 0:
+                return
+            agent = i if idx is None else int(idx[i])
+            self.report(agent, DivergenceError(names[agent], t_s,
+                                               messages[check].format(**_fields(guard))))
+
+    def state(self, names, t_s: float, state: np.ndarray, pos_ref_w_m: np.ndarray,
+              guard) -> None:
+        """``check_state_arrays`` of the active agents, collecting instead of raising."""
+        self._collect(state_violation, [state, pos_ref_w_m], STATE_CHECKS, names, t_s, guard)
+
+    def command(self, names, t_s: float, thrust_n: np.ndarray, torque_b_nm: np.ndarray,
+                guard) -> None:
+        """``check_command_arrays`` of the active agents, collecting instead of raising."""
+        self._collect(command_violation, [thrust_n, torque_b_nm], COMMAND_CHECKS, names, t_s,
+                      guard)

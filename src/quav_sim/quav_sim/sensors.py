@@ -66,6 +66,18 @@ def white_std_from_density(density: float | np.ndarray, period_s: float) -> floa
     return float(sigma) if sigma.ndim == 0 else sigma
 
 
+def stream_keys_of(seed: int, n_agents: int, stream_keys=None) -> list[tuple[int, int]]:
+    """The (root seed, agent index) of each agent's random stream: ``stream_keys`` checked
+    (one pair of integers >= 0 per agent), or ``(seed, i)``."""
+    if stream_keys is None:
+        return [(seed, i) for i in range(n_agents)]
+    keys = [tuple(int(v) for v in key) for key in stream_keys]
+    if len(keys) != n_agents or any(len(key) != 2 or min(key) < 0 for key in keys):
+        raise ValueError(f'stream_keys must be {n_agents} pairs (seed, agent) of integers '
+                         f'>= 0, got {stream_keys!r}')
+    return keys
+
+
 def _check_period(period_s: float) -> None:
     """Raise ValueError unless ``period_s`` is a finite number > 0."""
     if not (isinstance(period_s, (int, float, np.floating, np.integer))
@@ -101,6 +113,9 @@ class SensorNoise:
         Steps drawn at once per agent (default 1000), >= 1. Only the speed and the memory
         (about ``4 * chunk_steps * n * 12 * 8`` bytes at a refill) depend on it; the noise does
         not.
+    stream_keys : sequence of (int, int), optional
+        Per agent, the (root seed, agent index) of its stream (default ``(seed, i)``): a batch
+        of runs stepped as one fleet (quav_sim.batch) gives each agent its own run's stream.
 
     Raises
     ------
@@ -119,7 +134,8 @@ class SensorNoise:
     """
 
     def __init__(self, n_agents: int, period_s: float, seed: int, white_std: np.ndarray,
-                 bias: np.ndarray, bias_walk_std: np.ndarray, chunk_steps: int = 1000):
+                 bias: np.ndarray, bias_walk_std: np.ndarray, chunk_steps: int = 1000,
+                 stream_keys=None):
         _check_count('n_agents', n_agents)
         _check_count('chunk_steps', chunk_steps)
         _check_period(period_s)
@@ -151,10 +167,11 @@ class SensorNoise:
         self._walk_scale = self.bias_walk_std * math.sqrt(self.period_s)
         self.is_noiseless = not (np.any(self.white_std) or np.any(self.bias)
                                  or np.any(self.bias_walk_std))
+        keys = stream_keys_of(self.seed, self.n_agents, stream_keys)
         self._generators = [
             np.random.Generator(np.random.PCG64(
-                np.random.SeedSequence(self.seed, spawn_key=(SENSOR_STREAM, i))))
-            for i in range(self.n_agents)] if not self.is_noiseless else []
+                np.random.SeedSequence(root, spawn_key=(SENSOR_STREAM, i))))
+            for root, i in keys] if not self.is_noiseless else []
         self._k_last = -1                     # last step served; -1 before the first call
         self._chunk_start = 0                 # step of self._chunk[0]
         self._chunk = np.zeros((0,) + shape)  # (steps, n, 12) additive error, read-only

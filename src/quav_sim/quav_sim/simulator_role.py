@@ -18,14 +18,16 @@ from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_core.trace_layout import fields_for, SIMULATOR, role_fields
 from quav_sim.conditions import air_loads, rotor_faults, rotor_model, sensor_noise
 from quav_sim.faults import FaultSchedule
-from quav_sim.guard import check_command_arrays, check_state_arrays
+from quav_sim.guard import check_command_arrays, check_state_arrays, DivergenceCollector
 from quav_sim.plant import initial_state, QuadrotorFleet, saturate
 
 
 class SimulatorRole:
-    """Plants, faults and guard of every agent of ``scenario``."""
+    """Plants, faults and guard of every agent of ``scenario``; ``stream_keys``: each agent's
+    (seed, agent index) of its random streams when not ``(scenario.seed, i)`` (a batch of runs,
+    quav_sim.batch)."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, stream_keys=None):
         self.scenario = scenario
         self.agent_names = scenario.agent_names
         self.period_s = scenario.timing.control_period_s
@@ -35,14 +37,16 @@ class SimulatorRole:
                                     np.array(scenario.wind.drag_n_s_m))
         self.substeps = int(round(self.period_s / scenario.timing.plant_step_s))
         self.faults = FaultSchedule(scenario)
-        self.sensors = sensor_noise(scenario)
-        self.air = air_loads(scenario)
+        self.sensors = sensor_noise(scenario, stream_keys)
+        self.air = air_loads(scenario, stream_keys)
         self.rotors = rotor_model(scenario)
         self.rotor_faults = rotor_faults(scenario)
         self.reference = CircleReference.from_agents(scenario.agents)
         self.state = initial_state(scenario.agents)
         self.measured = self.state
         self.factors = self.faults.factors(0.0)
+        # A batch of runs (quav_sim.batch) collects divergences per run instead of raising.
+        self.divergence: DivergenceCollector | None = None
 
     def observe(self, k: int, pos_ref_w_m: np.ndarray | None = None) -> np.ndarray:
         """The measured states ``(n, 12)`` of step k (the true states, ``state``, when the
@@ -61,7 +65,12 @@ class SimulatorRole:
         """``observe`` with reference positions that are C-contiguous float64 ``(n, 3)``
         already (the in-process engine's, computed by its controller role)."""
         t = k * self.period_s
-        check_state_arrays(self.agent_names, t, self.state, pos_ref_w_m, self.scenario.guard)
+        if self.divergence is None:
+            check_state_arrays(self.agent_names, t, self.state, pos_ref_w_m,
+                               self.scenario.guard)
+        else:
+            self.divergence.state(self.agent_names, t, self.state, pos_ref_w_m,
+                                  self.scenario.guard)
         self.factors = self.faults.factors(t)
         if self.air is not None:
             self._air = self.air.at(k)
@@ -81,8 +90,12 @@ class SimulatorRole:
     def accept_arrays(self, k: int, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> None:
         """``accept`` for commands that are C-contiguous float64 of their shapes already (a
         controller role's: the in-process engine's path)."""
-        check_command_arrays(self.agent_names, k * self.period_s, thrust_n, torque_b_nm,
-                             self.scenario.guard)
+        if self.divergence is None:
+            check_command_arrays(self.agent_names, k * self.period_s, thrust_n, torque_b_nm,
+                                 self.scenario.guard)
+        else:
+            self.divergence.command(self.agent_names, k * self.period_s, thrust_n,
+                                    torque_b_nm, self.scenario.guard)
         thrust, torque = saturate(thrust_n, torque_b_nm, self.scenario.limits)
         if self.rotors is not None:
             # What the rotors make of the command (saturation, lag, rotor faults of t_k).

@@ -28,6 +28,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from quav_sim.sensors import stream_keys_of
+
 # SeedSequence spawn_key (TURBULENCE_STREAM, agent) names agent's turbulence stream.
 TURBULENCE_STREAM = 2
 
@@ -279,6 +281,9 @@ class DrydenTurbulence:
     chunk_steps : int, optional
         Steps generated at once per agent (vectorised), >= 1. Affects speed and memory
         (n * chunk_steps * 8 doubles), never the values.
+    stream_keys : sequence of (int, int), optional
+        Per agent, the (root seed, agent index) of its stream (default ``(seed, i)``; see
+        quav_sim.sensors.stream_keys_of).
 
     Attributes
     ----------
@@ -297,7 +302,7 @@ class DrydenTurbulence:
     """
 
     def __init__(self, n_agents: int, sigma_m_s, scale_length_m, airspeed_m_s: float,
-                 period_s: float, seed: int, chunk_steps: int = 1000):
+                 period_s: float, seed: int, chunk_steps: int = 1000, stream_keys=None):
         self.n_agents = _positive_int(n_agents, 'n_agents')
         self.chunk_steps = _positive_int(chunk_steps, 'chunk_steps')
         self.sigma_m_s = _vector3(sigma_m_s, 'sigma_m_s')
@@ -324,7 +329,8 @@ class DrydenTurbulence:
         self._gains = [self.sigma_m_s[c] * ch.normalisation * ch.c[0]
                        for c, ch in enumerate(self.channels)]
         self._rngs = [np.random.Generator(np.random.PCG64(np.random.SeedSequence(
-            self.seed, spawn_key=(TURBULENCE_STREAM, i)))) for i in range(self.n_agents)]
+            root, spawn_key=(TURBULENCE_STREAM, i))))
+            for root, i in stream_keys_of(self.seed, self.n_agents, stream_keys)]
 
         # Stationary initial state, (n, 5).
         draw = np.empty((self.n_agents, STATE_SIZE))

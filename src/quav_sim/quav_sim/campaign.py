@@ -1,0 +1,315 @@
+"""Monte Carlo campaigns: a base scenario, distributions over its keys, and the plan of runs.
+
+A campaign file (config/campaigns/*.yaml)::
+
+    name: paper_faults
+    base: ../paper.yaml            # the base scenario, relative to the campaign file
+    runs: 1000                     # samples
+    seed: 2026                     # the campaign's root seed
+    set:                           # fixed overrides of every run (dotted keys, as --set)
+      faults: [{agent: quav1, time_s: 10.0, factors: [0.5, 0.5, 0.5, 0.5]}]
+    sample:                        # per-sample draws, in this order
+      faults.0.agent: {choice: [quav1, quav2, quav3, quav4]}
+      faults.0.time_s: {uniform: [5.0, 50.0]}
+      faults.0.factors: {uniform: [0.3, 0.9], size: 4}
+    grid:                          # every sample runs at every combination (shared draws)
+      controller.type: [nussbaum, pid, afo]
+
+Distributions: ``uniform: [lo, hi]``, ``normal: [mean, std]``, ``log_uniform: [lo, hi]``
+(0 < lo < hi), ``choice: [values]`` (optional ``weights``), ``integers: [lo, hi]`` (hi
+excluded; noise seeds); ``size: N`` draws a list of N. Grid values: a list, or ``linspace:
+[lo, hi, n]`` or ``geomspace: [lo, hi, n]``. A run is one sample at one grid point: run id
+``sample * grid_points + grid_index``. Sample s draws from
+``Generator(PCG64(SeedSequence(seed, spawn_key=(s,))))``, so a run's values depend on the
+campaign seed and its sample index only (never on the number of runs, workers or batches).
+
+Each run is the base scenario with its overrides (``RunSpec.overrides``: ``key=value`` texts
+in the ``--set`` language, exact for floats), so ``run_formation.py --in-process --config BASE
+--set ...`` replays it alone (``replay_command``).
+"""
+
+from dataclasses import dataclass
+import itertools
+import json
+import os
+import shlex
+
+import numpy as np
+
+from quav_core.config import apply_override, read_yaml, scenario_from_dict, Scenario
+from quav_core.errors import ConfigError
+
+DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers')
+GRID_FORMS = ('linspace', 'geomspace')
+TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'description',
+            'trace_runs')
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: its id, sample and grid indices, and the overrides of the base
+    (the fixed ``set``, then its draws, then its grid point)."""
+
+    run: int
+    sample: int
+    grid: int
+    overrides: tuple[str, ...]
+    values: tuple[tuple[str, object], ...]     # (key, value) of the draws and the grid point
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A parsed, validated campaign file."""
+
+    name: str
+    path: str
+    base_path: str
+    base_raw: dict
+    runs: int
+    seed: int
+    fixed: tuple[str, ...]
+    sample: tuple[tuple[str, dict], ...]
+    grid: tuple[tuple[str, tuple], ...]
+    description: str = ''
+
+    @property
+    def grid_points(self) -> list[tuple[tuple[str, object], ...]]:
+        """Every combination of the grid's values, in order (one empty point without a
+        grid)."""
+        keys = [k for k, _ in self.grid]
+        return [tuple(zip(keys, combo)) for combo in
+                itertools.product(*[values for _, values in self.grid])]
+
+    @property
+    def total_runs(self) -> int:
+        return self.runs * len(self.grid_points)
+
+    @property
+    def swept_keys(self) -> tuple[str, ...]:
+        """The keys that differ between runs: the sampled keys, then the grid's."""
+        return tuple(k for k, _ in self.sample) + tuple(k for k, _ in self.grid)
+
+
+def _field(key: str) -> str:
+    return f'campaign.{key}'
+
+
+def _yaml_text(value) -> str:
+    """``value`` as the YAML flow text of an override, floats exact (repr, with the '.' that
+    YAML 1.1 needs in ``1.0e-05``)."""
+    value = _plain(value)
+    if isinstance(value, float):
+        text = repr(value)
+        mantissa, e, exponent = text.partition('e')
+        if e and '.' not in mantissa:
+            text = f'{mantissa}.0e{exponent}'
+        return text
+    if isinstance(value, list):
+        return '[' + ', '.join(_yaml_text(v) for v in value) + ']'
+    if isinstance(value, dict):
+        return '{' + ', '.join(f'{json.dumps(str(k))}: {_yaml_text(v)}'
+                               for k, v in value.items()) + '}'
+    return json.dumps(value)
+
+
+def _plain(value):
+    if isinstance(value, np.generic) or (isinstance(value, np.ndarray) and value.ndim == 0):
+        return value.item()
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def _numbers(raw, n: int, field: str) -> list[float]:
+    if (not isinstance(raw, (list, tuple)) or len(raw) != n
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in raw)
+            or not all(np.isfinite(raw))):
+        raise ConfigError(field, raw, f'a list of {n} finite numbers')
+    return [float(v) for v in raw]
+
+
+def _check_distribution(key: str, raw) -> dict:
+    field = _field(f'sample.{key}')
+    if not isinstance(raw, dict):
+        raise ConfigError(field, raw, 'a mapping with one of ' + ', '.join(DISTRIBUTIONS))
+    kinds = [k for k in raw if k in DISTRIBUTIONS]
+    unknown = [k for k in raw if k not in DISTRIBUTIONS + ('size', 'weights')]
+    if unknown:
+        raise ConfigError(f'{field}.{unknown[0]}', raw[unknown[0]],
+                          'one of ' + ', '.join(DISTRIBUTIONS + ('size', 'weights')))
+    if len(kinds) != 1:
+        raise ConfigError(field, raw, 'exactly one of ' + ', '.join(DISTRIBUTIONS))
+    kind = kinds[0]
+    args = raw[kind]
+    out = {'kind': kind}
+    if kind in ('uniform', 'log_uniform'):
+        lo, hi = _numbers(args, 2, f'{field}.{kind}')
+        if not lo < hi or (kind == 'log_uniform' and lo <= 0.0):
+            raise ConfigError(f'{field}.{kind}', args,
+                              '[lo, hi] with lo < hi' + (' and lo > 0' if kind == 'log_uniform'
+                                                         else ''))
+        out['args'] = (lo, hi)
+    elif kind == 'normal':
+        mean, std = _numbers(args, 2, f'{field}.normal')
+        if std <= 0.0:
+            raise ConfigError(f'{field}.normal', args, '[mean, std] with std > 0')
+        out['args'] = (mean, std)
+    elif kind == 'integers':
+        if (not isinstance(args, (list, tuple)) or len(args) != 2
+                or any(isinstance(v, bool) or not isinstance(v, int) for v in args)
+                or not 0 <= args[0] < args[1]):
+            raise ConfigError(f'{field}.integers', args, '[lo, hi] integers, 0 <= lo < hi')
+        out['args'] = (int(args[0]), int(args[1]))
+    else:
+        if not isinstance(args, (list, tuple)) or not args:
+            raise ConfigError(f'{field}.choice', args, 'a non-empty list of values')
+        out['args'] = tuple(_plain(args))
+        weights = raw.get('weights')
+        if weights is not None:
+            w = _numbers(weights, len(args), f'{field}.weights')
+            if min(w) < 0 or sum(w) <= 0:
+                raise ConfigError(f'{field}.weights', weights,
+                                  'weights >= 0 with a positive sum, one per choice')
+            out['weights'] = tuple(v / sum(w) for v in w)
+    if 'weights' in raw and kind != 'choice':
+        raise ConfigError(f'{field}.weights', raw['weights'], 'weights with choice only')
+    size = raw.get('size')
+    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
+        raise ConfigError(f'{field}.size', size, 'an integer >= 1')
+    out['size'] = size
+    return out
+
+
+def _grid_values(key: str, raw) -> tuple:
+    field = _field(f'grid.{key}')
+    if isinstance(raw, dict):
+        if len(raw) != 1 or next(iter(raw)) not in GRID_FORMS:
+            raise ConfigError(field, raw, 'a list of values, or linspace or geomspace: '
+                              '[lo, hi, n]')
+        form, args = next(iter(raw.items()))
+        lo, hi, n = _numbers(args, 3, f'{field}.{form}')
+        if n < 1 or n != int(n) or (form == 'geomspace' and (lo <= 0 or hi <= 0)):
+            raise ConfigError(f'{field}.{form}', args, '[lo, hi, n] with n a whole number >= 1'
+                              + (' and lo, hi > 0' if form == 'geomspace' else ''))
+        values = getattr(np, form)(lo, hi, int(n))
+        return tuple(float(v) for v in values)
+    if not isinstance(raw, (list, tuple)) or not raw:
+        raise ConfigError(field, raw, 'a non-empty list of values')
+    return tuple(_plain(raw))
+
+
+def draw(spec: dict, rng: np.random.Generator):
+    """One value of a checked distribution ``spec`` (a list of ``size`` values when given)."""
+    n = spec['size']
+    shape = () if n is None else (n,)
+    kind, args = spec['kind'], spec['args']
+    if kind == 'uniform':
+        value = rng.uniform(args[0], args[1], shape)
+    elif kind == 'normal':
+        value = rng.normal(args[0], args[1], shape)
+    elif kind == 'log_uniform':
+        value = np.exp(rng.uniform(np.log(args[0]), np.log(args[1]), shape))
+    elif kind == 'integers':
+        value = rng.integers(args[0], args[1], shape)
+    else:
+        picks = rng.choice(len(args), size=shape, p=spec.get('weights'))
+        value = [args[int(i)] for i in np.atleast_1d(picks)]
+        return value if n is not None else value[0]
+    return _plain(value)
+
+
+def load_campaign(path: str) -> Campaign:
+    """Read and check a campaign file (ConfigError naming the field)."""
+    raw = read_yaml(path)
+    unknown = [k for k in raw if k not in TOP_KEYS]
+    if unknown:
+        raise ConfigError(_field(unknown[0]), raw[unknown[0]], 'one of ' + ', '.join(TOP_KEYS))
+    for key in ('name', 'base', 'runs'):
+        if key not in raw:
+            raise ConfigError(_field(key), None, 'a value (the key is missing)')
+    name = raw['name']
+    if not isinstance(name, str) or not name:
+        raise ConfigError(_field('name'), name, 'a non-empty text')
+    base = raw['base']
+    if not isinstance(base, str):
+        raise ConfigError(_field('base'), base, 'the path of a scenario file')
+    base_path = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), base))
+    if not os.path.isfile(base_path):
+        raise ConfigError(_field('base'), base, f'a scenario file ({base_path} does not exist)')
+    runs = raw['runs']
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise ConfigError(_field('runs'), runs, 'an integer >= 1')
+    seed = raw.get('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(_field('seed'), seed, 'an integer >= 0')
+    base_raw = read_yaml(base_path)
+    fixed_raw = raw.get('set') or {}
+    if not isinstance(fixed_raw, dict):
+        raise ConfigError(_field('set'), fixed_raw, 'a mapping of dotted keys to values')
+    fixed = tuple(f'{k}={_yaml_text(v)}' for k, v in fixed_raw.items())
+    sample_raw = raw.get('sample') or {}
+    if not isinstance(sample_raw, dict):
+        raise ConfigError(_field('sample'), sample_raw, 'a mapping of dotted keys to '
+                          'distributions')
+    sample = tuple((str(k), _check_distribution(str(k), v)) for k, v in sample_raw.items())
+    grid_raw = raw.get('grid') or {}
+    if not isinstance(grid_raw, dict):
+        raise ConfigError(_field('grid'), grid_raw, 'a mapping of dotted keys to value lists')
+    grid = tuple((str(k), _grid_values(str(k), v)) for k, v in grid_raw.items())
+    both = set(k for k, _ in sample) & set(k for k, _ in grid)
+    if both:
+        key = sorted(both)[0]
+        raise ConfigError(_field(f'grid.{key}'), grid_raw[key], 'a key not also sampled')
+    description = raw.get('description', '')
+    campaign = Campaign(name=name, path=os.path.abspath(path), base_path=base_path,
+                        base_raw=base_raw, runs=runs, seed=seed, fixed=fixed, sample=sample,
+                        grid=grid, description=str(description))
+    # Every key must be one of the scenario's: the first run's overrides, checked.
+    scenario_of(campaign, plan(campaign, limit=1)[0])
+    return campaign
+
+
+def plan(campaign: Campaign, limit: int | None = None) -> list[RunSpec]:
+    """The campaign's runs in id order (the first ``limit`` samples' runs when given)."""
+    points = campaign.grid_points
+    out = []
+    samples = campaign.runs if limit is None else min(limit, campaign.runs)
+    for s in range(samples):
+        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(
+            campaign.seed, spawn_key=(s,))))
+        draws = tuple((key, draw(spec, rng)) for key, spec in campaign.sample)
+        for g, point in enumerate(points):
+            values = draws + point
+            overrides = campaign.fixed + tuple(f'{k}={_yaml_text(v)}' for k, v in values)
+            out.append(RunSpec(run=s * len(points) + g, sample=s, grid=g, overrides=overrides,
+                               values=values))
+    return out
+
+
+def scenario_of(campaign: Campaign, run: RunSpec) -> Scenario:
+    """The scenario of ``run``: ConfigError naming the run and the field."""
+    return scenario_from_overrides(campaign.base_raw, run.overrides, run.run)
+
+
+def scenario_from_overrides(base_raw: dict, overrides, run: int | None = None) -> Scenario:
+    """The base scenario mapping with ``overrides`` applied, built and validated."""
+    raw = json.loads(json.dumps(base_raw))        # a deep copy of plain data
+    try:
+        for assignment in overrides:
+            apply_override(raw, assignment)
+        return scenario_from_dict(raw)
+    except ConfigError as exc:
+        if run is None:
+            raise
+        raise ConfigError(f'run {run}: {exc.field}', exc.value, exc.expected) from None
+
+
+def replay_command(campaign: Campaign, run: RunSpec, cwd: str | None = None) -> str:
+    """The command that runs ``run`` alone in process (its summary equals the campaign's)."""
+    base = os.path.relpath(campaign.base_path, cwd or os.getcwd())
+    parts = ['scripts/run_formation.py', '--in-process', '--config', base]
+    for assignment in run.overrides:
+        parts += ['--set', assignment]
+    return shlex.join(parts)
