@@ -18,7 +18,10 @@ way a user starts it (``run_formation.py``):
   p50 / p99, CPU and peak RSS of each process and in total, deliveries per step, and the RTF
   as a fraction of the bare ceiling;
 - the same at a 5 ms control period (config/paper_5ms.yaml);
-- distributed ring fleets of 4, 8 and 16 agents (per-agent, 1 kHz).
+- distributed ring fleets of 4, 8 and 16 agents (per-agent, 1 kHz);
+- the Monte Carlo campaign config/campaigns/paper_faults.yaml (1,000 runs of 60 s) through
+  ``run_campaign.py`` on the local cores: wall time, runs per minute, aggregate RTF (simulated
+  time of all runs / wall time) and the peak RSS of its process tree (sampled every 0.2 s).
 
 ``--quick`` runs every part once on tiny durations (a smoke test of the benchmark itself, not
 a measurement) and writes into the work directory unless ``--out`` is given.
@@ -40,13 +43,16 @@ RUN = os.path.join(ROOT, 'scripts', 'run_formation.py')
 PAPER = os.path.join(ROOT, 'config', 'paper.yaml')
 PAPER_5MS = os.path.join(ROOT, 'config', 'paper_5ms.yaml')
 REALISTIC = os.path.join(ROOT, 'config', 'realistic.yaml')
-PARTS = ('inprocess', 'realistic', 'scaling', 'ceiling', 'distributed', 'period5', 'dscaling')
+CAMPAIGN = os.path.join(ROOT, 'config', 'campaigns', 'paper_faults.yaml')
+PARTS = ('inprocess', 'realistic', 'scaling', 'ceiling', 'distributed', 'period5', 'dscaling',
+         'campaign')
 LAYOUTS = ('per-node', 'per-agent', 'single')
 
 FULL = {'paper_s': 60.0, 'realistic_s': 10.0, 'scaling_agents': (4, 8, 16, 32, 64, 128, 256),
-        'scaling_s': 10.0, 'ceiling_steps': 5000, 'dscaling_agents': (4, 8, 16), 'dscaling_s': 5.0}
+        'scaling_s': 10.0, 'ceiling_steps': 5000, 'dscaling_agents': (4, 8, 16), 'dscaling_s': 5.0,
+        'campaign_samples': None}
 QUICK = {'paper_s': 0.3, 'realistic_s': 0.3, 'scaling_agents': (4, 8), 'scaling_s': 0.2,
-         'ceiling_steps': 200, 'dscaling_agents': (4,), 'dscaling_s': 0.2}
+         'ceiling_steps': 200, 'dscaling_agents': (4,), 'dscaling_s': 0.2, 'campaign_samples': 4}
 
 
 def log(message: str) -> None:
@@ -176,6 +182,48 @@ def ceiling(n: int, layout: str, steps: int, runs: int, work: str) -> dict:
             'rtf_1khz': 1.0 / step_ms, 'rss_mb': median(r['rss_mb'] for r in results)}
 
 
+def campaign(samples: int | None, runs: int, work: str) -> dict:
+    """``run_campaign.py paper_faults.yaml`` ``runs`` times: the median wall time, runs per
+    minute and aggregate RTF, and the largest peak RSS of its process tree (all processes)."""
+    import psutil
+    walls, summaries, peaks = [], [], []
+    for k in range(runs):
+        out = os.path.join(work, f'campaign-{k}')
+        cmd = [sys.executable, os.path.join(ROOT, 'scripts', 'run_campaign.py'), CAMPAIGN,
+               '--out', out, '--no-progress', '--no-report']
+        if samples:
+            cmd += ['--samples', str(samples)]
+        start = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        root, peak = psutil.Process(proc.pid), 0.0
+        while proc.poll() is None:
+            try:
+                tree = [root] + root.children(recursive=True)
+                total = 0
+                for p in tree:
+                    try:
+                        total += p.memory_info().rss
+                    except psutil.Error:
+                        pass
+                peak = max(peak, total / 2**20)
+            except psutil.Error:
+                pass
+            time.sleep(0.2)
+        output = proc.stdout.read().decode(errors='replace')
+        if proc.returncode != 0:
+            raise RuntimeError(f'run_campaign.py failed ({proc.returncode}):\n{output[-2000:]}')
+        walls.append(time.perf_counter() - start)
+        with open(os.path.join(out, 'campaign_summary.json'), encoding='utf-8') as stream:
+            summaries.append(json.load(stream))
+        peaks.append(peak)
+    i = walls.index(median(walls)) if median(walls) in walls else 0
+    s = summaries[i]
+    return {'runs': s['runs'], 'wall_s': walls[i], 'stepping_wall_s': s['wall_s'],
+            'runs_per_minute': s['runs'] / walls[i] * 60.0,
+            'aggregate_rtf': s['simulated_s'] / walls[i], 'peak_rss_mb': max(peaks),
+            'walls_s': walls, 'workers': s['workers'], 'diverged_runs': s['diverged_runs']}
+
+
 def machine() -> dict:
     """What the figures were measured on."""
     import numba
@@ -261,6 +309,10 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
             res['dscaling'][n] = distributed(scaled_config(n, PAPER, work), 'per-agent',
                                              sizes['dscaling_s'], runs, work, f'ds-{n}')
             _save_partial(res, work)
+    if 'campaign' in parts:
+        log(f'campaign paper_faults.yaml ({sizes["campaign_samples"] or 1000} runs), {runs} x')
+        res['campaign'] = campaign(sizes['campaign_samples'], runs, work)
+        _save_partial(res, work)
     return res
 
 
@@ -362,6 +414,20 @@ def markdown(res: dict, plot_name: str | None) -> str:
                          f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["rss_mb"]:.0f} | '
                          f'{r["deliveries_per_step"]:.1f} | {_steal(r)} |')
         lines.append('')
+    if 'campaign' in res:
+        r = res['campaign']
+        lines += ['## Monte Carlo campaign, config/campaigns/paper_faults.yaml', '',
+                  f'`run_campaign.py` on the local cores ({r["workers"]} workers, batches of '
+                  'runs stepped as one fleet); wall time from start to the results table, '
+                  'the aggregate RTF is the simulated time of all runs over it, the RSS the '
+                  'largest sum over the process tree (target: 1,000 runs of 60 s in 5 min, '
+                  'below 2 GB).', '',
+                  '| runs | wall [s] (runs) | runs / min | aggregate RTF | peak RSS [MB] |',
+                  '|---:|---:|---:|---:|---:|',
+                  f'| {r["runs"]} | {r["wall_s"]:.1f} ('
+                  + ' / '.join(f'{w:.1f}' for w in r['walls_s'])
+                  + f') | {r["runs_per_minute"]:.0f} | {r["aggregate_rtf"]:.0f} | '
+                  f'{r["peak_rss_mb"]:.0f} |', '']
     if ceil4:
         lines += [f'The bare ceiling of 4 agents in separate processes is {ceil4:.2f}x real '
                   'time at 1 kHz here.', '']

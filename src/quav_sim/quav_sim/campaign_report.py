@@ -59,6 +59,10 @@ def read_table(out_dir: str) -> dict[str, np.ndarray]:
             for name in table.column_names}
 
 
+def _short(value) -> str:
+    return f'{value:.4g}' if isinstance(value, float) else str(value)
+
+
 def _floats(values) -> np.ndarray:
     return np.array([np.nan if v is None else float(v) for v in values])
 
@@ -69,7 +73,8 @@ def group_labels(cols: dict, grid_keys: list[str]) -> tuple[np.ndarray, list[str
     labels = []
     for g in sorted(set(points.tolist())):
         first = int(np.flatnonzero(points == g)[0])
-        parts = [f'{k}={cols["param." + k][first]}' for k in grid_keys if 'param.' + k in cols]
+        parts = [f'{k.rsplit(".", 1)[-1]}={_short(cols["param." + k][first])}'
+                 for k in grid_keys if 'param.' + k in cols]
         labels.append(', '.join(parts) or 'all runs')
     order = sorted(set(points.tolist()))
     index = np.array([order.index(p) for p in points.tolist()])
