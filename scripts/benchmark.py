@@ -528,7 +528,9 @@ def main() -> int:
         with open(json_path, encoding='utf-8') as stream:
             previous = json.load(stream)
         # (compared as JSON: the sizes' tuples come back from the file as lists)
-        if (previous.get('sizes') == json.loads(json.dumps(res['sizes']))
+        # A size new since that run (a part added later) takes this run's value.
+        sizes_then = {**json.loads(json.dumps(res['sizes'])), **previous.get('sizes', {})}
+        if (sizes_then == json.loads(json.dumps(res['sizes']))
                 and previous.get('runs') == runs):
             when = previous.get('measured_at') or {
                 k: previous['machine']['date'] for k in PARTS if k in previous}

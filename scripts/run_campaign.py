@@ -61,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='runs stepped together as one fleet (default: 64)')
     parser.add_argument('--samples', type=positive_int, metavar='N',
                         help='only the first N samples of the campaign (a quick try)')
+    parser.add_argument('--trace-runs', metavar='ID,...',
+                        help="keep these runs' traces in DIR/traces (default: the campaign's "
+                        'trace_runs)')
     parser.add_argument('--no-progress', action='store_true', help='no progress output')
     parser.add_argument('--no-report', action='store_true', help='no report.md and figures')
     return parser
@@ -116,7 +119,17 @@ def main(argv: list[str] | None = None) -> int:
         campaign = load_campaign(args.campaign)
         runs = plan(campaign, limit=args.samples)
         by_id = {r.run: r for r in runs}
-        tasks = cr.plan_batches(campaign, runs, args.batch_runs or cr.DEFAULT_BATCH_RUNS)
+        trace_runs = None
+        if args.trace_runs is not None:
+            from quav_sim.campaign import check_trace_runs
+            try:
+                ids = [int(v) for v in args.trace_runs.split(',') if v.strip()]
+            except ValueError:
+                raise ConfigError('--trace-runs', args.trace_runs, 'run ids: ID,ID,...') \
+                    from None
+            trace_runs = check_trace_runs(campaign, ids, '--trace-runs')
+        tasks = cr.plan_batches(campaign, runs, args.batch_runs or cr.DEFAULT_BATCH_RUNS,
+                                trace_runs=trace_runs)
         digest = cr.plan_digest(campaign, tasks)
         out_dir = args.out or os.path.join(ROOT, 'out', 'campaigns', campaign.name)
         store = cr.ResultStore(out_dir)
@@ -138,7 +151,11 @@ def main(argv: list[str] | None = None) -> int:
     progress = Progress(sum(len(t.runs) for t in todo), not args.no_progress)
     failed: list[str] = []
 
-    def take(task, rows) -> None:
+    def take(task, result) -> None:
+        # The traces first: a batch with a part is done, with everything it keeps.
+        for run, trace in result['traces'].items():
+            store.write_trace(run, trace)
+        rows = result['rows']
         for row in rows:
             row.update(cr.parameter_columns(campaign, by_id[row['run']]))
         store.write_part(task.batch, rows)

@@ -220,3 +220,26 @@ def test_campaign_report_redraws_and_draws_a_roc_for_a_floor_sweep(tmp_path):
     proc = subprocess.run([sys.executable, REPORT, str(tmp_path)], capture_output=True,
                           text=True, timeout=60, cwd=ROOT)
     assert proc.returncode == 2 and 'plan.json' in proc.stderr
+
+
+def test_trace_runs_keep_those_runs_traces_only(tmp_path):
+    from quav_sim.campaign import load_campaign, plan, scenario_of
+    from quav_sim.engine import InProcessEngine
+    path = campaign_file(tmp_path, {**CAMPAIGN, 'runs': 2, 'trace_runs': [1]})
+    out = str(tmp_path / 't')
+    proc = run([path, '--out', out, '--workers', '1', '--no-report', '--no-progress'])
+    assert proc.returncode == 0, proc.stderr
+    assert os.listdir(os.path.join(out, 'traces')) == ['run-00001.npz']
+    out2 = str(tmp_path / 't2')
+    proc = run([path, '--out', out2, '--workers', '1', '--no-report', '--trace-runs', '0,3'])
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(os.listdir(os.path.join(out2, 'traces'))) == ['run-00000.npz', 'run-00003.npz']
+    campaign = load_campaign(path)
+    alone = InProcessEngine(scenario_of(campaign, plan(campaign)[3])).run().trace
+    with np.load(os.path.join(out2, 'traces', 'run-00003.npz')) as kept:
+        assert set(kept.files) == set(alone)
+        for name in alone:
+            np.testing.assert_allclose(kept[name].astype(float), alone[name].astype(float),
+                                       rtol=0, atol=1e-9)
+    proc = run([path, '--out', str(tmp_path / 't3'), '--trace-runs', '9'])
+    assert proc.returncode == 2 and '--trace-runs' in proc.stderr

@@ -19,7 +19,8 @@ Distributions: ``uniform: [lo, hi]``, ``normal: [mean, std]``, ``log_uniform: [l
 (0 < lo < hi), ``choice: [values]`` (optional ``weights``), ``integers: [lo, hi]`` (hi
 excluded; noise seeds); ``size: N`` draws a list of N. Grid values: a list, or ``linspace:
 [lo, hi, n]`` or ``geomspace: [lo, hi, n]``. A run is one sample at one grid point: run id
-``sample * grid_points + grid_index``. Sample s draws from
+``sample * grid_points + grid_index``; ``trace_runs: [ids]`` keeps those runs' traces
+(``traces/run-NNNNN.npz``; no other run keeps one). Sample s draws from
 ``Generator(PCG64(SeedSequence(seed, spawn_key=(s,))))``, so a run's values depend on the
 campaign seed and its sample index only (never on the number of runs, workers or batches).
 
@@ -28,6 +29,7 @@ in the ``--set`` language, exact for floats), so ``run_formation.py --in-process
 --set ...`` replays it alone (``replay_command``).
 """
 
+import dataclasses
 from dataclasses import dataclass
 import itertools
 import json
@@ -71,6 +73,7 @@ class Campaign:
     sample: tuple[tuple[str, dict], ...]
     grid: tuple[tuple[str, tuple], ...]
     description: str = ''
+    trace_runs: tuple[int, ...] = ()
 
     @property
     def grid_points(self) -> list[tuple[tuple[str, object], ...]]:
@@ -266,9 +269,20 @@ def load_campaign(path: str) -> Campaign:
     campaign = Campaign(name=name, path=os.path.abspath(path), base_path=base_path,
                         base_raw=base_raw, runs=runs, seed=seed, fixed=fixed, sample=sample,
                         grid=grid, description=str(description))
+    campaign = dataclasses.replace(campaign, trace_runs=check_trace_runs(
+        campaign, raw.get('trace_runs') or [], _field('trace_runs')))
     # Every key must be one of the scenario's: the first run's overrides, checked.
     scenario_of(campaign, plan(campaign, limit=1)[0])
     return campaign
+
+
+def check_trace_runs(campaign: Campaign, raw, field: str) -> tuple[int, ...]:
+    """The run ids whose traces are kept: a list of ids below the campaign's run count."""
+    if (not isinstance(raw, (list, tuple))
+            or any(isinstance(v, bool) or not isinstance(v, int) for v in raw)
+            or any(not 0 <= v < campaign.total_runs for v in raw)):
+        raise ConfigError(field, raw, f'a list of run ids in 0..{campaign.total_runs - 1}')
+    return tuple(sorted(set(raw)))
 
 
 def plan(campaign: Campaign, limit: int | None = None) -> list[RunSpec]:

@@ -44,13 +44,17 @@ class BatchTask:
     base_raw: dict
     runs: tuple[tuple[int, tuple[str, ...]], ...]      # (run id, overrides)
     batchable: bool
+    trace: tuple[int, ...] = ()                         # run ids whose trace is returned
 
 
 def plan_batches(campaign: Campaign, runs: list[RunSpec] | None = None,
                  batch_runs: int = DEFAULT_BATCH_RUNS,
-                 check: Callable[[int], None] | None = None) -> list[BatchTask]:
+                 check: Callable[[int], None] | None = None,
+                 trace_runs: Iterable[int] | None = None) -> list[BatchTask]:
     """The campaign's batches, in a fixed order (ConfigError for a run whose scenario is
-    invalid, naming the run; ``check(i)`` after each scenario built, for progress)."""
+    invalid, naming the run; ``check(i)`` after each scenario built, for progress);
+    ``trace_runs``: the runs whose traces are kept (default: the campaign's)."""
+    traced = set(campaign.trace_runs if trace_runs is None else trace_runs)
     if batch_runs < 1:
         raise ConfigError('--batch-runs', batch_runs, 'an integer >= 1')
     runs = plan(campaign) if runs is None else runs
@@ -73,7 +77,8 @@ def plan_batches(campaign: Campaign, runs: list[RunSpec] | None = None,
     for b, (members, batchable) in enumerate(chunks):
         tasks.append(BatchTask(batch=b, base_raw=campaign.base_raw,
                                runs=tuple((r.run, r.overrides) for r in members),
-                               batchable=batchable))
+                               batchable=batchable,
+                               trace=tuple(r.run for r in members if r.run in traced)))
     return tasks
 
 
@@ -88,22 +93,26 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_batch(task: BatchTask) -> list[dict]:
-    """Run one batch; its rows (one per run and agent) without the campaign's parameter
-    columns (the driver adds them). Runs in any process: a pool or a Dask worker."""
+def run_batch(task: BatchTask) -> dict:
+    """Run one batch: ``{'rows': one per run and agent (without the campaign's parameter
+    columns, which the driver adds), 'traces': {run id: trace arrays} of task.trace}``. Runs
+    in any process: a pool or a Dask worker."""
     scenarios = [scenario_from_overrides(task.base_raw, overrides, run)
                  for run, overrides in task.runs]
+    ids = [run for run, _ in task.runs]
+    traced = [j for j, run in enumerate(ids) if run in task.trace]
     start = time.perf_counter()
     if task.batchable:
-        results = BatchedEngine(scenarios).run()
+        results = BatchedEngine(scenarios, trace_runs=traced).run()
     else:
-        results = [InProcessEngine(sc).run(keep_trace=False) for sc in scenarios]
+        results = [InProcessEngine(sc).run(keep_trace=j in traced)
+                   for j, sc in enumerate(scenarios)]
     wall = time.perf_counter() - start
     rows = []
     rss = _peak_rss_mb()
-    for (run, _), result in zip(task.runs, results):
+    for run, result in zip(ids, results):
         rows += result_rows(run, result, task.batch, wall, len(task.runs), rss)
-    return rows
+    return {'rows': rows, 'traces': {ids[j]: results[j].trace for j in traced}}
 
 
 def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: int,
@@ -177,6 +186,14 @@ class ResultStore:
 
     def part_path(self, batch: int) -> str:
         return os.path.join(self.parts_dir, f'batch-{batch:05d}.parquet')
+
+    def write_trace(self, run: int, trace: dict) -> str:
+        """Keep a run's trace as ``traces/run-NNNNN.npz`` (quav_sim.run_output layout)."""
+        from quav_sim.run_output import write_trace
+        path = os.path.join(self.out_dir, 'traces', f'run-{run:05d}.npz')
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        write_trace(path, trace)
+        return path
 
     def prepare(self, campaign: Campaign, digest: str, resume: bool, total_runs: int,
                 batches: int) -> None:
