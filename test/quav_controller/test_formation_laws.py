@@ -33,13 +33,13 @@ def plant_params(mass_kg=1.4, gravity_m_s2=9.8):
 
 
 def law_params(omega2=0.0, omega4=0.0, k11=1.0, k12=1.0, k21=1.0, k22=1.0, gravity_m_s2=9.8):
-    """FormationControllerBase.law_params."""
+    """FormationControllerBase.law_params: the same row for each of the M agents."""
     params = np.empty(fb.LAW_PARAMS)
     params[fb.POS_NEIGHBOUR_WEIGHT], params[fb.ATT_NEIGHBOUR_WEIGHT] = omega2, omega4
     params[fb.GRAVITY], params[fb.INERTIA_X:fb.INERTIA_Z + 1] = gravity_m_s2, INERTIA
     for first, gain in ((fb.K11, k11), (fb.K12, k12), (fb.K21, k21), (fb.K22, k22)):
         params[first:first + 3] = gain
-    return params
+    return np.tile(params, (M, 1))
 
 
 def sync_weights(x1, x2):
@@ -152,9 +152,10 @@ def test_every_controller_takes_controller_gains(paper_raw, kind):
     paper_raw['controller']['gains']['k22'] = [15.0, 14.0, 13.0]
     ctrl = CONTROLLERS[kind](scenario_with(paper_raw), (0, 1, 2, 3))
     np.testing.assert_array_equal(ctrl.k12, [0.9, 1.0, 1.1])
-    np.testing.assert_array_equal(ctrl.law_params[fb.K12:fb.K12 + 3], [0.9, 1.0, 1.1])
-    np.testing.assert_array_equal(ctrl.law_params[fb.K22:fb.K22 + 3], [15.0, 14.0, 13.0])
-    np.testing.assert_array_equal(ctrl.law_params[fb.K11:fb.K11 + 3], [0.8, 0.8, 0.8])
+    np.testing.assert_array_equal(ctrl.law_params[:, fb.K12:fb.K12 + 3], [[0.9, 1.0, 1.1]] * 4)
+    np.testing.assert_array_equal(ctrl.law_params[:, fb.K22:fb.K22 + 3],
+                                  [[15.0, 14.0, 13.0]] * 4)
+    np.testing.assert_array_equal(ctrl.law_params[:, fb.K11:fb.K11 + 3], [[0.8, 0.8, 0.8]] * 4)
     lap_diag = 2.0                                     # the ring: two neighbours each
     for weight in (ctrl.position_sync_weight, ctrl.attitude_sync_weight):   # omega = 1, 0.001
         np.testing.assert_array_equal(weight, np.full((4, 1), 1.0 + 0.001 * lap_diag))

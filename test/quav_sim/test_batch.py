@@ -75,12 +75,14 @@ def test_batch_key_says_what_runs_may_share():
     base = paper()
     assert batch_key(base) == batch_key(paper('faults.0.time_s=3', 'seed=4',
                                               'agents.quav2.initial.position_w_m=[1, 1, 0]'))
-    assert batch_key(base) != batch_key(paper('controller.gains.k11=[1, 1, 1]'))
+    assert batch_key(base) == batch_key(paper('controller.gains.k11=[1, 1, 1]',
+                                              'detector.floor=0.3'))
+    assert batch_key(base) != batch_key(paper('controller.formation.omega2=0.002'))
     assert batch_key(base) != batch_key(paper('controller.type=pid'))
     assert batch_key(base) != batch_key(base, 'pid')
     assert batch_key(paper('network.enabled=true')) is None
     with pytest.raises(ValueError, match='batch_key'):
-        merge([base, paper('detector.floor=0.5')])
+        merge([base, paper('detector.q1=[30, 30, 30]')])
 
 
 def test_paper_runs_in_a_batch_equal_the_runs_alone_with_two_diverging():
@@ -149,3 +151,17 @@ def test_collector_reports_the_first_check_of_each_run_and_skips_stopped_runs():
     assert not collector.active.any()
     collector.state(names, 0.6, state, ref, guard)        # nothing active: nothing new
     assert collector.take() == []
+
+
+@pytest.mark.parametrize('controller', ['nussbaum', 'pid', 'afo'])
+def test_runs_with_their_own_gains_and_floor_share_a_batch_and_equal_alone(controller):
+    scenarios = [paper(duration_s=1.0),
+                 paper('controller.gains.k11=[0.6, 0.7, 0.9]', 'controller.gains.k22=[12, 14, 16]',
+                       'detector.floor=0.002', duration_s=1.0),
+                 paper('controller.gains.k12=[1.2, 1.1, 1.0]', 'controller.gains.k21=[8, 9, 11]',
+                       'faults.0.time_s=0.4', 'detector.floor=50.0', duration_s=1.0)]
+    assert len({batch_key(sc, controller) for sc in scenarios}) == 1
+    batch = run_both(scenarios, controller)
+    # The gains acted: the runs' commands differ from the first one's.
+    assert not np.allclose(batch[1].trace['torque_b_nm'], batch[0].trace['torque_b_nm'])
+    assert batch[2].agents['quav1']['detected_s'] is None      # a floor of 50 misses it

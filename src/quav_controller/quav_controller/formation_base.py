@@ -44,8 +44,10 @@ class FormationControllerBase:
         views ``position_sync_weight`` and ``attitude_sync_weight``).
     k11, k12, k21, k22 : (3,) arrays
         controller.gains.
-    law_params : (LAW_PARAMS,) array
-        The constants of the law kernels (POS_NEIGHBOUR_WEIGHT, ..., K22).
+    law_params : (m, LAW_PARAMS) array
+        The constants of the law kernels per agent (POS_NEIGHBOUR_WEIGHT, ..., K22): the same
+        row for every agent of a scenario; ``set_gains`` gives agents their own gains (the
+        runs of a batch, quav_sim.batch).
     """
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
@@ -71,13 +73,14 @@ class FormationControllerBase:
         gains = scenario.controller.gains
         self.k11, self.k12 = np.array(gains.k11), np.array(gains.k12)
         self.k21, self.k22 = np.array(gains.k21), np.array(gains.k22)
-        self.law_params = np.empty(LAW_PARAMS)
-        self.law_params[POS_NEIGHBOUR_WEIGHT] = self.omega2
-        self.law_params[ATT_NEIGHBOUR_WEIGHT] = self.omega4
-        self.law_params[GRAVITY] = self.gravity_m_s2
-        self.law_params[INERTIA_X:INERTIA_Z + 1] = self.inertia_kg_m2
+        # One row per agent: the gains may differ between agents (set_gains).
+        self.law_params = np.empty((len(idx), LAW_PARAMS))
+        self.law_params[:, POS_NEIGHBOUR_WEIGHT] = self.omega2
+        self.law_params[:, ATT_NEIGHBOUR_WEIGHT] = self.omega4
+        self.law_params[:, GRAVITY] = self.gravity_m_s2
+        self.law_params[:, INERTIA_X:INERTIA_Z + 1] = self.inertia_kg_m2
         for first, gain in ((K11, self.k11), (K12, self.k12), (K21, self.k21), (K22, self.k22)):
-            self.law_params[first:first + 3] = gain
+            self.law_params[:, first:first + 3] = gain
         self.reference = CircleReference.from_agents([scenario.agents[i] for i in idx])
         self._yaw_rad = np.ascontiguousarray(self.reference.yaw_rad, dtype=float)
         filt = scenario.controller.command_filter
@@ -100,6 +103,17 @@ class FormationControllerBase:
         self._zeros = np.zeros((len(idx), 3))
         # A batch of runs (quav_sim.batch) sets a quav_sim.guard.DivergenceCollector here.
         self.divergence = None
+
+    def set_gains(self, rows, gains) -> None:
+        """Use ``gains`` (a quav_core.config.ControllerGains) for the agents ``rows`` (a slice
+        or indices of this controller's agents) from the next step on."""
+        for first, gain in ((K11, gains.k11), (K12, gains.k12), (K21, gains.k21),
+                            (K22, gains.k22)):
+            self.law_params[rows, first:first + 3] = gain
+        self._gains_changed(rows)
+
+    def _gains_changed(self, rows) -> None:
+        """What a subclass derives from law_params' gains, made again for ``rows``."""
 
     @property
     def position_sync_weight(self) -> np.ndarray:
@@ -268,18 +282,19 @@ def _shared_errors(state, pos_ref, vel_ref, prev_vel_err, has_prev, att_value, a
 @kernel
 def _position_law(state, own, nsum, vel_ref, acc_ref, sync_weights, params, u, vel_err):
     """u of eq 27 and e2 of eq 24 into ``u``, ``vel_err``; ``params`` is law_params."""
-    omega2, gravity_m_s2 = params[POS_NEIGHBOUR_WEIGHT], params[GRAVITY]
     for i in range(state.shape[0]):
+        omega2, gravity_m_s2 = params[i, POS_NEIGHBOUR_WEIGHT], params[i, GRAVITY]
         x1 = sync_weights[i, POSITION_LOOP]
         for c in range(3):
             e_sync = x1 * own[i, E1, c] + omega2 * nsum[i, E1, c]
             e_sync_dot = x1 * own[i, E1_DOT, c] + omega2 * nsum[i, E1_DOT, c]
-            vel_des = vel_ref[i, c] - (params[K11 + c] * e_sync + omega2 * nsum[i, E1_DOT, c]) / x1
-            vel_des_dot = acc_ref[i, c] - (params[K11 + c] * e_sync_dot
+            vel_des = (vel_ref[i, c]
+                       - (params[i, K11 + c] * e_sync + omega2 * nsum[i, E1_DOT, c]) / x1)
+            vel_des_dot = acc_ref[i, c] - (params[i, K11 + c] * e_sync_dot
                                            + omega2 * nsum[i, E1_DDOT, c]) / x1
             err = state[i, VEL0 + c] - vel_des
             gravity = gravity_m_s2 if c == 2 else 0.0
-            u[i, c] = vel_des_dot + gravity - x1 * e_sync - params[K12 + c] * err
+            u[i, c] = vel_des_dot + gravity - x1 * e_sync - params[i, K12 + c] * err
             vel_err[i, c] = err
 
 
@@ -290,15 +305,15 @@ def _attitude_law(state, own, nsum, att_rate, rate_filter_rate, sync_weights, pa
     is x3d' (the attitude filter's rate), ``rate_filter_rate`` x4d'; ``params`` is
     law_params."""
     m = state.shape[0]
-    omega4 = params[ATT_NEIGHBOUR_WEIGHT]
-    jx, jy, jz = params[INERTIA_X], params[INERTIA_Y], params[INERTIA_Z]
     e_sync = np.empty(3)
     inner = np.empty(3)
     for i in range(m):
+        omega4 = params[i, ATT_NEIGHBOUR_WEIGHT]
+        jx, jy, jz = params[i, INERTIA_X], params[i, INERTIA_Y], params[i, INERTIA_Z]
         x2 = sync_weights[i, ATTITUDE_LOOP]
         for c in range(3):
             e_sync[c] = x2 * own[i, E3, c] + omega4 * nsum[i, E3, c]
-            inner[c] = att_rate[i, c] - (params[K21 + c] * e_sync[c]
+            inner[c] = att_rate[i, c] - (params[i, K21 + c] * e_sync[c]
                                          + omega4 * nsum[i, E3_DOT, c]) / x2
         sphi, cphi = math.sin(state[i, ROLL]), math.cos(state[i, ROLL])
         sth, cth = math.sin(state[i, PITCH]), math.cos(state[i, PITCH])
@@ -318,6 +333,8 @@ def _attitude_law(state, own, nsum, att_rate, rate_filter_rate, sync_weights, pa
         gyro2 = (jx - jy) / jz * p * q
         for c in range(3):
             rate_err[i, c] = state[i, OMEGA0 + c] - rate_des[i, c]
-        ua[i, 0] = rate_filter_rate[i, 0] - gyro0 - params[K22] * rate_err[i, 0] - coupling0
-        ua[i, 1] = rate_filter_rate[i, 1] - gyro1 - params[K22 + 1] * rate_err[i, 1] - coupling1
-        ua[i, 2] = rate_filter_rate[i, 2] - gyro2 - params[K22 + 2] * rate_err[i, 2] - coupling2
+        ua[i, 0] = rate_filter_rate[i, 0] - gyro0 - params[i, K22] * rate_err[i, 0] - coupling0
+        ua[i, 1] = (rate_filter_rate[i, 1] - gyro1 - params[i, K22 + 1] * rate_err[i, 1]
+                    - coupling1)
+        ua[i, 2] = (rate_filter_rate[i, 2] - gyro2 - params[i, K22 + 2] * rate_err[i, 2]
+                    - coupling2)

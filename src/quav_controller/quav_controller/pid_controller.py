@@ -12,8 +12,8 @@ Nussbaum loop at its nominal point Y = 1, ``s^2 + (K11 + K12) s + (K11 K12 + 1)`
 
 import numpy as np
 
-from quav_controller.formation_base import (ATTITUDE_LOOP, FormationControllerBase,
-                                            POSITION_LOOP)
+from quav_controller.formation_base import (ATTITUDE_LOOP, FormationControllerBase, K11, K12,
+                                            K21, K22, POSITION_LOOP)
 from quav_controller.interface import Command, E1, E1_DOT, E3, E3_DOT
 from quav_core.config import Scenario
 from quav_core.jit import kernel
@@ -40,20 +40,28 @@ class PidController(FormationControllerBase):
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         super().__init__(scenario, indices)
-        ratio = scenario.controller.pid.integral_pole_ratio
-        self.kp, self.kd, self.ki = pid_gains(self.k11, self.k12, ratio)
-        self.kpa, self.kda, self.kia = pid_gains(self.k21, self.k22, ratio)
-        self._pid_params = np.empty((2, PID_PARAMS))
-        for loop, weight, lift, gains in (
-                (POSITION_LOOP, self.omega2, self.gravity_m_s2, (self.kp, self.kd, self.ki)),
-                (ATTITUDE_LOOP, self.omega4, 0.0, (self.kpa, self.kda, self.kia))):
-            row = self._pid_params[loop]
-            row[NEIGHBOUR_WEIGHT], row[PERIOD], row[LIFT] = weight, self.period_s, lift
-            for first, gain in zip((KP, KD, KI), gains):
-                row[first:first + 3] = gain
+        self._ratio = scenario.controller.pid.integral_pole_ratio
+        self.kp, self.kd, self.ki = pid_gains(self.k11, self.k12, self._ratio)
+        self.kpa, self.kda, self.kia = pid_gains(self.k21, self.k22, self._ratio)
         m = len(self.agent_names)
+        # Per agent and loop (the gains may differ between agents: set_gains).
+        self._pid_params = np.empty((m, 2, PID_PARAMS))
+        for loop, weight, lift in ((POSITION_LOOP, self.omega2, self.gravity_m_s2),
+                                   (ATTITUDE_LOOP, self.omega4, 0.0)):
+            row = self._pid_params[:, loop]
+            row[:, NEIGHBOUR_WEIGHT], row[:, PERIOD], row[:, LIFT] = weight, self.period_s, lift
+        self._gains_changed(slice(None))
         self._int_pos = np.zeros((m, 3))
         self._int_att = np.zeros((m, 3))
+
+    def _gains_changed(self, rows) -> None:
+        """Kp, Kd, Ki of the agents ``rows`` from their law_params gains."""
+        k = self.law_params[rows]
+        for loop, (a, b) in ((POSITION_LOOP, (K11, K12)),
+                             (ATTITUDE_LOOP, (K21, K22))):
+            gains = pid_gains(k[:, a:a + 3], k[:, b:b + 3], self._ratio)
+            for first, gain in zip((KP, KD, KI), gains):
+                self._pid_params[rows, loop, first:first + 3] = gain
 
     def step_arrays(self, t_s: float, state: np.ndarray, own_errors: np.ndarray,
              neighbour_sum: np.ndarray) -> Command:
@@ -79,18 +87,19 @@ def _pid_law(own, nsum, loop, sync_weights, params, integral, base, new_integral
     """For the error rows of ``loop`` (E1 and E1' or E3 and E3'): the synchronised error
     ``E = X e + omega sum`` (eqs 22-23, 35-36), its integral advanced one period, and
     ``out = base - Kp E - Kd E' - Ki int E`` plus LIFT on z (gravity, for R U = a - G), with
-    the gains of ``params[loop]``."""
+    the gains of ``params[i, loop]`` for agent i."""
     row = E1 if loop == POSITION_LOOP else E3
     rate_row = E1_DOT if loop == POSITION_LOOP else E3_DOT
-    omega, period_s = params[loop, NEIGHBOUR_WEIGHT], params[loop, PERIOD]
-    lift = params[loop, LIFT]
     for i in range(own.shape[0]):
+        omega, period_s = params[i, loop, NEIGHBOUR_WEIGHT], params[i, loop, PERIOD]
+        lift = params[i, loop, LIFT]
         weight = sync_weights[i, loop]
         for c in range(3):
             e = weight * own[i, row, c] + omega * nsum[i, row, c]
             e_dot = weight * own[i, rate_row, c] + omega * nsum[i, rate_row, c]
             new_integral[i, c] = integral[i, c] + period_s * e
-            out[i, c] = (base[i, c] - params[loop, KP + c] * e - params[loop, KD + c] * e_dot
-                         - params[loop, KI + c] * new_integral[i, c])
+            out[i, c] = (base[i, c] - params[i, loop, KP + c] * e
+                         - params[i, loop, KD + c] * e_dot
+                         - params[i, loop, KI + c] * new_integral[i, c])
             if c == 2:
                 out[i, c] = out[i, c] + lift

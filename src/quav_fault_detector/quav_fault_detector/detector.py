@@ -22,11 +22,12 @@ DETECTOR_PARAMS = OBSERVER_PARAMS + 6
 # Sim times are k * period: arming at t0 + 1.0 s starts at the step whose time rounds to it.
 _TIME_TOLERANCE_S = 1e-9
 
-# Rows of the per-agent values ``(4, m)`` of a step: |r|, chi + floor, the time of the first
-# crossing (NaN while there is none), |r(t0)|; and of the per-agent flags ``(2, m)``: the
+# Rows of the per-agent values ``(5, m)`` of a step: |r|, chi + floor, the time of the first
+# crossing (NaN while there is none), |r(t0)|, the agent's floor (detector.floor, or its own:
+# set_floor); and of the per-agent flags ``(2, m)``: the
 # threshold is exceeded at this step, the latched alarm. Each step starts from a copy of the
 # previous step's and updates it.
-NORM, THRESHOLD, DETECTED_S, INITIAL_NORM = range(4)
+NORM, THRESHOLD, DETECTED_S, INITIAL_NORM, AGENT_FLOOR = range(5)
 EXCEEDED, ALARM = range(2)
 
 
@@ -82,10 +83,16 @@ class FaultDetector:
         self._params[ARM_S] = np.nan
         self._params[ARM_AFTER] = det.arm_after_s
         self._t0_s: float | None = None
-        self._values = np.zeros((4, m))
+        self._values = np.zeros((5, m))
         self._values[DETECTED_S] = np.nan
+        self._values[AGENT_FLOOR] = self.threshold.floor
         self._flags = np.zeros((2, m), dtype=bool)
         self._nominal_thrust, self._nominal_torque = np.ones(m), np.ones((m, 3))
+
+    def set_floor(self, rows, floor: float) -> None:
+        """Use the floor ``floor`` for the agents ``rows`` (a slice or indices) from the next
+        step on (the runs of a batch, quav_sim.batch)."""
+        self._values[AGENT_FLOOR, rows] = float(floor)
 
     @property
     def alarm(self) -> np.ndarray:
@@ -143,12 +150,13 @@ def _detector_step(state, thrust_n, torque_b_nm, thrust_factor, torque_factor, e
 @kernel
 def _evaluate(residual, params, t_s, values, flags):
     """|r|, chi + floor (Threshold.at), the crossing and the latched alarm of each agent at
-    ``t_s`` into ``values`` (rows NORM, THRESHOLD, DETECTED_S, INITIAL_NORM) and ``flags``
+    ``t_s`` into ``values`` (rows NORM, THRESHOLD, DETECTED_S, INITIAL_NORM; the floor from
+    row AGENT_FLOOR) and ``flags``
     (rows EXCEEDED, ALARM), which hold the previous step's; at the first step (``t_s`` is
     START_S) |r(t0)| takes |r|. Before ARM_S the threshold is infinite: nothing is exceeded
     and no alarm latches (detector.arm_after_s)."""
     m = residual.shape[0]
-    gain, floor = params[THRESHOLD_GAIN], params[FLOOR]
+    gain = params[THRESHOLD_GAIN]
     first = t_s == params[START_S]
     decay = math.exp(-0.5 * params[DECAY_RATE] * (t_s - params[START_S]))
     armed = t_s >= params[ARM_S]
@@ -160,7 +168,8 @@ def _evaluate(residual, params, t_s, values, flags):
         if first:
             values[INITIAL_NORM, i] = values[NORM, i]
         if armed:
-            values[THRESHOLD, i] = gain * values[INITIAL_NORM, i] * decay + floor
+            values[THRESHOLD, i] = (gain * values[INITIAL_NORM, i] * decay
+                                    + values[AGENT_FLOOR, i])
         else:
             values[THRESHOLD, i] = math.inf
         flags[EXCEEDED, i] = values[NORM, i] > values[THRESHOLD, i]

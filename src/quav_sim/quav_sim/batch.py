@@ -1,14 +1,16 @@
 """Many runs stepped together as one fleet: the batches of a Monte Carlo campaign.
 
-Runs whose fleet-wide settings agree (``batch_key``: timing, vehicle, controller and its gains,
-detector, guard, limits, sensor channels, wind, rotors, ...) are merged into one scenario
-(``merge``): each run's agents a block of their own, named ``r<j>_<name>``, its graph a
-diagonal block of the fleet's adjacency (no edge between runs), its faults, rotor faults,
+Runs whose fleet-wide settings agree (``batch_key``: timing, vehicle, controller type and its
+weights, detector gains, guard, limits, sensor channels, wind, rotors, ...) are merged into one
+scenario (``merge``): each run's agents a block of their own, named ``r<j>_<name>``, its graph
+a diagonal block of the fleet's adjacency (no edge between runs), its faults, rotor faults,
 disturbances and sensor overrides renamed onto its agents, and each agent's random streams
-keyed by its own run's seed and index (quav_sim.sensors.stream_keys_of). The merged fleet runs
-through the very roles of the in-process engine, vectorised across every agent of the batch;
-the arithmetic of each agent is that of its run alone (sums over neighbours run over a run's
-own edges, in the same order), so a run of a batch equals the same run alone.
+keyed by its own run's seed and index (quav_sim.sensors.stream_keys_of); the controller gains
+and the detector floor may differ between runs (per-agent rows of their kernels' parameters).
+The merged fleet runs through the very roles of the in-process engine, vectorised across every
+agent of the batch; the arithmetic of each agent is that of its run alone (sums over
+neighbours run over a run's own edges, in the same order), so a run of a batch equals the same
+run alone.
 
 A run that diverges stops alone (``BatchedEngine``): the guard of a batch collects each run's
 first divergence instead of raising (quav_sim.guard.DivergenceCollector), its summary keeps
@@ -42,6 +44,9 @@ from quav_sim.simulator_role import SimulatorRole
 # Everything else is the batch's (``batch_key``); ``distributed`` does not act in process.
 PER_RUN_KEYS = ('name', 'agents', 'graph', 'faults', 'rotor_faults', 'disturbances', 'seed',
                 'distributed')
+# Per-run values inside a section of the batch's: each agent gets its run's (set_gains,
+# set_floor of the controller and the detector).
+PER_RUN_FIELDS = (('controller', 'gains'), ('detector', 'floor'))
 
 
 def batch_key(scenario: Scenario, controller: str | None = None) -> str | None:
@@ -55,6 +60,8 @@ def batch_key(scenario: Scenario, controller: str | None = None) -> str | None:
     for key in PER_RUN_KEYS:
         raw.pop(key)
     raw['sensors'].pop('agents')
+    for section, key in PER_RUN_FIELDS:
+        raw[section].pop(key)
     raw['controller']['type'] = controller or sc.controller.type
     return json.dumps(raw, sort_keys=True)
 
@@ -151,6 +158,9 @@ class BatchedEngine:
         self.divergence = DivergenceCollector(groups)
         self.simulator.divergence = self.divergence
         self.controllers.controller.divergence = self.divergence
+        for run, block in zip(self.runs, self.blocks):
+            self.controllers.controller.set_gains(block, run.controller.gains)
+            self.detectors.detector.set_floor(block, run.detector.floor)
         self._run_of_agent = groups
         warm_up_kernels(self.runs[0], self.controller_kind)
 
