@@ -149,7 +149,6 @@ def main(argv: list[str] | None = None) -> int:
            f'{f", {len(tasks) - len(todo)} done before" if args.resume else ""}; '
            f'{len(todo)} batches on {where}; results in {out_dir}')
     progress = Progress(sum(len(t.runs) for t in todo), not args.no_progress)
-    failed: list[str] = []
 
     def take(task, result) -> None:
         # The traces first: a batch with a part is done, with everything it keeps.
@@ -165,21 +164,28 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     try:
         if args.dask:
-            cr.run_dask(todo, args.dask, take)
+            failed = cr.run_dask(todo, args.dask, take)
         else:
-            cr.run_local(todo, min(workers, max(1, len(todo))), take)
+            failed = cr.run_local(todo, min(workers, max(1, len(todo))), take)
     except KeyboardInterrupt:
         progress.close()
         cr.log(f'{PROG}: interrupted; the finished batches are in {store.parts_dir} (continue '
                'with --resume)')
         return EXIT_INTERRUPTED
-    except Exception as exc:  # noqa: BLE001 - a worker's error: keep what is done
-        failed.append(f'{type(exc).__name__}: {exc}'.splitlines()[0][:300])
+    except OSError as exc:
+        progress.close()
+        cr.log(f'{PROG}: error: {exc}; the finished batches are in {store.parts_dir} '
+               '(continue with --resume)')
+        return EXIT_FAILED
     progress.close()
     wall = time.perf_counter() - start
     if failed:
-        cr.log(f'{PROG}: error: a batch failed ({failed[0]}); the finished batches are kept '
-               f'in {store.parts_dir}: run again with --resume')
+        for task, error in failed:
+            runs_of = ', '.join(str(r) for r, _ in task.runs[:5])
+            more = ', ...' if len(task.runs) > 5 else ''
+            cr.log(f'{PROG}: error: batch {task.batch} (runs {runs_of}{more}) failed: {error}')
+        cr.log(f'{PROG}: {len(failed)} of {len(todo)} batches failed; the others are kept in '
+               f'{store.parts_dir}: run again with --resume')
         return EXIT_FAILED
     path = store.combine(by_id)
     import pyarrow.parquet as pq

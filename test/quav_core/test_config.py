@@ -144,3 +144,14 @@ def test_unreadable_and_non_yaml_files(tmp_path):
 def test_load_with_overrides_from_file():
     s = load_scenario(PAPER_YAML, ['controller.type=pid'])
     assert s.controller.type == 'pid'
+
+
+def test_errors_survive_pickling():
+    """A worker process's error (a campaign's pool or Dask) reaches the caller whole."""
+    import pickle
+    from quav_core.errors import DivergenceError
+    for error in (ConfigError('detector.floor', -1, 'a positive number'),
+                  DivergenceError('quav2', 0.023, 'torque above 100.0 N m')):
+        back = pickle.loads(pickle.dumps(error))
+        assert type(back) is type(error) and str(back) == str(error)
+        assert back.__dict__ == error.__dict__

@@ -143,3 +143,16 @@ def test_a_draw_the_scenario_rejects_names_the_run(tmp_path):
     with pytest.raises(ConfigError) as err:
         plan_batches(c)
     assert err.value.field.startswith('run ') and err.value.field.endswith('detector.floor')
+
+
+@pytest.mark.parametrize('workers', [1, 2])
+def test_a_failing_batch_is_reported_and_the_others_are_kept(tmp_path, workers):
+    from quav_sim.campaign_runner import BatchTask, run_local
+    c = load_campaign(write(tmp_path, {'runs': 2, 'set': {'timing.duration_s': 0.05}}))
+    good = plan_batches(c, batch_runs=1)
+    bad = BatchTask(batch=9, base_raw=c.base_raw, runs=((9, ('detector.floor=-1',)),),
+                    batchable=True)
+    taken = []
+    failed = run_local([good[0], bad, good[1]], workers, lambda t, r: taken.append(t.batch))
+    assert sorted(taken) == [0, 1], failed
+    assert [(t.batch, 'detector.floor' in e) for t, e in failed] == [(9, True)]

@@ -17,6 +17,10 @@ class ConfigError(QuavError, ValueError):
         self.expected = expected
         super().__init__(f'{field}: got {value!r}, expected {expected}')
 
+    def __reduce__(self):
+        # Pickled with its fields (a worker process's error reaches the caller whole).
+        return type(self), (self.field, self.value, self.expected)
+
 
 class DivergenceError(QuavError, RuntimeError):
     """The closed loop left the region where the model and the controller are meaningful."""
@@ -26,3 +30,6 @@ class DivergenceError(QuavError, RuntimeError):
         self.t_s = t_s
         self.what = what
         super().__init__(f'{agent} diverged at t = {t_s:.3f} s: {what}')
+
+    def __reduce__(self):
+        return type(self), (self.agent, self.t_s, self.what)

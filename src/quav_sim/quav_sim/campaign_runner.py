@@ -284,14 +284,21 @@ def _atomic_text(path: str, text: str) -> None:
 
 # -- executors --------------------------------------------------------------------------------
 
-def run_local(tasks: list[BatchTask], workers: int, take: Callable[[BatchTask, list], None]
-              ) -> None:
+def run_local(tasks: list[BatchTask], workers: int, take: Callable[[BatchTask, dict], None]
+              ) -> list[tuple[BatchTask, str]]:
     """Run ``tasks`` on a pool of ``workers`` processes (in this process for 1), calling
-    ``take(task, rows)`` in this process as each batch ends."""
+    ``take(task, result)`` in this process as each batch ends; returns the batches that
+    failed, each with its error (the others go on)."""
+    failed = []
     if workers == 1 or len(tasks) <= 1:
         for task in tasks:
-            take(task, run_batch(task))
-        return
+            try:
+                result = run_batch(task)
+            except Exception as exc:  # noqa: BLE001 - reported, the other batches go on
+                failed.append((task, _error_text(exc)))
+                continue
+            take(task, result)
+        return failed
     import concurrent.futures as cf
     import multiprocessing
     for var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
@@ -301,26 +308,51 @@ def run_local(tasks: list[BatchTask], workers: int, take: Callable[[BatchTask, l
     try:
         futures = {pool.submit(run_batch, t): t for t in tasks}
         for future in cf.as_completed(futures):
-            take(futures[future], future.result())
+            try:
+                result = future.result()
+            except Exception as exc:  # noqa: BLE001 - a worker's error or death
+                failed.append((futures[future], _error_text(exc)))
+                continue
+            take(futures[future], result)
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
+    return failed
 
 
-def run_dask(tasks: list[BatchTask], address, take: Callable[[BatchTask, list], None]) -> None:
+def run_dask(tasks: list[BatchTask], address, take: Callable[[BatchTask, dict], None]
+             ) -> list[tuple[BatchTask, str]]:
     """Run ``tasks`` on the Dask cluster at ``address`` (a scheduler address, or a
-    distributed.Client/LocalCluster), calling ``take`` here as each batch ends."""
+    distributed.Client), calling ``take`` here as each batch ends; returns the batches that
+    failed with their errors."""
     from distributed import as_completed, Client
-    client = address if isinstance(address, Client) else Client(address)
+    if isinstance(address, Client):
+        client = address
+    else:
+        try:
+            client = Client(address, timeout='10s')
+        except (OSError, ValueError) as exc:
+            raise OSError(f'cannot reach the Dask scheduler at {address} ({exc})') from None
+    failed = []
     try:
         futures = {client.submit(run_batch, t, pure=False, key=f'quav-batch-{t.batch}-'
                                  f'{os.getpid()}-{time.monotonic_ns()}'): t for t in tasks}
         for future in as_completed(futures):
-            take(futures[future], future.result())
+            try:
+                result = future.result()
+            except Exception as exc:  # noqa: BLE001 - a worker's error
+                failed.append((futures[future], _error_text(exc)))
+                continue
+            take(futures[future], result)
     finally:
         if client is not address:
             client.close()
+    return failed
+
+
+def _error_text(exc: BaseException) -> str:
+    return f'{type(exc).__name__}: {exc}'.splitlines()[0][:300]
 
 
 def log(text: str) -> None:
