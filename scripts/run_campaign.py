@@ -69,44 +69,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class Progress:
-    """A tqdm bar over the runs on a terminal; otherwise a plain line every 10 s of wall
-    time; nothing when disabled."""
-
-    def __init__(self, total: int, enabled: bool, every_s: float = 10.0):
-        self.total, self.done, self.enabled = total, 0, enabled
-        self.bar = None
-        self.start = time.monotonic()
-        self.last = self.start
-        self.every_s = every_s
-        self.diverged = 0
-        if enabled and sys.stderr.isatty():
-            import tqdm
-            tqdm.tqdm.monitor_interval = 0
-            self.bar = tqdm.tqdm(total=total, file=sys.stderr, unit='run', desc='campaign',
-                                 dynamic_ncols=True, smoothing=0.1)
-
-    def update(self, runs: int, diverged: int) -> None:
-        self.done += runs
-        self.diverged += diverged
-        if self.bar is not None:
-            self.bar.set_postfix(diverged=self.diverged, refresh=False)
-            self.bar.update(runs)
-            return
-        now = time.monotonic()
-        if self.enabled and (now - self.last >= self.every_s or self.done == self.total):
-            self.last = now
-            elapsed = now - self.start
-            eta = elapsed / self.done * (self.total - self.done) if self.done else float('nan')
-            sys.stderr.write(f'{PROG}: {self.done}/{self.total} runs, {self.diverged} diverged,'
-                             f' {elapsed:.0f} s elapsed, ETA {eta:.0f} s\n')
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from quav_core.errors import ConfigError
@@ -148,7 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     cr.log(f'{PROG}: {campaign.name}: {len(runs)} runs in {len(tasks)} batches'
            f'{f", {len(tasks) - len(todo)} done before" if args.resume else ""}; '
            f'{len(todo)} batches on {where}; results in {out_dir}')
-    progress = Progress(sum(len(t.runs) for t in todo), not args.no_progress)
+    from quav_sim.progress import ProgressReport
+    progress = ProgressReport(PROG, sum(len(t.runs) for t in todo), not args.no_progress,
+                              unit='runs')
+    diverged_runs = [0]
 
     def take(task, result) -> None:
         # The traces first: a batch with a part is done, with everything it keeps.
@@ -158,8 +123,8 @@ def main(argv: list[str] | None = None) -> int:
         for row in rows:
             row.update(cr.parameter_columns(campaign, by_id[row['run']]))
         store.write_part(task.batch, rows)
-        diverged = len({r['run'] for r in rows if r['diverged']})
-        progress.update(len(task.runs), diverged)
+        diverged_runs[0] += len({r['run'] for r in rows if r['diverged']})
+        progress.update(progress.done + len(task.runs), f'{diverged_runs[0]} diverged')
 
     start = time.perf_counter()
     try:

@@ -20,6 +20,7 @@ written up to the step that diverged), 130 interrupted (Ctrl-C), 143 terminated 
 import argparse
 import os
 import sys
+import time
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
 EXIT_SIGNAL = {'SIGINT': 130, 'SIGTERM': 143}
@@ -134,14 +135,12 @@ def fail(message: str) -> int:
 
 
 def progress_bar(scenario, enabled: bool):
-    """A tqdm bar in sim seconds with the real-time factor, or None."""
+    """Progress in sim seconds with the real-time factor (quav_sim.progress: a bar on a
+    terminal, a line every 10 s otherwise), or None without it."""
     if not enabled:
         return None
-    import tqdm
-    tqdm.tqdm.monitor_interval = 0
-    return tqdm.tqdm(total=round(scenario.timing.duration_s, 6), file=sys.stderr,
-                     bar_format='{l_bar}{bar}| {n:.2f}/{total:.1f} sim s [{elapsed}<{remaining}'
-                     '{postfix}]', dynamic_ncols=True)
+    from quav_sim.progress import ProgressReport
+    return ProgressReport('run_formation.py', scenario.timing.duration_s, True)
 
 
 def finish(result, args, raw_trace_dir: str | None = None) -> int:
@@ -188,7 +187,8 @@ def run_in_process(engine, args, windows) -> int:
     raw_dir, writer = raw_trace_writer(engine.scenario, args)
 
     def progress(t_s: float) -> None:
-        bar.update(t_s - bar.n)
+        wall = time.monotonic() - bar.start
+        bar.update(t_s, f'RTF {t_s / wall:.2f}' if wall > 0 else '')
     try:
         result = engine.run(progress=progress if bar is not None else None, keep_trace=False,
                             trace_every=args.trace_every,
@@ -231,8 +231,7 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
 
     def on_progress(sim_s: float, wall_s: float) -> None:
         if bar is not None:
-            bar.update(sim_s - bar.n)
-            bar.set_postfix_str(f'RTF {sim_s / wall_s:.2f}' if wall_s > 0 else '')
+            bar.update(sim_s, f'RTF {sim_s / wall_s:.2f}' if wall_s > 0 else '')
     try:
         launch.wait(on_progress, lambda: requested[0] if requested else None)
     finally:

@@ -65,7 +65,7 @@ def test_independent_reader_agrees_with_rosbags(recorded):
     tmp, bag = recorded
     counts, types = rosbags_counts(bag)
     trace = np.load(tmp / 'run.npz')
-    mcap_counts, positions = {}, []
+    mcap_counts, positions, markers = {}, [], []
     with open(bag / 'bag.mcap', 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         for schema, channel, message, decoded in reader.iter_decoded_messages():
@@ -77,11 +77,23 @@ def test_independent_reader_agrees_with_rosbags(recorded):
             if channel.topic == '/clock':
                 stamp = decoded.clock.sec * 10**9 + decoded.clock.nanosec
                 assert message.log_time == stamp          # log time follows sim time
+            if channel.topic == '/formation/markers':
+                body = {(m.ns, m.id): m for m in decoded.markers}
+                m = body[('body', 2)]
+                assert m.header.frame_id == 'world' and body[('label', 2)].text == 'quav3'
+                stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                p = m.pose.position
+                markers.append((stamp, [p.x, p.y, p.z]))
+                assert len(body[('edges', 0)].points) == 16      # 8 links, a half-edge each
     assert mcap_counts == counts
+    assert types['/formation/markers'] == 'visualization_msgs/msg/MarkerArray'
+    markers.sort()
+    np.testing.assert_allclose(np.array([p for _, p in markers]), trace['pos_w_m'][:, 2],
+                               rtol=0, atol=1e-12)
     positions.sort()
     np.testing.assert_allclose(np.array([p for _, p in positions]), trace['pos_w_m'][:, 2],
                                rtol=0, atol=1e-12)
-    expected = {'/clock', '/diagnostics', '/quav_sim/run_status'} | {
+    expected = {'/clock', '/diagnostics', '/quav_sim/run_status', '/formation/markers'} | {
         f'/quav{i}/{t}' for i in range(1, 5) for t in ('residual', 'controller_state',
                                                      'reference', 'fault_truth', 'fault_alarm',
                                                      'state', 'command', 'formation_error',

@@ -1,11 +1,13 @@
 """scripts/run_formation.py --in-process: files, exit codes and one-line errors."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import ROOT, RUN_FORMATION, run_cli
 
 TRACE_KEYS = {
     't_s': (), 'pos_w_m': (4, 3), 'vel_w_m_s': (4, 3), 'euler_rad': (4, 3),
@@ -78,3 +80,17 @@ def test_open_choices_that_do_not_fly_are_reported_as_diverged(tmp_path, setting
     trace = np.load(trace_path)
     assert trace['t_s'].shape[0] == round(diverged['t_s'] / 0.001)
     assert np.all(np.isfinite(trace['pos_w_m']))
+
+
+def test_progress_off_a_terminal_is_a_line_every_10_s(tmp_path):
+    """stderr to a file: no bar redraws, a plain line per 10 s of wall time and one at the
+    end (sim time, RTF, ETA); none with --no-progress."""
+    log = tmp_path / 'run.log'
+    with open(log, 'w') as stream:
+        proc = subprocess.run([sys.executable, RUN_FORMATION, '--in-process', '--duration', '20'],
+                              stdout=subprocess.DEVNULL, stderr=stream, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0
+    text = log.read_text()
+    assert '\r' not in text and len(text) < 2000, text
+    last = text.strip().splitlines()[-1]
+    assert last.startswith('run_formation.py: 20.0/20.0 sim s, RTF ') and 'ETA 0 s' in last

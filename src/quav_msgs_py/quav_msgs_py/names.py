@@ -27,6 +27,7 @@ CLOCK = '/clock'                      # rosgraph_msgs/Clock, clock rate, simulat
 DIAGNOSTICS = '/diagnostics'          # diagnostic_msgs/DiagnosticArray, on change
 RUN_STATUS = '/quav_sim/run_status'   # diagnostic_msgs/DiagnosticStatus, on change, latched
 READY = '/quav_sim/ready'             # std_msgs/String, once per node, latched
+MARKERS = '/formation/markers'        # visualization_msgs/MarkerArray, telemetry rate, simulator
 
 WORLD_FRAME = 'world'                 # ENU, z up
 

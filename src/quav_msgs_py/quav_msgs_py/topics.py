@@ -8,6 +8,7 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from quav_msgs_py import names
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_QOS, TELEMETRY_QOS
@@ -30,9 +31,10 @@ def _spec(name: str, cls: type, qos: QoSProfile, stamped: bool = True) -> TopicS
 
 
 def recorded_topics(agents: tuple[str, ...], record_all: bool = False) -> list[TopicSpec]:
-    """Telemetry, alarms, diagnostics, ground truth and clock; with ``record_all`` also the
-    full-rate control-loop topics."""
+    """Telemetry, alarms, diagnostics, ground truth, the formation's markers and clock; with
+    ``record_all`` also the full-rate control-loop topics."""
     specs = [_spec(names.CLOCK, Clock, TELEMETRY_QOS),
+             _spec(names.MARKERS, MarkerArray, TELEMETRY_QOS, stamped=False),
              _spec(names.DIAGNOSTICS, DiagnosticArray, TELEMETRY_QOS),
              _spec(names.RUN_STATUS, DiagnosticStatus, LATCHED_QOS, stamped=False)]
     for agent in agents:

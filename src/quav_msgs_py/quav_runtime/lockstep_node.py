@@ -15,7 +15,7 @@ import resource
 import time
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
@@ -79,6 +79,10 @@ class LockstepNode(Node):
             description="directory for this node's trace part, written in chunks as the run goes; '' = none"))
         self.finished = False
         self.exit_code = 0
+        # Every parameter is read once, while the node is built (fix_parameters ends that):
+        # a change during the run is refused with the reason, never half applied.
+        self._parameters_fixed = False
+        self.add_on_set_parameters_callback(self._refuse_parameter_changes)
         # Poll this long after a message before blocking (distributed.busy_wait_s, set by
         # load_scenario); nodes off the lockstep's critical path set it back to 0.
         self.busy_wait_s = 0.0
@@ -102,6 +106,19 @@ class LockstepNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                      TELEMETRY_QOS)
         self._rejection_timer = self.create_timer(0.5, self.publish_rejections)
+
+    def fix_parameters(self) -> None:
+        """From now on refuse every parameter change (the node is built and running)."""
+        self._parameters_fixed = True
+
+    def _refuse_parameter_changes(self, parameters) -> SetParametersResult:
+        if not self._parameters_fixed:
+            return SetParametersResult(successful=True)
+        names_ = ', '.join(p.name for p in parameters)
+        return SetParametersResult(
+            successful=False,
+            reason=f'{names_}: read once when the node starts and fixed for the run; start a '
+                   'new run with the new value (run_formation.py --set, or --ros-args -p)')
 
     def needs_quiet(self) -> bool:
         """True while the node cannot go on without a message of ``quiet_subscriptions``."""
@@ -278,8 +295,9 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     """Spin ``nodes`` until all finish; return their worst exit code.
 
     A single-threaded loop over one wait set built once (the nodes create every entity in
-    their constructors): it waits, then drains every ready subscription and fires every ready
-    timer, calling the callbacks directly. Same semantics as SingleThreadedExecutor for these
+    their constructors): it waits, then answers every waiting service request (the nodes'
+    parameter services), drains every ready subscription and fires every ready timer, calling
+    the callbacks directly. Same semantics as SingleThreadedExecutor for these
     nodes (one thread, callbacks in arrival order per subscription), without rebuilding the
     wait set and the callback generators for every single callback.
 
@@ -307,14 +325,16 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     subs = [s for n in nodes for s in n.subscriptions]
     timers = [t for n in nodes for t in n.timers]
+    services = [s for n in nodes for s in n.services]
     context = nodes[0].context
     critical = [n for n in nodes if not n.off_critical_path]
     off_path = [n for n in nodes if n.off_critical_path]
     with ExitStack() as stack:
-        for entity in subs + timers:
+        for entity in subs + timers + services:
             stack.enter_context(entity.handle)
         stack.enter_context(context.handle)
-        wait_set = _rclpy.WaitSet(len(subs), 0, len(timers), 0, 0, 0, context.handle)
+        wait_set = _rclpy.WaitSet(len(subs), 0, len(timers), 0, len(services), 0,
+                                  context.handle)
         timeout_ns = int(timeout_s * 1e9)
         busy_ns = int(busy_wait_s * 1e9)
         wakeups = polls = taken_count = 0
@@ -333,6 +353,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
             entry[h.pointer] for _, handles in quiet for h in handles]
         timer_handles = [t.handle for t in timers]
         timer_of = {t.handle.pointer: (t.handle, t.callback) for t in timers}
+        service_handles = [s.handle for s in services]
+        service_of = {s.handle.pointer: s for s in services}
 
         def take_all(handle, msg_type, raw, callback, info) -> int:
             taken_here = 0
@@ -343,6 +365,17 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 else:
                     callback(taken[0])
             return taken_here
+
+        def serve(service) -> None:
+            # Every request waiting (parameter services: list, get, describe, set, ...),
+            # answered at once: the callbacks are plain functions.
+            while True:
+                taken = service.handle.service_take_request(service.srv_type.Request)
+                if taken is None or taken[1] is None:
+                    return
+                request, header = taken
+                response = service.callback(request, service.srv_type.Response())
+                service.send_response(response, header)
 
         stopped = stop_requests if stop_requests is not None else StopRequests()
         while context.ok() and not stopped and not all(n.finished for n in nodes):
@@ -359,10 +392,14 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                     wait_set.add_subscription(handle)
             for handle in timer_handles:
                 wait_set.add_timer(handle)
+            for handle in service_handles:
+                wait_set.add_service(handle)
             polling = time.perf_counter_ns() - last_work_ns < busy_ns
             wait_set.wait(0 if polling else timeout_ns)
             ready_subs = wait_set.get_ready_entities('subscription')
             ready_timers = wait_set.get_ready_entities('timer')
+            for pointer in wait_set.get_ready_entities('service') if services else ():
+                serve(service_of[pointer])
             for args in drained:
                 taken_count += take_all(*args)
             if not ready_subs and not ready_timers:
@@ -410,6 +447,8 @@ def run_nodes(factories, args=None) -> int:
     try:
         for make in factories:            # a Ctrl-C while building raises KeyboardInterrupt
             nodes.append(make())
+        for node in nodes:
+            node.fix_parameters()
         gc.freeze()   # nothing built so far needs the cyclic collector's scans
         # From here on a signal is a request to stop: the loop ends at its next round and
         # every node's clean-up runs to its end (a bag is closed, a trace written).

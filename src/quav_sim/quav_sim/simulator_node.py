@@ -23,14 +23,17 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
 
 from quav_msgs_py import names
 from quav_msgs_py import cdr_codec
 from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, named_values, ns_of_step,
                                      odometry_fields, stamp_of_step, StateWire, status,
-                                     step_of_ns)
+                                     status_values, step_of_ns, time_of_ns)
 from quav_core.errors import DivergenceError
 from quav_core import trace_layout
+from quav_core.state_layout import POS
+from quav_msgs_py.markers import FormationMarkers
 from quav_runtime.lockstep_node import LockstepNode, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
 from quav_sim.engine import warm_up_kernels
@@ -40,6 +43,17 @@ LEVEL = {'waiting': DiagnosticStatus.OK, 'running': DiagnosticStatus.OK,
          'complete': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.ERROR,
          'failed': DiagnosticStatus.ERROR}
 EXIT = {'complete': 0, 'diverged': 3, 'failed': 1}
+
+
+def _displayed_links(scenario):
+    """The links the markers draw (every directed edge of any graph of the run) and, with the
+    network model on, a NetworkModel of them (None otherwise)."""
+    from quav_controller.network_inbox import network_links
+    from quav_controller.network_model import NetworkModel
+    links = network_links(scenario, tuple(range(scenario.n_agents)))
+    if not scenario.network.enabled:
+        return links, None
+    return links, NetworkModel(links, scenario.seed)
 
 
 class SimulatorNode(LockstepNode):
@@ -80,6 +94,14 @@ class SimulatorNode(LockstepNode):
                                                  names.agent_topic(a, names.FAULT_TRUTH),
                                                  LATCHED_QOS) for a in self.agents]
         self.clock_pub = self.create_publisher(Clock, names.CLOCK, TELEMETRY_QOS)
+        # The formation for RViz and Foxglove: poses, references, alarms, the links' delivery.
+        self.markers_pub = self.create_publisher(MarkerArray, names.MARKERS, TELEMETRY_QOS)
+        self.alarmed = np.zeros(n, dtype=bool)
+        self._links, self._network = _displayed_links(sc)
+        self._delivered = [True] * len(self._links)
+        self.markers = FormationMarkers(self.agents, [(lk.sender, lk.receiver)
+                                                      for lk in self._links],
+                                        sc.rotors.arm_length_m)
         self.status_pub = self.create_publisher(DiagnosticStatus, names.RUN_STATUS, LATCHED_QOS)
         self.command_subs = []
         for i, agent in enumerate(self.agents):
@@ -95,6 +117,10 @@ class SimulatorNode(LockstepNode):
             self.expect_peers(self.command_subs[i], 1,
                               f'{names.agent_topic(agent, names.COMMAND)} publisher')
         self.create_subscription(String, names.READY, self._on_ready, LATCHED_MANY_QOS)
+        for i, agent in enumerate(self.agents):
+            self.create_subscription(
+                DiagnosticStatus, names.agent_topic(agent, names.FAULT_ALARM),
+                lambda msg, i=i: self._on_alarm(i, msg), LATCHED_QOS)
         self.expected_nodes = {names.node_fqn(a, n_) for a in self.agents
                                for n_ in (names.CONTROLLER_NODE, names.DETECTOR_NODE)}
         self.expected_nodes |= {fqn for fqn in self.get_parameter('wait_for_nodes').value if fqn}
@@ -230,6 +256,10 @@ class SimulatorNode(LockstepNode):
         for i, wire in enumerate(self.state_wires):
             self.state_pubs[i].publish(wire.encode(stamp_ns, state[i], quats[i],
                                                    body_vels[i]))
+        if self._network is not None:
+            # Whether the sample each link carries at this step arrives (the controllers' own
+            # network model, same seed: it is deterministic).
+            self._delivered = [self._network.send(e, k) >= 0 for e in range(len(self._links))]
         if k % self.telemetry_every == 0:
             truth = role.state
             if truth is not state:
@@ -237,8 +267,15 @@ class SimulatorNode(LockstepNode):
             for i, wire in enumerate(self.ground_truth_wires):
                 self.ground_truth_pubs[i].publish(wire.encode(stamp_ns, truth[i], quats[i],
                                                               body_vels[i]))
+            reference = role.reference.at(k * self.period_s)[0]
+            self.markers_pub.publish(self.markers.update(
+                time_of_ns(stamp_ns), truth[:, POS], quats, reference, self.alarmed,
+                self._delivered))
         if k % self.clock_every == 0:
             self.clock_pub.publish(cdr_codec.encode_clock(stamp_ns))
+
+    def _on_alarm(self, i: int, msg: DiagnosticStatus) -> None:
+        self.alarmed[i] = status_values(msg).get('alarm') == 'True'
 
     def _publish_truth(self) -> None:
         stamp = stamp_of_step(self.k, self.period_s)
