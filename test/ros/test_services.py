@@ -92,6 +92,8 @@ def test_parameter_services_answer_during_a_run(tmp_path, layout):
     assert proc.returncode == 0, err
     assert during > before, 'the run must have been stepping while the services answered'
     answers = json.loads(client.stdout)
+    slowest = max(res[k]['s'] for res in answers.values() for k in res if 's' in res[k])
+    print(f'{layout}: slowest parameter service answer {slowest * 1e3:.1f} ms')
     for target, res in answers.items():
         for kind in ('list', 'get', 'describe', 'set'):
             assert 'error' not in res[kind], (target, kind, res[kind])

@@ -199,6 +199,11 @@ class Launch:
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.lock.domain_id), PYTHONUNBUFFERED='1')
         if self.discovery_range:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
+        try:
+            self._check_domain_free(env)
+        except QuavError:
+            self.lock.release()
+            raise
         self.started = time.monotonic()
         for label, nodes in process_groups(self.layout, sc.agent_names, bool(self.bag_dir)):
             log_path = os.path.join(self.log_dir, f'{label}.log')
@@ -215,6 +220,26 @@ class Launch:
                     preexec_fn=functools.partial(
                         _child_setup, batch=sc.distributed.cpu_scheduling == 'batch'))
             self.children.append(Child(label, nodes, proc, log_path))
+
+    def _check_domain_free(self, env: dict) -> None:
+        """Refuse (QuavError) when nodes of another run of this system are on the domain:
+        two runs under the same names would take each other's messages."""
+        try:
+            probe = subprocess.run([sys.executable, '-m', 'quav_sim.domain_probe'],
+                                   capture_output=True, text=True, timeout=30, env=env,
+                                   stdin=subprocess.DEVNULL)
+            found = json.loads(probe.stdout) if probe.returncode == 0 else []
+        except (subprocess.TimeoutExpired, ValueError):
+            found = []          # the check could not run: the run's own checks remain
+        if not found:
+            return
+        free = DomainLock()
+        suggestion = free.domain_id
+        free.release()
+        shown = ', '.join(found[:6]) + (f' and {len(found) - 6} more' if len(found) > 6 else '')
+        raise QuavError(f'--domain-id: ROS_DOMAIN_ID={self.lock.domain_id} already has nodes '
+                        f'of another run ({shown}); a second run there would take its '
+                        f'messages: choose a free domain, e.g. --domain-id {suggestion}')
 
     @property
     def simulator(self) -> Child:
