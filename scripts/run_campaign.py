@@ -28,22 +28,8 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 PROG = 'run_campaign.py'
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SUMMARY_NAME = 'campaign_summary.json'
-
-
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:
-        sys.stderr.write(f'{self.prog}: error: {message} (see --help)\n')
-        sys.exit(EXIT_BAD_INPUT)
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {value}')
-    return value
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from run_formation import OneLineParser, positive_int  # noqa: E402 - the scripts' own CLI parts
 
 
 def build_parser() -> argparse.ArgumentParser:
