@@ -5,12 +5,11 @@ import json
 import os
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_cli
+from conftest import run_cli
 from ros.conftest import assert_traces_agree, free_domain, launcher, wait_for_running
 
 pytestmark = pytest.mark.ros
