@@ -1,5 +1,6 @@
 """Two distributed runs at once on one machine never see each other."""
 
+import os
 import re
 
 import numpy as np
@@ -50,6 +51,44 @@ def test_a_run_on_a_busy_domain_is_refused_and_the_first_run_is_unchanged(tmp_pa
     assert first.returncode == 0, err
     solo = tmp_path / 'solo.npz'
     proc = run_cli('--in-process', '--no-progress', '--duration', '5', '--trace', str(solo),
+                   '--set', 'timing.neighbour_delay_steps=1')
+    assert proc.returncode == 0, proc.stderr
+    assert_traces_agree(np.load(solo), np.load(trace))
+
+
+def test_a_run_that_meets_another_run_keeps_stepping_unchanged(tmp_path):
+    """A second run on the same names and domain (started with the domain check off, as two
+    runs starting at the same moment would): the first rejects its status, readiness, states,
+    commands and errors, counts them per node (summary and /diagnostics) and its numbers are
+    those of the run in process."""
+    import json
+    import subprocess
+    import sys
+    from conftest import ROOT
+    domain = str(free_domain())
+    run_dir, trace, summary = tmp_path / 'first', tmp_path / 'first.npz', tmp_path / 'first.json'
+    first = launcher('--layout', 'per-agent', '--duration', '6', '--domain-id', domain,
+                     '--run-dir', str(run_dir), '--trace', str(trace), '--summary',
+                     str(summary), '--set', 'timing.neighbour_delay_steps=1')
+    try:
+        wait_for_running(str(run_dir))
+        intruder = subprocess.run(
+            [sys.executable, os.path.join(ROOT, 'test', 'ros', 'intruding_run.py'),
+             '--layout', 'per-agent', '--duration', '1', '--domain-id', domain,
+             '--no-progress'], capture_output=True, text=True, timeout=120, cwd=ROOT)
+        out, err = first.communicate(timeout=180)
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.wait()
+    assert first.returncode == 0, err
+    assert intruder.returncode != 0          # the newcomer cannot run on taken names
+    s = json.loads(summary.read_text())
+    rejected = s['rejected_messages']
+    kinds = {kind for counts in rejected.values() for kind in counts}
+    assert 'intruder_run_status' in kinds and 'intruder_ready' in rejected['simulator'], rejected
+    solo = tmp_path / 'solo.npz'
+    proc = run_cli('--in-process', '--no-progress', '--duration', '6', '--trace', str(solo),
                    '--set', 'timing.neighbour_delay_steps=1')
     assert proc.returncode == 0, proc.stderr
     assert_traces_agree(np.load(solo), np.load(trace))

@@ -40,6 +40,17 @@ RUN_OVER = ('complete', 'diverged', 'failed')
 LAST_MESSAGES_WAIT_S = 1.0
 
 
+def ready_text(fqn: str, run_id: str) -> str:
+    """The /quav_sim/ready message of a node: its fully qualified name and its run."""
+    return f'{fqn} {run_id}' if run_id else fqn
+
+
+def parse_ready(text: str) -> tuple[str, str]:
+    """(fqn, run id) of a /quav_sim/ready message."""
+    fqn, _, run_id = text.partition(' ')
+    return fqn, run_id
+
+
 def sequence_of(info) -> int | None:
     """The DDS sequence number of a received sample (rclpy message info), if known."""
     if isinstance(info, dict):
@@ -77,6 +88,11 @@ class LockstepNode(Node):
         self.declare_parameter('trace_dir', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
             description="directory for this node's trace part, written in chunks as the run goes; '' = none"))
+        self.declare_parameter('run_id', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="the run this node belongs to (set by the launcher); another run's "
+            "status and readiness on the same names are rejected and counted"))
+        self.run_id = self.get_parameter('run_id').value
         self.finished = False
         self.exit_code = 0
         # Every parameter is read once, while the node is built (fix_parameters ends that):
@@ -193,7 +209,8 @@ class LockstepNode(Node):
     def _check_ready(self) -> None:
         if self._ready_sent or self.missing_peers():
             return
-        self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
+        self._ready_pub.publish(String(data=ready_text(self.get_fully_qualified_name(),
+                                                       self.run_id)))
         self._ready_sent = True
         self._ready_timer.cancel()
 
@@ -205,9 +222,20 @@ class LockstepNode(Node):
             DiagnosticStatus, names.RUN_STATUS, self._on_run_status, LATCHED_QOS)
 
     def _on_run_status(self, msg: DiagnosticStatus) -> None:
-        self.run_status = status_values(msg)
+        values = status_values(msg)
+        if not self.same_run(values.get('run_id', '')):
+            # Another run's simulator under our names (a second run on this domain): its
+            # end must not end this run.
+            self.rejections.reject('intruder_run_status', f'run status {msg.message!r} of run '
+                                   f'{values.get("run_id") or "(unnamed)"}, not {self.run_id}')
+            return
+        self.run_status = values
         self.run_status['message'] = msg.message
         self.check_finished()
+
+    def same_run(self, run_id: str) -> bool:
+        """True for a message of this node's run (or when the run is not named)."""
+        return not self.run_id or run_id == self.run_id
 
     def steps_in_run(self) -> int | None:
         """Steps of the run once it is over, else None."""
@@ -250,13 +278,14 @@ class LockstepNode(Node):
         return self._trace_rows
 
     def close_trace(self, meta: dict | None = None) -> None:
-        """Write the last rows and this node's ``meta.json``."""
+        """Write the last rows and this node's ``meta.json`` (with the messages it
+        rejected, per kind)."""
         rows = getattr(self, '_trace_rows', None)
         if rows is None:
             return
         rows.flush()
         if self._trace_writer is not None:
-            self._trace_writer.close(meta)
+            self._trace_writer.close({**(meta or {}), 'rejected': dict(self.rejections.counts)})
             self._trace_writer = None
 
 

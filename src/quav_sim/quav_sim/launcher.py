@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -186,8 +187,10 @@ class Launch:
             os.remove(self.progress_file)
         params_file = os.path.join(self.run_dir, 'params.yaml')
         sim_params = {'progress_file': self.progress_file}
+        self.run_id = uuid.uuid4().hex[:12]
         params = {'/**': {'ros__parameters': {'scenario_file': scenario_file,
-                                              'trace_dir': self.trace_dir}},
+                                              'trace_dir': self.trace_dir,
+                                              'run_id': self.run_id}},
                   '/simulator': {'ros__parameters': sim_params}}
         if self.bag_dir:
             sim_params['wait_for_nodes'] = [names.node_fqn(None, names.RECORDER_NODE)]
@@ -456,7 +459,11 @@ class Launch:
         stats = self.process_stats()
         sim_stats = [p for p in stats if names.node_fqn(None, names.SIMULATOR_NODE) in
                      p.get('nodes', ())]
+        # Messages the nodes refused (another run on the domain, a stray publisher), per node.
+        rejected = {name: part.meta['rejected'] for name, part in sorted(parts.items())
+                    if part.meta and part.meta.get('rejected')}
         extra = {'layout': self.layout, 'domain_id': self.lock.domain_id,
+                 'run_id': self.run_id, 'rejected_messages': rejected,
                  'processes': len(self.children),
                  # The simulator's kernels (every process's are in process_stats).
                  'kernel_backend': sim_stats[0].get('kernel_backend') if sim_stats else None,

@@ -34,7 +34,7 @@ from quav_core.errors import DivergenceError
 from quav_core import trace_layout
 from quav_core.state_layout import POS
 from quav_msgs_py.markers import FormationMarkers
-from quav_runtime.lockstep_node import LockstepNode, run_nodes
+from quav_runtime.lockstep_node import LockstepNode, parse_ready, run_nodes
 from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
 from quav_sim.engine import warm_up_kernels
 from quav_sim.simulator_role import SimulatorRole
@@ -149,7 +149,12 @@ class SimulatorNode(LockstepNode):
     # -- start-up ------------------------------------------------------------------------------
 
     def _on_ready(self, msg: String) -> None:
-        self.ready_nodes.add(msg.data)
+        fqn, run_id = parse_ready(msg.data)
+        if not self.same_run(run_id):
+            self.rejections.reject('intruder_ready', f'{fqn} is ready for run '
+                                   f'{run_id or "(unnamed)"}, not {self.run_id}')
+            return
+        self.ready_nodes.add(fqn)
 
     def _all_ready(self) -> bool:
         return self.expected_nodes <= self.ready_nodes and not self.missing_peers()
@@ -316,7 +321,8 @@ class SimulatorNode(LockstepNode):
         os.replace(path + '.partial', path)
 
     def _publish_status(self, phase: str, extra: dict | None = None) -> None:
-        values = {'steps_done': self.k, 't_s': self.k * self.period_s, 'steps': self.steps}
+        values = {'steps_done': self.k, 't_s': self.k * self.period_s, 'steps': self.steps,
+                  'run_id': self.run_id}
         values.update({f'rejected_{kind}': n for kind, n in self.rejections.counts.items()})
         if self.run_wall_start is not None:
             values['wall_s'] = time.monotonic() - self.run_wall_start
