@@ -41,6 +41,9 @@ from quav_sim.metrics import DEFAULT_WINDOWS_S
 LAYOUTS = ('per-node', 'per-agent', 'single')
 DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
 GRACE_S = 3.0
+# A process that wrote its statistics (its work done) but is still there this long after is
+# killed: its ROS teardown hung.
+TEARDOWN_S = 5.0
 # Exit codes of a node process that stopped in order: done, interrupted, terminated, or ended
 # by the SIGINT itself (it came while the interpreter was starting, before any node existed).
 CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
@@ -162,6 +165,7 @@ class Launch:
     record_all: bool = False
     jit: str | None = None          # QUAV_JIT the user set (quav_core.jit); None: not set
     children: list[Child] = field(default_factory=list)
+    teardown_killed: set = field(default_factory=set)     # labels killed by _hung_in_teardown
     interrupted: str | None = None
     failure: str | None = None
     noticed_monotonic_s: float | None = None
@@ -271,6 +275,8 @@ class Launch:
                 if sim.proc.returncode not in (0, 1, 3):
                     self.noticed_monotonic_s = time.monotonic()
                 break
+            if self._hung_in_teardown(sim):
+                break
             dead = [c for c in self.children if c is not sim and c.proc.poll() not in (None, 0)]
             if dead:
                 c = dead[0]
@@ -298,9 +304,30 @@ class Launch:
             prog = self.progress()
             if prog is not None:
                 on_progress(*prog)
-        if self.failure is None and self.interrupted is None and sim.proc.returncode not in (0, 3):
+        if (self.failure is None and self.interrupted is None and sim.proc.returncode not in (0, 3)
+                and sim.label not in self.teardown_killed):
             line = sim.last_log_line()
             self.failure = f'the simulator {sim.describe_exit()}' + (f': {line}' if line else '')
+
+    def _hung_in_teardown(self, child: Child) -> bool:
+        """True (and the process killed) when ``child`` finished its work (its process
+        statistics, written last before the ROS teardown, exist) but has not exited within
+        TEARDOWN_S: seen here once in a few hundred runs, the simulator spinning in rclpy's
+        destroy_node. Its results are complete; the run goes on as if it had exited."""
+        path = os.path.join(self.trace_dir, f'process-{child.proc.pid}.json')
+        try:
+            written = os.path.getmtime(path)
+        except OSError:
+            return False
+        if time.time() - written < TEARDOWN_S:
+            return False
+        sys.stderr.write(f'run_formation.py: process {child.label} (pid {child.proc.pid}) '
+                         f'finished the run but hung {TEARDOWN_S:.0f} s in its ROS teardown; '
+                         'killed (its results are complete)\n')
+        child.proc.kill()
+        child.proc.wait()
+        self.teardown_killed.add(child.label)
+        return True
 
     def _sample_rss(self) -> None:
         """Every half second: the RSS of every live process of the run, summed (Linux)."""
