@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 import yaml
 
+from quav_sim.campaign_runner import TIMING_COLUMNS
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(ROOT, 'scripts', 'run_campaign.py')
 REPORT = os.path.join(ROOT, 'scripts', 'campaign_report.py')
 PAPER = os.path.join(ROOT, 'config', 'paper.yaml')
-TIMING = ('batch_wall_s', 'wall_share_s', 'worker_peak_rss_mb')
 
 # 6 samples x 2 controllers of 3 s; a fault of 0.01 on every input makes some runs diverge.
 CAMPAIGN = {
@@ -45,7 +46,7 @@ def run(args, timeout=300, **kw):
 def table(out_dir) -> dict:
     import pyarrow.parquet as pq
     t = pq.read_table(os.path.join(out_dir, 'results.parquet'))
-    return {c: t.column(c).to_pylist() for c in t.column_names if c not in TIMING}
+    return {c: t.column(c).to_pylist() for c in t.column_names if c not in TIMING_COLUMNS}
 
 
 @pytest.fixture(scope='module')

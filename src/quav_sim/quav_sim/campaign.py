@@ -87,11 +87,6 @@ class Campaign:
     def total_runs(self) -> int:
         return self.runs * len(self.grid_points)
 
-    @property
-    def swept_keys(self) -> tuple[str, ...]:
-        """The keys that differ between runs: the sampled keys, then the grid's."""
-        return tuple(k for k, _ in self.sample) + tuple(k for k, _ in self.grid)
-
 
 def _field(key: str) -> str:
     return f'campaign.{key}'

@@ -163,6 +163,15 @@ def _pyplot():
     return plt
 
 
+def _finish(plt, fig, ax, path: str, grid: dict | None = None) -> None:
+    """Grid, legend, layout; save the figure as a PNG and close it."""
+    ax.grid(alpha=0.3, **(grid or {}))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_delays(cols, index, labels, path: str) -> bool:
     plt = _pyplot()
     delay = _floats(cols['detection_delay_s'])
@@ -178,11 +187,7 @@ def plot_delays(cols, index, labels, path: str) -> bool:
     ax.set_xlabel('detection delay [ms]')
     ax.set_ylabel('faulty agents')
     ax.set_title('Detection delay')
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, path)
     return True
 
 
@@ -242,11 +247,7 @@ def plot_errors(cols, index, labels, windows, path: str) -> bool:
     ax.set_ylabel('RMS position error per agent [m]')
     ax.set_title('Tracking error per window (box: quartiles, whiskers: 1st-99th percentile; '
                  'completed runs)', fontsize=9)
-    ax.grid(alpha=0.3, which='both')
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, path, {'which': 'both'})
     return True
 
 
@@ -278,11 +279,7 @@ def plot_roc(groups: list[dict], path: str) -> bool:
     ax.set_xlabel('false alarms per agent-hour of fault-free flight')
     ax.set_ylabel('missed detections [% of faulty agents]')
     ax.set_title('ROC of the detector over its floor (labels: floor)')
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, path)
     return True
 
 

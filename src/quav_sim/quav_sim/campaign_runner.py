@@ -26,7 +26,6 @@ from quav_sim.batch import batch_key, BatchedEngine
 from quav_sim.campaign import Campaign, plan, replay_command, RunSpec, scenario_of
 from quav_sim.campaign import scenario_from_overrides
 from quav_sim.engine import InProcessEngine
-from quav_sim.metrics import window_label, DEFAULT_WINDOWS_S
 
 PLAN_NAME = 'plan.json'
 PARTS_DIR = 'parts'
@@ -167,12 +166,6 @@ def parameter_columns(campaign: Campaign, run: RunSpec) -> dict:
         out[f'param.{key}'] = json.dumps(value) if isinstance(value, (list, dict)) else value
     out['replay'] = replay_command(campaign, run)
     return out
-
-
-def window_columns(windows=DEFAULT_WINDOWS_S) -> list[str]:
-    """The error columns of the table, per window."""
-    return [f'{key}.{window_label(w)}' for w in windows
-            for key in ('pos_rms_m', 'pos_max_m', 'att_rms_rad', 'att_max_rad')]
 
 
 # -- the output directory ---------------------------------------------------------------------
