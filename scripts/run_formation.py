@@ -5,12 +5,18 @@
                      [--controller nussbaum|pid|afo] [--duration S] [--set dotted.key=value ...]
                      [--summary PATH] [--trace PATH] [--windows 0-10,5-10]
                      [--domain-id N] [--discovery-range LOCALHOST|SUBNET|SYSTEM_DEFAULT]
-                     [--run-dir DIR]
+                     [--run-dir DIR] [--nodes NAME,... --run-id ID [--peers HOST,...]]
 
 Without --in-process it starts the distributed system: a simulator node, and a controller and
 a fault detector node per agent, as plain processes on an isolated ROS 2 domain. With
 timing.neighbour_delay_steps: auto (config/paper.yaml) neighbour errors arrive one step late
 (d = 1) in distributed runs and at once (d = 0) in-process; a number is used in both.
+
+With --nodes a host starts only some of the processes (names as in the layout: simulator,
+recorder, quav1, or quav1_controller in per-node), so that one run spreads over several
+machines; every host is given the same scenario, --run-id and domain, and finds the others by
+--discovery-range SUBNET or --peers. The simulator's host owns the run (it waits for every
+node, writes the summary, trace and bag); the others exit with the run's status.
 
 Exit codes: 0 success, 1 the distributed run failed (a node died or hung: it is named),
 2 bad input (one line on stderr, nothing started), 3 diverged run (summary and trace are still
@@ -80,6 +86,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help='distributed: record a rosbag2 bag (MCAP) into the new directory DIR')
     parser.add_argument('--record-all', action='store_true',
                         help='with --record: also record the full-rate control-loop topics')
+    parser.add_argument('--nodes', metavar='NAME,...',
+                        help='distributed: start only these processes of the layout on this '
+                        'host (simulator, recorder, quav1, ...; per-node also quav1_controller), '
+                        'the rest on other hosts')
+    parser.add_argument('--run-id', metavar='ID',
+                        help='distributed: name of the run, the same on every host (needed '
+                        'with --nodes; default: a new one)')
+    parser.add_argument('--peers', metavar='HOST,...',
+                        help='distributed: the other hosts of the run (ROS_STATIC_PEERS), '
+                        'for networks without multicast discovery')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -112,6 +128,26 @@ def main(argv: list[str] | None = None) -> int:
         return fail('--record-all: needs --record DIR')
     if args.record and os.path.exists(args.record):
         return fail(f'--record: {args.record} exists already; a bag is never overwritten')
+    nodes = peers = None
+    if args.nodes is not None:
+        nodes = [n.strip() for n in args.nodes.split(',')]
+        if not all(nodes):
+            return fail(f'--nodes: an empty name in {args.nodes!r}')
+        if args.in_process:
+            return fail('--nodes: spreads the distributed run over hosts; drop --in-process')
+        if not args.run_id:
+            return fail('--nodes: give every host of the run the same --run-id ID')
+        if 'simulator' not in nodes:
+            given = [flag for flag, value in (('--summary', args.summary), ('--trace', args.trace),
+                                              ('--record', args.record)) if value]
+            if given:
+                return fail(f'{given[0]}: written by the host of the simulator (it owns the '
+                            'run); this host runs no simulator')
+    if args.peers is not None:
+        peers = [p.strip() for p in args.peers.split(',')]
+        if not all(peers):
+            return fail(f'--peers: an empty host in {args.peers!r}')
+    args.node_list, args.peer_list = nodes, peers or []
     from quav_sim.output_paths import check_output_paths, OutputPathError
     try:
         check_output_paths(summary=args.summary, trace=args.trace, record=args.record,
@@ -219,14 +255,23 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     launch = Launch(scenario, layout=args.layout, run_dir=run_dir, domain_id=args.domain_id,
                     discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
                     else args.discovery_range, bag_dir=args.record, record_all=args.record_all,
-                    jit=args.user_jit)
+                    jit=args.user_jit, nodes=args.node_list, peers=args.peer_list,
+                    run_id=args.run_id)
     try:
         launch.start()
     except QuavError as exc:
         return fail(str(exc))
-    sys.stderr.write(f'run_formation.py: {len(launch.children)} processes ({args.layout}) on '
-                     f'ROS_DOMAIN_ID={launch.lock.domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE='
-                     f'{launch.discovery_range or "(system default)"}\n')
+    where = ''
+    if args.node_list is not None:
+        where = (f' of run {launch.run_id} ('
+                 + ', '.join(label for label, _ in launch.groups) + ' on this host)')
+    sys.stderr.write(f'run_formation.py: {len(launch.children)} processes ({args.layout}){where} '
+                     f'on ROS_DOMAIN_ID={launch.lock.domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE='
+                     f'{launch.discovery_range or "(system default)"}'
+                     + (f', ROS_STATIC_PEERS={";".join(launch.peers)}' if launch.peers else '')
+                     + '\n')
+    if not launch.owns_run:
+        return run_member(launch, requested, run_dir, args)
     bar = progress_bar(scenario, not args.no_progress)
 
     def on_progress(sim_s: float, wall_s: float) -> None:
@@ -237,6 +282,8 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     finally:
         if bar is not None:
             bar.close()
+    if args.node_list is not None:
+        launch.receive_remote_parts()
     raw_dir, writer = raw_trace_writer(scenario, args)
     try:
         result = launch.collect(controller, windows=windows, trace_every=args.trace_every,
@@ -253,6 +300,22 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
             state = ('complete' if os.path.exists(os.path.join(args.record, 'metadata.yaml'))
                      else 'without metadata.yaml: rebuild it with scripts/reindex_bag.py')
             sys.stderr.write(f'run_formation.py: bag {args.record} {state}\n')
+    if code == EXIT_OK and not args.run_dir:
+        shutil.rmtree(run_dir, ignore_errors=True)
+    elif not args.run_dir:
+        sys.stderr.write(f'run_formation.py: logs and trace parts kept in {run_dir}\n')
+    return code
+
+
+def run_member(launch, requested: list[str], run_dir: str, args) -> int:
+    """A host without the simulator: its nodes until the run ends, their trace parts sent
+    to the simulator's host, the run's status as exit code."""
+    import shutil
+    sys.stderr.write(f'run_formation.py: waiting for the simulator of run {launch.run_id} '
+                     '(the host started with --nodes simulator) and for the run to end\n')
+    code, what = launch.wait_as_member(lambda: requested[0] if requested else None)
+    stream = sys.stdout if code == EXIT_OK else sys.stderr
+    stream.write(f'run_formation.py: {what}\n')
     if code == EXIT_OK and not args.run_dir:
         shutil.rmtree(run_dir, ignore_errors=True)
     elif not args.run_dir:

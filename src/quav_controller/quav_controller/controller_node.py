@@ -75,7 +75,7 @@ class ControllerNode(LockstepNode):
         self.expect_peers(self.error_pub, len(self.neighbours), 'formation_error subscribers')
         for nbr, sub in zip(self.neighbours, self.error_subs):
             self.expect_peers(sub, 1, f'/{nbr}/formation_error publisher')
-        self.follow_run_status()
+        self.follow_run_status(watch_simulator=True)
 
         self.next_step = 0
         self.pending: dict[int, np.ndarray] = {}

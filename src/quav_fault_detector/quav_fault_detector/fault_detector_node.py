@@ -49,7 +49,7 @@ class FaultDetectorNode(LockstepNode):
         self.residual_wire = NamedValuesWire(RESIDUAL_FIELDS)
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_sub, 1, 'command publisher')
-        self.follow_run_status()
+        self.follow_run_status(watch_simulator=True)
         self.next_step = 0
         self.states: dict[int, np.ndarray] = {}
         self.commands: dict[int, tuple[float, np.ndarray]] = {}

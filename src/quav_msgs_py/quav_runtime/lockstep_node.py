@@ -113,6 +113,8 @@ class LockstepNode(Node):
         # node is stuck waiting for them, and are drained at every wake-up.
         self.quiet_subscriptions: list[Subscription] = []
         self.run_status: dict[str, str] | None = None
+        self.simulator_lost: str | None = None
+        self.heard_simulator_s = 0.0    # when a message of the simulator last came (monotonic)
         self._expected: list[tuple[object, int, str]] = []
         self._ready_pub = self.create_publisher(String, names.READY, LATCHED_QOS)
         self._ready_sent = False
@@ -173,6 +175,13 @@ class LockstepNode(Node):
                             'not set')
         scenario = resolve_delay(load_scenario(path), distributed=True)
         self.busy_wait_s = scenario.distributed.busy_wait_s
+        dist = scenario.distributed
+        # The simulator fails a step that waits lockstep_timeout_s and says so at once: a
+        # node that hears nothing from it for twice that (its link down, its host gone) has
+        # lost it. Before the run starts, the simulator may wait startup_timeout_s for the
+        # nodes of other hosts.
+        self.simulator_lost_after_s = 2.0 * dist.lockstep_timeout_s + 2.0
+        self.simulator_absent_after_s = dist.startup_timeout_s + self.simulator_lost_after_s
         return scenario
 
     def agent_name(self, scenario: Scenario) -> str:
@@ -216,10 +225,37 @@ class LockstepNode(Node):
 
     # -- run status ----------------------------------------------------------------------------
 
-    def follow_run_status(self) -> None:
-        """Subscribe to the simulator's run status (non-simulator nodes)."""
+    def follow_run_status(self, watch_simulator: bool = False) -> None:
+        """Subscribe to the simulator's run status (non-simulator nodes); with
+        ``watch_simulator`` (nodes that take every state) the node also ends, with exit code 1,
+        when the simulator is lost (``simulator_lost``)."""
         self._status_sub = self.create_subscription(
             DiagnosticStatus, names.RUN_STATUS, self._on_run_status, LATCHED_QOS)
+        if watch_simulator:
+            self.heard_simulator_s = self._created_s = time.monotonic()
+            self._lost_timer = self.create_timer(0.5, self._watch_simulator)
+
+    def _watch_simulator(self) -> None:
+        if self.finished:
+            self._lost_timer.cancel()
+            return
+        now = time.monotonic()
+        phase = (self.run_status or {}).get('message')
+        if phase == 'running':
+            silent, limit = now - self.heard_simulator_s, self.simulator_lost_after_s
+            what = f'nothing from {names.node_fqn(None, names.SIMULATOR_NODE)} for {silent:.0f} s'
+        elif phase is None or phase == 'waiting':
+            silent, limit = now - self._created_s, self.simulator_absent_after_s
+            what = (f'no {names.node_fqn(None, names.SIMULATOR_NODE)} of run '
+                    f'{self.run_id or "(unnamed)"} started within {silent:.0f} s')
+        else:
+            return
+        if silent > limit:
+            self.simulator_lost = f'lost the simulator: {what}'
+            self.get_logger().error(self.simulator_lost)
+            self.exit_code = 1
+            self.finished = True
+            self._lost_timer.cancel()
 
     def _on_run_status(self, msg: DiagnosticStatus) -> None:
         values = status_values(msg)
@@ -231,6 +267,7 @@ class LockstepNode(Node):
             return
         self.run_status = values
         self.run_status['message'] = msg.message
+        self.heard_simulator_s = time.monotonic()
         self.check_finished()
 
     def same_run(self, run_id: str) -> bool:
@@ -279,13 +316,16 @@ class LockstepNode(Node):
 
     def close_trace(self, meta: dict | None = None) -> None:
         """Write the last rows and this node's ``meta.json`` (with the messages it
-        rejected, per kind)."""
+        rejected, per kind, the last run status it had and, if so, how it lost the simulator:
+        what the launcher of a host without the simulator reports)."""
         rows = getattr(self, '_trace_rows', None)
         if rows is None:
             return
         rows.flush()
         if self._trace_writer is not None:
-            self._trace_writer.close({**(meta or {}), 'rejected': dict(self.rejections.counts)})
+            self._trace_writer.close({**(meta or {}), 'rejected': dict(self.rejections.counts),
+                                      'run_status': self.run_status,
+                                      'simulator_lost': self.simulator_lost})
             self._trace_writer = None
 
 
@@ -314,6 +354,7 @@ def checked_state(node: LockstepNode, data: bytes, info, next_step: int, pending
     if not np.isfinite(state).all():
         node.rejections.reject('state_non_finite', f'state of step {k} is not finite')
         return None
+    node.heard_simulator_s = time.monotonic()
     return k, state
 
 

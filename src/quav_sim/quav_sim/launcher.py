@@ -48,6 +48,9 @@ TEARDOWN_S = 5.0
 # by the SIGINT itself (it came while the interpreter was starting, before any node existed).
 CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
 CHUNK_ROWS = 1000                # rows of the trace parts merged at a time
+# The simulator's host gives up on the trace parts of other hosts after this long without a
+# new piece of them [s].
+RECEIVE_PATIENCE_S = 20.0
 
 
 def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
@@ -66,6 +69,50 @@ def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
         return [('all', ['simulator'] + ([rec] if record else [])
                  + [f'{a}/{k}' for a in agents for k in (ctrl, det)])]
     raise QuavError(f'--layout: got {layout!r}, expected one of ' + ', '.join(LAYOUTS))
+
+
+RUN_ID_CHARS = set('abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.-')
+
+
+def check_run_id(run_id: str) -> str:
+    """``run_id`` if it can name a run (1-64 of letters, digits, '_', '.', '-')."""
+    if not 1 <= len(run_id) <= 64 or not set(run_id) <= RUN_ID_CHARS:
+        raise QuavError(f'--run-id: got {run_id!r}, expected 1-64 letters, digits, '
+                        "'_', '.' or '-'")
+    return run_id
+
+
+def select_groups(groups: list[tuple[str, list[str]]], layout: str, agents: tuple[str, ...],
+                  selection: list[str]) -> list[tuple[str, list[str]]]:
+    """The processes of ``groups`` named by ``selection`` (``--nodes``): process labels of
+    the layout ('simulator', 'recorder', 'quav1' in per-agent, 'quav1_controller' in
+    per-node) or, in per-node, an agent's name for both of its processes."""
+    if layout == 'single':
+        raise QuavError('--nodes: the single layout runs every node in one process; choose '
+                        '--layout per-agent or per-node to spread a run over hosts')
+    labels = [label for label, _ in groups]
+    chosen: list[str] = []
+    for name in selection:
+        if name in labels:
+            picked = [name]
+        elif layout == 'per-node' and name in agents:
+            picked = [label for label in labels if label.startswith(f'{name}_')]
+        else:
+            extra = ' (or an agent name for both of its nodes)' if layout == 'per-node' else ''
+            hint = (' (the recorder runs with --record DIR)'
+                    if name == names.RECORDER_NODE else '')
+            raise QuavError(f'--nodes: no process {name!r} in the {layout} layout{hint}; '
+                            f'expected some of {", ".join(labels)}{extra}')
+        chosen += [label for label in picked if label not in chosen]
+    if names.RECORDER_NODE in chosen and 'simulator' not in chosen:
+        raise QuavError('--nodes: the recorder runs on the host of the simulator (that host '
+                        'owns the run: its summary, trace and bag)')
+    return [(label, nodes) for label, nodes in groups if label in chosen]
+
+
+def node_fqns(nodes: list[str]) -> list[str]:
+    """Fully qualified names of node specs ('simulator', 'quav1/controller')."""
+    return [f'/{spec}' for spec in nodes]
 
 
 class DomainLock:
@@ -164,6 +211,9 @@ class Launch:
     bag_dir: str | None = None
     record_all: bool = False
     jit: str | None = None          # QUAV_JIT the user set (quav_core.jit); None: not set
+    nodes: list[str] | None = None  # --nodes: the processes of this host (None: all of them)
+    peers: list[str] = field(default_factory=list)   # --peers: ROS_STATIC_PEERS
+    run_id: str | None = None       # --run-id: the same on every host of a run
     children: list[Child] = field(default_factory=list)
     teardown_killed: set = field(default_factory=set)     # labels killed by _hung_in_teardown
     interrupted: str | None = None
@@ -191,7 +241,11 @@ class Launch:
             os.remove(self.progress_file)
         params_file = os.path.join(self.run_dir, 'params.yaml')
         sim_params = {'progress_file': self.progress_file}
-        self.run_id = uuid.uuid4().hex[:12]
+        self.run_id = check_run_id(self.run_id) if self.run_id else uuid.uuid4().hex[:12]
+        groups = process_groups(self.layout, sc.agent_names, bool(self.bag_dir))
+        if self.nodes is not None:
+            groups = select_groups(groups, self.layout, sc.agent_names, self.nodes)
+        self.groups = groups
         params = {'/**': {'ros__parameters': {'scenario_file': scenario_file,
                                               'trace_dir': self.trace_dir,
                                               'run_id': self.run_id}},
@@ -206,13 +260,16 @@ class Launch:
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.lock.domain_id), PYTHONUNBUFFERED='1')
         if self.discovery_range:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
+        if self.peers:
+            env['ROS_STATIC_PEERS'] = ';'.join(self.peers)
+        self.env = env
         try:
             self._check_domain_free(env)
         except QuavError:
             self.lock.release()
             raise
         self.started = time.monotonic()
-        for label, nodes in process_groups(self.layout, sc.agent_names, bool(self.bag_dir)):
+        for label, nodes in groups:
             log_path = os.path.join(self.log_dir, f'{label}.log')
             # Kernels built ahead of time everywhere (quav_core.jit); without them, numba
             # (~120 MB a process) only in the simulator's, which integrates the whole fleet,
@@ -238,6 +295,14 @@ class Launch:
             found = json.loads(probe.stdout) if probe.returncode == 0 else []
         except (subprocess.TimeoutExpired, ValueError):
             found = []          # the check could not run: the run's own checks remain
+        if self.nodes is not None:
+            # Spread over hosts: the other hosts' nodes of this scenario belong here (which
+            # run they are of, the run id tells once the run starts); nodes under this
+            # host's names, or not of this scenario, do not.
+            everything = process_groups(self.layout, self.scenario.agent_names, True)
+            ours = set(node_fqns([n for _, nodes in self.groups for n in nodes]))
+            others = set(node_fqns([n for _, nodes in everything for n in nodes])) - ours
+            found = [fqn for fqn in found if fqn not in others]
         if not found:
             return
         free = DomainLock()
@@ -252,6 +317,103 @@ class Launch:
     def simulator(self) -> Child:
         """The process hosting the simulator."""
         return next(c for c in self.children if 'simulator' in c.nodes)
+
+    @property
+    def owns_run(self) -> bool:
+        """True on the host of the simulator (every host when the run is not spread)."""
+        return any(names.SIMULATOR_NODE in nodes for _, nodes in self.groups)
+
+    def remote_parts(self) -> list[str]:
+        """Trace parts (directory names) of the agents' nodes on other hosts."""
+        here = {n for c in self.children for n in c.nodes}
+        return [f'{a}__{kind}' for a in self.scenario.agent_names
+                for kind in (names.CONTROLLER_NODE, names.DETECTOR_NODE)
+                if f'{a}/{kind}' not in here]
+
+    def receive_remote_parts(self) -> list[str]:
+        """On the simulator's host of a run spread over hosts: take the other hosts' trace
+        parts (quav_sim.part_transfer) into the trace directory; the parts not received."""
+        wanted = self.remote_parts()
+        if not wanted:
+            return []
+        failed = self.failure is not None or self.interrupted is not None
+        patience = 5.0 if failed else RECEIVE_PATIENCE_S
+        sys.stderr.write(f'run_formation.py: receiving the trace parts of {len(wanted)} nodes '
+                         f'on other hosts (giving up after {patience:g} s without data)\n')
+        try:
+            done = subprocess.run(
+                [sys.executable, '-m', 'quav_sim.part_transfer', 'receive', self.run_id,
+                 self.trace_dir, str(patience), *wanted], capture_output=True, text=True,
+                env=self.env, stdin=subprocess.DEVNULL, timeout=patience + 600)
+            missing = json.loads(done.stdout) if done.returncode == 0 else wanted
+        except (subprocess.TimeoutExpired, ValueError):
+            missing = wanted
+        if missing:
+            sys.stderr.write(f'run_formation.py: no trace part from {", ".join(missing)}: '
+                             'their fields stay zero in the trace\n')
+        return missing
+
+    def _lost_simulator(self, child: Child) -> bool:
+        """True when ``child`` ended because its nodes lost the simulator (their meta)."""
+        for spec in child.nodes:
+            try:
+                meta = RawTrace(os.path.join(self.trace_dir, spec.replace('/', '__'))).meta
+            except (OSError, ValueError):
+                continue
+            if meta and meta.get('simulator_lost'):
+                return True
+        return False
+
+    def wait_as_member(self, should_stop: Callable[[], str | None] = lambda: None
+                       ) -> tuple[int, str]:
+        """On a host without the simulator: run this host's nodes until the run ends, send
+        their trace parts to the simulator's host, and return (exit code, what happened):
+        the run's own status (0 complete, 3 diverged, 1 failed or the simulator lost)."""
+        while True:
+            request = should_stop()
+            if request:
+                self.interrupted = request
+                self.stop()
+                return SIGNAL_EXIT_CODE.get(signal.Signals[request], 1), f'stopped by {request}'
+            if all(c.proc.poll() is not None for c in self.children):
+                break
+            dead = [c for c in self.children if c.proc.poll() not in (None, 0)
+                    and not self._lost_simulator(c)]
+            if dead:
+                c = dead[0]
+                line = c.last_log_line()
+                self.failure = (f'process {c.label} ({", ".join(c.nodes)}, pid {c.proc.pid}) '
+                                f'{c.describe_exit()}' + (f': {line}' if line else ''))
+                break
+            self._sample_rss()
+            time.sleep(0.1)
+        self.stop()
+        parts = sorted(f for f in os.listdir(self.trace_dir)
+                       if os.path.isdir(os.path.join(self.trace_dir, f)))
+        metas = [RawTrace(os.path.join(self.trace_dir, f)).meta or {} for f in parts]
+        lost = next((m['simulator_lost'] for m in metas if m.get('simulator_lost')), None)
+        statuses = [m['run_status'] for m in metas if m.get('run_status')]
+        status = next((st for st in statuses if st.get('message') in ('complete', 'diverged',
+                                                                     'failed')), None)
+        if parts:
+            ack_wait = 5.0 if lost or self.failure else 30.0
+            subprocess.run([sys.executable, '-m', 'quav_sim.part_transfer', 'send', self.run_id,
+                            f'{os.uname().nodename}-{os.getpid()}', self.trace_dir,
+                            str(ack_wait), *parts],
+                           env=self.env, stdin=subprocess.DEVNULL, capture_output=True)
+        if self.failure:
+            return 1, self.failure
+        if lost:
+            return 1, lost
+        if status is None:
+            return 1, 'the run ended without a final run status'
+        steps = f'{status.get("steps_done")} of {status.get("steps")} steps'
+        if status['message'] == 'complete':
+            return 0, f'run {self.run_id} complete ({steps})'
+        what = status.get('what', '')
+        if status['message'] == 'diverged':
+            return 3, f'run {self.run_id} diverged ({steps}): {what}'
+        return 1, f'run {self.run_id} failed ({steps}): {what}'
 
     def progress(self) -> tuple[float, float] | None:
         """(sim time [s], wall time of the stepping [s]) from the simulator, once running."""
@@ -491,6 +653,8 @@ class Launch:
                     if part.meta and part.meta.get('rejected')}
         extra = {'layout': self.layout, 'domain_id': self.lock.domain_id,
                  'run_id': self.run_id, 'rejected_messages': rejected,
+                 'nodes_here': None if self.nodes is None else [
+                     fqn for c in self.children for fqn in node_fqns(c.nodes)],
                  'processes': len(self.children),
                  # The simulator's kernels (every process's are in process_stats).
                  'kernel_backend': sim_stats[0].get('kernel_backend') if sim_stats else None,
