@@ -32,6 +32,9 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
 EXIT_SIGNAL = {'SIGINT': 130, 'SIGTERM': 143}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_CONFIG = os.path.join(ROOT, 'config', 'paper.yaml')
+# Fast DDS timing of runs spread over hosts (--nodes), unless FASTRTPS_DEFAULT_PROFILES_FILE
+# or FASTDDS_DEFAULT_PROFILES_FILE names another profile.
+NETWORK_DDS_PROFILE = os.path.join(ROOT, 'config', 'dds', 'lossy_network.xml')
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -256,10 +259,12 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
                     discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
                     else args.discovery_range, bag_dir=args.record, record_all=args.record_all,
                     jit=args.user_jit, nodes=args.node_list, peers=args.peer_list,
-                    run_id=args.run_id)
+                    run_id=args.run_id, dds_profile=NETWORK_DDS_PROFILE)
     try:
         launch.start()
     except QuavError as exc:
+        if not args.run_dir:
+            shutil.rmtree(run_dir, ignore_errors=True)
         return fail(str(exc))
     where = ''
     if args.node_list is not None:

@@ -123,18 +123,24 @@ class Network:
         """Drop ``percent`` % of the packets into and out of ``host`` at random (nftables
         ``numgen random``, in ``host``'s namespace)."""
         rules = (f'table inet quavloss {{\n'
-                 f'  chain input {{ type filter hook input priority 0; policy accept;\n'
-                 f'    iifname "{self.dev(host)}" numgen random mod 100 < {percent} drop }}\n'
-                 f'  chain output {{ type filter hook output priority 0; policy accept;\n'
-                 f'    oifname "{self.dev(host)}" numgen random mod 100 < {percent} drop }}\n'
+                 f'  chain input {{\n'
+                 f'    type filter hook input priority 0; policy accept;\n'
+                 f'    iifname "{self.dev(host)}" numgen random mod 100 < {percent} counter drop\n'
+                 f'  }}\n'
+                 f'  chain output {{\n'
+                 f'    type filter hook output priority 0; policy accept;\n'
+                 f'    oifname "{self.dev(host)}" numgen random mod 100 < {percent} counter drop\n'
+                 f'  }}\n'
                  f'}}\n')
         subprocess.run(self.command(host, ['nft', '-f', '-']), input=rules, text=True,
                        check=True, capture_output=True)
 
-    def dropped_packets(self, host: str) -> str:
-        """The nftables rules of ``drop_percent`` with their counters (for messages)."""
-        return subprocess.run(self.command(host, ['nft', 'list', 'table', 'inet', 'quavloss']),
-                              capture_output=True, text=True).stdout
+    def dropped_packets(self, host: str) -> int:
+        """Packets the rules of ``drop_percent`` dropped so far (both ways)."""
+        listing = subprocess.run(self.command(host, ['nft', 'list', 'table', 'inet', 'quavloss']),
+                                 capture_output=True, text=True, check=True).stdout
+        return sum(int(line.split('counter packets ')[1].split()[0])
+                   for line in listing.splitlines() if 'counter packets ' in line)
 
     def rate_limit(self, host: str, rate: str, burst: str = '32kbit',
                    latency: str = '200ms') -> None:

@@ -214,6 +214,7 @@ class Launch:
     nodes: list[str] | None = None  # --nodes: the processes of this host (None: all of them)
     peers: list[str] = field(default_factory=list)   # --peers: ROS_STATIC_PEERS
     run_id: str | None = None       # --run-id: the same on every host of a run
+    dds_profile: str | None = None  # Fast DDS XML profile of runs spread over hosts
     children: list[Child] = field(default_factory=list)
     teardown_killed: set = field(default_factory=set)     # labels killed by _hung_in_teardown
     interrupted: str | None = None
@@ -262,6 +263,11 @@ class Launch:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
         if self.peers:
             env['ROS_STATIC_PEERS'] = ';'.join(self.peers)
+        if (self.nodes is not None and self.dds_profile and not env.get(
+                'FASTRTPS_DEFAULT_PROFILES_FILE') and not env.get('FASTDDS_DEFAULT_PROFILES_FILE')):
+            # Spread over hosts: lost packets resent within ms, not after 3 s (the profile
+            # says why); a profile the user chose wins.
+            env['FASTRTPS_DEFAULT_PROFILES_FILE'] = self.dds_profile
         self.env = env
         try:
             self._check_domain_free(env)

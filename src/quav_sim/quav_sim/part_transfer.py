@@ -5,16 +5,18 @@ part of the trace on its own host. When the run is over, the launcher of every o
 sends its parts, and the launcher of the simulator's host receives them before it merges the
 trace and writes the summary, so that its files are those of a run on one host.
 
-    python -m quav_sim.part_transfer send RUN_ID SENDER DIR PART [PART ...]
+    python -m quav_sim.part_transfer send RUN_ID SENDER DIR PATIENCE_S PART [PART ...]
     python -m quav_sim.part_transfer receive RUN_ID DIR PATIENCE_S PART [PART ...]
 
-Topic ``/quav_sim/trace_parts`` (``std_msgs/msg/UInt8MultiArray``, reliable, transient local,
-keep all): each message carries up to CHUNK_BYTES of one file, described by the JSON label of
+Topic ``/quav_sim/trace_parts`` (``std_msgs/msg/UInt8MultiArray``, reliable, transient local:
+a sender waits for the receiver, then sends in acknowledged batches): each message carries up to
+CHUNK_BYTES of one file, described by the JSON label of
 its one dimension (``{"run", "sender", "file", "offset", "size"}``), and each sender ends with
 a manifest (``{"run", "sender", "done": {file: size}}``). The receiver acknowledges a complete
 sender on ``/quav_sim/trace_parts_received`` (``std_msgs/msg/String`` 'RUN_ID SENDER',
-latched); the sender exits on it. The receiver prints, as JSON, the parts it did not get;
-it gives up on a sender after PATIENCE_S without a new message.
+latched); the sender exits on it, or gives up after PATIENCE_S without progress. The
+receiver prints, as JSON, the parts it did not get; it gives up after PATIENCE_S without a
+new message.
 """
 
 import json
@@ -24,18 +26,30 @@ import time
 
 PARTS = '/quav_sim/trace_parts'
 RECEIVED = '/quav_sim/trace_parts_received'
-CHUNK_BYTES = 60_000          # one UDP datagram's worth: a lost packet costs one resend
-SEND_ACK_WAIT_S = 30.0        # a sender gives up on the receiver's acknowledgement after this
+# A message fits one Ethernet frame: a 60 kB message is some 40 IP fragments, all lost with
+# any one of them (seen here: through a tc tbf cap they never all arrived).
+CHUNK_BYTES = 1200
+BATCH = 50        # messages (60 kB) sent before waiting for the receiver to have them: a
+                  # window that fits the queue of a slow link (tc tbf drops beyond it)
+SEND_ACK_WAIT_S = 30.0        # a sender gives up after this long without any progress [s]
 
 
 def _qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    parts = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+    # Transient local: a reader that matches the writer after the writer matched it (and
+    # sent) still gets the samples of the batch in flight (volatile, it skipped them: seen).
+    parts = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2 * BATCH,
+                       reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    # The receiver keeps all: a keep-last reader acknowledges a sample as it stores it and
+    # overwrites it if the application is slower than the link (seen: 999 of 1221 taken).
+    parts_in = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     ack = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    return parts, ack
+    return parts, parts_in, ack
 
 
 def part_files(directory: str, parts: list[str]) -> list[str]:
@@ -59,13 +73,28 @@ def chunk_message(header: dict, data: bytes):
     return msg
 
 
+def messages(run_id: str, sender: str, directory: str, parts: list[str]):
+    """The (header, bytes) of every message that sends ``parts``, the manifest last."""
+    sizes = {}
+    for rel in part_files(directory, parts):
+        with open(os.path.join(directory, rel), 'rb') as stream:
+            data = stream.read()
+        sizes[rel] = len(data)
+        for offset in range(0, max(len(data), 1), CHUNK_BYTES):
+            yield ({'run': run_id, 'sender': sender, 'file': rel, 'offset': offset,
+                    'size': len(data)}, data[offset:offset + CHUNK_BYTES])
+    yield {'run': run_id, 'sender': sender, 'done': sizes}, b''
+
+
 def send(run_id: str, sender: str, directory: str, parts: list[str],
          ack_wait_s: float = SEND_ACK_WAIT_S) -> int:
-    """Publish the files of ``parts``; 0 once the receiver acknowledged them, 1 if it did
-    not within ``ack_wait_s``."""
+    """Send the files of ``parts`` to the receiver, BATCH messages at a time, each batch
+    acknowledged by DDS before the next; 0 once the receiver confirmed the whole, 1 when it
+    did not appear or stopped taking messages for ``ack_wait_s``."""
     import rclpy
+    from rclpy.duration import Duration
     from std_msgs.msg import String, UInt8MultiArray
-    parts_qos, ack_qos = _qos()
+    parts_qos, _, ack_qos = _qos()
     rclpy.init()
     node = rclpy.create_node('trace_part_sender')
     acked = []
@@ -73,23 +102,25 @@ def send(run_id: str, sender: str, directory: str, parts: list[str],
     def on_ack(msg) -> None:
         if msg.data == f'{run_id} {sender}':
             acked.append(True)
+
+    def until(condition) -> bool:
+        deadline = time.monotonic() + ack_wait_s
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            rclpy.spin_once(node, timeout_sec=0.02)
+        return True
     try:
         pub = node.create_publisher(UInt8MultiArray, PARTS, parts_qos)
         node.create_subscription(String, RECEIVED, on_ack, ack_qos)
-        sizes = {}
-        for rel in part_files(directory, parts):
-            with open(os.path.join(directory, rel), 'rb') as stream:
-                data = stream.read()
-            sizes[rel] = len(data)
-            for offset in range(0, max(len(data), 1), CHUNK_BYTES):
-                pub.publish(chunk_message({'run': run_id, 'sender': sender, 'file': rel,
-                                           'offset': offset, 'size': len(data)},
-                                          data[offset:offset + CHUNK_BYTES]))
-        pub.publish(chunk_message({'run': run_id, 'sender': sender, 'done': sizes}, b''))
-        deadline = time.monotonic() + ack_wait_s
-        while not acked and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        return 0 if acked else 1
+        if not until(lambda: pub.get_subscription_count() > 0):
+            return 1
+        for count, (header, data) in enumerate(messages(run_id, sender, directory, parts), 1):
+            pub.publish(chunk_message(header, data))
+            if count % BATCH == 0 and not until(
+                    lambda: pub.wait_for_all_acked(Duration(seconds=0.1))):
+                return 1
+        return 0 if until(lambda: bool(acked)) else 1
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -136,8 +167,9 @@ class Receiver:
 def receive(run_id: str, directory: str, parts: list[str], patience_s: float) -> list[str]:
     """Receive ``parts`` into ``directory``; return those that did not arrive."""
     import rclpy
+    from rclpy.duration import Duration
     from std_msgs.msg import String, UInt8MultiArray
-    parts_qos, ack_qos = _qos()
+    _, parts_qos, ack_qos = _qos()
     rclpy.init()
     node = rclpy.create_node('trace_part_receiver')
     receiver = Receiver(run_id, directory)
@@ -147,6 +179,8 @@ def receive(run_id: str, directory: str, parts: list[str], patience_s: float) ->
         try:
             header = json.loads(msg.layout.dim[0].label)
         except (IndexError, ValueError):
+            return
+        if not isinstance(header, dict):
             return
         if receiver.take(header, bytes(msg.data)):
             heard[0] = time.monotonic()
@@ -163,7 +197,7 @@ def receive(run_id: str, directory: str, parts: list[str], patience_s: float) ->
                     acked.add(sender)
             if wanted <= receiver.parts_of(sorted(acked)):
                 break
-        ack.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+        ack.wait_for_all_acked(Duration(seconds=2.0))
         return sorted(wanted - receiver.parts_of(sorted(acked)))
     finally:
         node.destroy_node()
@@ -172,8 +206,8 @@ def receive(run_id: str, directory: str, parts: list[str], patience_s: float) ->
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) >= 5 and argv[0] == 'send':
-        return send(argv[1], argv[2], argv[3], argv[4:])
+    if len(argv) >= 6 and argv[0] == 'send':
+        return send(argv[1], argv[2], argv[3], argv[5:], float(argv[4]))
     if len(argv) >= 5 and argv[0] == 'receive':
         missing = receive(argv[1], argv[2], argv[4:], float(argv[3]))
         print(json.dumps(missing))
