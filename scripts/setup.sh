@@ -21,6 +21,18 @@ build_kernels() {
     tail -5 "$log" >&2
   fi
 }
+# nftables, for the tests of runs over a faulty network (random packet loss between network
+# namespaces; test/ros/test_hosts.py): Debian's package, installed when missing and possible.
+if ! command -v nft > /dev/null 2>&1 && [ "$(id -u)" = 0 ] && command -v apt-get > /dev/null 2>&1; then
+  echo "setup: installing Debian's nftables (for the network tests)" >&2
+  if ! DEBIAN_FRONTEND=noninteractive apt-get install -y nftables >> "$log" 2>&1; then
+    # The package lists may be missing on a fresh machine: fetch them once and retry.
+    DEBIAN_FRONTEND=noninteractive apt-get update >> "$log" 2>&1 || true
+    DEBIAN_FRONTEND=noninteractive apt-get install -y nftables >> "$log" 2>&1 \
+      || echo "setup: warning: nftables could not be installed; the packet-loss test will" \
+              "skip (see $log)" >&2
+  fi
+fi
 if [ -f "$venv/.quav-stamp" ] && [ "$(cat "$venv/.quav-stamp")" = "$stamp_src" ]; then
   build_kernels
   exit 0

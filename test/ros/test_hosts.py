@@ -4,6 +4,7 @@ network of three network namespaces joined by veth pairs and a bridge, clean and
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -64,13 +65,19 @@ def finish(procs: dict, timeout_s: float = 240.0) -> dict:
 def test_a_run_on_two_launchers_of_one_host_equals_the_run_in_process(tmp_path, solo_trace):
     """The simulator and two agents under one launcher, two agents under another (loopback):
     the owner's trace and summary are those of the run in process, the other launcher exits 0
-    with the run's status."""
+    with the run's status. The domain check lets the other host's nodes be, but refuses a
+    third launcher for nodes already there."""
     domain, run_id = free_domain(), 'loopback-1'
     owner_dir, member_dir = tmp_path / 'owner', tmp_path / 'member'
     trace, summary = tmp_path / 'run.npz', tmp_path / 'run.json'
     procs = {'member': subprocess.Popen(host_command('quav3,quav4', run_id, domain, member_dir),
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                         text=True, cwd=ROOT)}
+    time.sleep(4.0)        # the member's nodes are on the domain (its own check takes 2 s)
+    twice = subprocess.run(host_command('quav4', run_id, domain, tmp_path / 'twice'),
+                           capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert twice.returncode == 2, twice.stderr
+    assert f'ROS_DOMAIN_ID={domain} already has nodes of another run (/quav4/' in twice.stderr
     procs['owner'] = subprocess.Popen(
         host_command('simulator,quav1,quav2', run_id, domain, owner_dir, '--trace', str(trace),
                      '--summary', str(summary)),
@@ -177,6 +184,8 @@ def test_three_hosts_equal_the_run_in_process(network, tmp_path, solo_trace):
 
 def test_three_hosts_with_five_percent_loss_complete_unchanged(network, tmp_path, solo_trace):
     """nftables drops 5 % of host b's packets both ways: reliable QoS resends."""
+    if shutil.which('nft') is None:
+        pytest.skip("nftables' nft is not installed (scripts/setup.sh installs it as root)")
     network.drop_percent('b', 5)
     try:
         results, paths, wall = spread_run(network, tmp_path, 'loss')

@@ -1,11 +1,12 @@
 """Which nodes of this system are on a ROS domain: the launcher's check before a run starts.
 
-    python -m quav_sim.domain_probe [WAIT_S]
+    python -m quav_sim.domain_probe [WAIT_S] [--whole-wait]
 
 Joins the domain of its environment (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE) as a node
 without any topic, watches the graph for up to WAIT_S (default 2 s: seen here, the first
 node of a running system shows within 0.8 s, all of them within 2 s), stops 0.3 s after the
-first node of this system shows, and prints, as JSON, the fully qualified names of the nodes
+first node of this system shows (with ``--whole-wait``, for a run spread over hosts whose
+other hosts' nodes are expected there, it watches the whole time), and prints, as JSON, the fully qualified names of the nodes
 it found that belong to a run of this system (simulator, recorder, controllers, fault
 detectors) or publish its topics (a bag player).
 """
@@ -28,6 +29,8 @@ def system_nodes(names_and_namespaces) -> list[str]:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    whole_wait = '--whole-wait' in argv
+    argv = [a for a in argv if a != '--whole-wait']
     wait_s = float(argv[0]) if argv else 2.0
     import rclpy
     rclpy.init()
@@ -37,7 +40,7 @@ def main(argv=None) -> int:
         found: list[str] = []
         while time.monotonic() < deadline:
             found = system_nodes(node.get_node_names_and_namespaces())
-            if found:
+            if found and not whole_wait:
                 deadline = min(deadline, time.monotonic() + 0.3)
             time.sleep(0.1)
         found = system_nodes(node.get_node_names_and_namespaces()) or found

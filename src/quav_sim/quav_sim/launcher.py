@@ -295,7 +295,9 @@ class Launch:
         """Refuse (QuavError) when nodes of another run of this system are on the domain:
         two runs under the same names would take each other's messages."""
         try:
-            probe = subprocess.run([sys.executable, '-m', 'quav_sim.domain_probe'],
+            # Spread over hosts, the other hosts' nodes may show first: watch the whole time.
+            whole = ['--whole-wait'] if self.nodes is not None else []
+            probe = subprocess.run([sys.executable, '-m', 'quav_sim.domain_probe', *whole],
                                    capture_output=True, text=True, timeout=30, env=env,
                                    stdin=subprocess.DEVNULL)
             found = json.loads(probe.stdout) if probe.returncode == 0 else []
