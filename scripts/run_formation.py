@@ -318,7 +318,17 @@ def run_member(launch, requested: list[str], run_dir: str, args) -> int:
     import shutil
     sys.stderr.write(f'run_formation.py: waiting for the simulator of run {launch.run_id} '
                      '(the host started with --nodes simulator) and for the run to end\n')
-    code, what = launch.wait_as_member(lambda: requested[0] if requested else None)
+    bar = progress_bar(launch.scenario, not args.no_progress)
+
+    def on_progress(sim_s: float, wall_s: float) -> None:
+        # Sim time this host's nodes have written (in chunks of a second or so).
+        bar.update(sim_s, f'RTF {sim_s / wall_s:.2f}' if wall_s > 0 else '')
+    try:
+        code, what = launch.wait_as_member(lambda: requested[0] if requested else None,
+                                           on_progress if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
     stream = sys.stdout if code == EXIT_OK else sys.stderr
     stream.write(f'run_formation.py: {what}\n')
     if code == EXIT_OK and not args.run_dir:

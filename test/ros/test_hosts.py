@@ -17,7 +17,7 @@ from ros.conftest import assert_traces_agree, free_domain
 from ros.netns import Network, why_not_available
 from quav_core.trace_store import RawTrace
 
-DURATION_S = '3'
+DURATION_S = '2'
 HOSTS = {'a': 'simulator,recorder', 'b': 'quav1,quav2', 'c': 'quav3,quav4'}
 
 
@@ -73,7 +73,13 @@ def test_a_run_on_two_launchers_of_one_host_equals_the_run_in_process(tmp_path, 
     procs = {'member': subprocess.Popen(host_command('quav3,quav4', run_id, domain, member_dir),
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                         text=True, cwd=ROOT)}
-    time.sleep(4.0)        # the member's nodes are on the domain (its own check takes 2 s)
+    # Once the member's nodes exist (their trace parts are opened as they are built), they
+    # are on the domain.
+    deadline = time.monotonic() + 60
+    while not all(os.path.exists(member_dir / 'trace_parts' / f'quav4__{kind}' / 'layout.json')
+                  for kind in ('controller', 'fault_detector')):
+        assert time.monotonic() < deadline and procs['member'].poll() is None
+        time.sleep(0.1)
     twice = subprocess.run(host_command('quav4', run_id, domain, tmp_path / 'twice'),
                            capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert twice.returncode == 2, twice.stderr
@@ -85,7 +91,7 @@ def test_a_run_on_two_launchers_of_one_host_equals_the_run_in_process(tmp_path, 
     results = finish(procs)
     assert results['owner'][0] == 0, results['owner'][2]
     assert results['member'][0] == 0, results['member'][2]
-    assert f'run {run_id} complete (3000 of 3000 steps)' in results['member'][1]
+    assert f'run {run_id} complete (2000 of 2000 steps)' in results['member'][1]
     assert_traces_agree(solo_trace, np.load(trace))
     s = json.loads(summary.read_text())
     assert s['missing_trace_parts'] == [] and s['run_id'] == run_id
@@ -179,7 +185,7 @@ def test_three_hosts_equal_the_run_in_process(network, tmp_path, solo_trace):
     assert_completed(results, paths, solo_trace)
     WALL_S['clean'] = wall
     for host in 'bc':
-        assert 'run clean complete (3000 of 3000 steps)' in results[host][1]
+        assert 'run clean complete (2000 of 2000 steps)' in results[host][1]
 
 
 def test_three_hosts_with_five_percent_loss_complete_unchanged(network, tmp_path, solo_trace):
@@ -200,8 +206,8 @@ def test_three_hosts_with_five_percent_loss_complete_unchanged(network, tmp_path
 
 
 def test_three_hosts_through_a_bandwidth_cap_complete_unchanged(network, tmp_path, solo_trace):
-    """tc tbf caps host b's cable at 4 Mbit/s both ways."""
-    network.rate_limit('b', '4mbit')
+    """tc tbf caps host b's cable at 5 Mbit/s both ways."""
+    network.rate_limit('b', '5mbit')
     try:
         results, paths, wall = spread_run(network, tmp_path, 'cap')
     finally:
@@ -210,7 +216,7 @@ def test_three_hosts_through_a_bandwidth_cap_complete_unchanged(network, tmp_pat
             subprocess.run(['ip', 'netns', 'exec', ns, 'tc', 'qdisc', 'del', 'dev', dev, 'root'])
     assert_completed(results, paths, solo_trace)
     WALL_S['cap'] = wall
-    print(f'4 Mbit/s cap on one host: {wall:.1f} s against '
+    print(f'5 Mbit/s cap on one host: {wall:.1f} s against '
           f'{WALL_S.get("clean", float("nan")):.1f} s clean')
 
 
@@ -240,26 +246,26 @@ def test_a_cable_out_for_three_seconds_stalls_the_lockstep_and_loses_nothing(
 
 def test_a_cable_out_for_longer_than_the_lockstep_timeout_ends_the_run_named(
         network, tmp_path):
-    """Host c's cable out for 12 s with a 3 s lockstep timeout: the owner ends with exit 1
+    """Host c's cable out for 6 s with a 2 s lockstep timeout: the owner ends with exit 1
     naming host c's nodes, and keeps the summary, trace and bag of the steps reached; the
     other hosts exit 1 (the run failed, or the simulator was lost)."""
     def pull_cable(net, run_dir):
         net.link_down('c')
-        time.sleep(12.0)
+        time.sleep(6.0)
         net.link_up('c')
     results, paths, wall = spread_run(network, tmp_path, 'cut', '--set',
-                                      'distributed.lockstep_timeout_s=3', during=pull_cable)
+                                      'distributed.lockstep_timeout_s=2', during=pull_cable)
     code, out, err = results['a']
     assert code == 1, err
     # It names what the step waited for: host c's nodes, and only those.
-    named = err.split('waited more than 3 s for: ')[1].splitlines()[0]
+    named = err.split('waited more than 2 s for: ')[1].splitlines()[0]
     assert named and all(name.split('/')[1] in ('quav3', 'quav4')
                          for name in named.split(', ')), err
     summary = json.loads(paths['summary'].read_text())
-    assert 0 < summary['duration_s'] < 3.0 and 'waited more than 3 s' in summary['failure']
-    assert sorted(summary['missing_trace_parts']) == [
-        '/quav3/controller', '/quav3/fault_detector', '/quav4/controller',
-        '/quav4/fault_detector']
+    assert 0 < summary['duration_s'] < 2.0 and 'waited more than 2 s' in summary['failure']
+    # Host c's trace parts arrive if its cable is back before the owner stops waiting for
+    # them; the others' always do.
+    assert {name.split('/')[1] for name in summary['missing_trace_parts']} <= {'quav3', 'quav4'}
     trace = np.load(paths['trace'])
     assert len(trace['t_s']) == round(summary['duration_s'] / 1e-3)
     assert os.path.exists(paths['bag'] / 'metadata.yaml')

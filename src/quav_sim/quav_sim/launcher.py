@@ -372,7 +372,27 @@ class Launch:
                 return True
         return False
 
-    def wait_as_member(self, should_stop: Callable[[], str | None] = lambda: None
+    def member_progress(self) -> tuple[float, float] | None:
+        """On a host without the simulator: (sim time [s] this host's nodes have written to
+        their trace parts, by whole chunks; wall time since they started stepping [s])."""
+        rows = []
+        for c in self.children:
+            for spec in c.nodes:
+                try:
+                    rows.append(RawTrace(os.path.join(self.trace_dir,
+                                                      spec.replace('/', '__'))).rows)
+                except (OSError, ValueError):
+                    return None
+        done = min(rows, default=0)
+        if done == 0:
+            return None
+        now = time.monotonic()
+        if getattr(self, '_member_stepping_since', None) is None:
+            self._member_stepping_since = now
+        return done * self.scenario.timing.control_period_s, now - self._member_stepping_since
+
+    def wait_as_member(self, should_stop: Callable[[], str | None] = lambda: None,
+                       on_progress: Callable[[float, float], None] | None = None
                        ) -> tuple[int, str]:
         """On a host without the simulator: run this host's nodes until the run ends, send
         their trace parts to the simulator's host, and return (exit code, what happened):
@@ -393,6 +413,10 @@ class Launch:
                 self.failure = (f'process {c.label} ({", ".join(c.nodes)}, pid {c.proc.pid}) '
                                 f'{c.describe_exit()}' + (f': {line}' if line else ''))
                 break
+            if on_progress is not None:
+                prog = self.member_progress()
+                if prog is not None:
+                    on_progress(*prog)
             self._sample_rss()
             time.sleep(0.1)
         self.stop()
