@@ -40,10 +40,17 @@ def main() -> int:
     state2 = node.create_publisher(Odometry, '/quav2/state', CONTROL_QOS)
     err3 = node.create_publisher(JointState, '/quav3/formation_error', CONTROL_QOS)
     deadline = time.monotonic() + seconds
+    # Every target must have matched its writer first (two readers each: the simulator and
+    # quav1's detector, quav4's; quav2's controller and detector; quav2's and quav4's
+    # controllers): volatile samples sent before that reach nobody (seen: quav4's controller
+    # matched the formation_error writer only after the samples were gone).
+    writers = (cmd1, cmd4, state2, err3)
     sent = 0
     while time.monotonic() < deadline and sent < 300 * 7:
         rclpy.spin_once(node, timeout_sec=0.02)
         if now['step'] is None or now['step'] < 1200:
+            continue
+        if any(w.get_subscription_count() < 2 for w in writers):
             continue
         for j in range(0, 40, 4):
             k = now['step'] + j
