@@ -180,10 +180,16 @@ def longest_step_wall_s(run_dir) -> float:
 WALL_S: dict[str, float] = {}      # wall time of each three-host case, for the slow-downs
 
 
+def stepping_s(paths) -> float:
+    """Wall time of the stepping alone (the simulator's, in the summary) [s]."""
+    return json.loads(paths['summary'].read_text())['wall_s']
+
+
 def test_three_hosts_equal_the_run_in_process(network, tmp_path, solo_trace):
     results, paths, wall = spread_run(network, tmp_path, 'clean')
     assert_completed(results, paths, solo_trace)
     WALL_S['clean'] = wall
+    WALL_S['clean_stepping'] = stepping_s(paths)
     for host in 'bc':
         assert 'run clean complete (2000 of 2000 steps)' in results[host][1]
 
@@ -200,9 +206,9 @@ def test_three_hosts_with_five_percent_loss_complete_unchanged(network, tmp_path
         subprocess.run(network.command('b', ['nft', 'delete', 'table', 'inet', 'quavloss']))
     assert_completed(results, paths, solo_trace)
     assert dropped > 100          # the loss was real
-    WALL_S['loss'] = wall
     print(f'5 % loss on one host ({dropped} packets dropped): {wall:.1f} s against '
-          f'{WALL_S.get("clean", float("nan")):.1f} s clean')
+          f'{WALL_S.get("clean", float("nan")):.1f} s clean; stepping {stepping_s(paths):.1f} s '
+          f'against {WALL_S.get("clean_stepping", float("nan")):.1f} s')
 
 
 def test_three_hosts_through_a_bandwidth_cap_complete_unchanged(network, tmp_path, solo_trace):
@@ -215,9 +221,9 @@ def test_three_hosts_through_a_bandwidth_cap_complete_unchanged(network, tmp_pat
                         (network.bridge_ns, network.bridge_dev('b'))):
             subprocess.run(['ip', 'netns', 'exec', ns, 'tc', 'qdisc', 'del', 'dev', dev, 'root'])
     assert_completed(results, paths, solo_trace)
-    WALL_S['cap'] = wall
     print(f'5 Mbit/s cap on one host: {wall:.1f} s against '
-          f'{WALL_S.get("clean", float("nan")):.1f} s clean')
+          f'{WALL_S.get("clean", float("nan")):.1f} s clean; stepping {stepping_s(paths):.1f} s '
+          f'against {WALL_S.get("clean_stepping", float("nan")):.1f} s')
 
 
 def test_three_hosts_with_a_delay_complete_unchanged(network, tmp_path, solo_trace):
