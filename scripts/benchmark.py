@@ -16,7 +16,8 @@ way a user starts it (``run_formation.py``):
 - the bare lockstep ceiling (``quav_sim.bare_lockstep``): the same exchange with no maths;
 - distributed paper scenario in each layout with recording on: RTF, per-step wall latency
   p50 / p99, CPU and peak RSS of each process and in total, deliveries per step, and the RTF
-  as a fraction of the bare ceiling;
+  as a fraction of the bare ceiling of the same layout, measured right before each run
+  (ceiling, run, ceiling, run: the fraction holds on a host whose speed moves);
 - the same at a 5 ms control period (config/paper_5ms.yaml);
 - distributed ring fleets of 4, 8 and 16 agents (per-agent, 1 kHz);
 - the Monte Carlo campaign config/campaigns/paper_faults.yaml (1,000 runs of 60 s) through
@@ -123,11 +124,23 @@ def in_process(config: str, duration_s: float, runs: int, work: str, tag: str,
             'walls_s': walls}
 
 
+def ceiling_layout(layout: str) -> str:
+    """The bare ceiling a layout is measured against: the single process for ``single``, the
+    agents in separate processes otherwise (per-node has no cheaper exchange than that)."""
+    return 'single' if layout == 'single' else 'per-agent'
+
+
 def distributed(config: str, layout: str, duration_s: float, runs: int, work: str, tag: str,
-                record: bool = True) -> dict:
-    """Median figures of distributed runs (recording on unless ``record`` is False)."""
+                record: bool = True, agents: int = 4, ceiling_steps: int = 5000,
+                period_ms: float = 1.0) -> dict:
+    """Median figures of distributed runs (recording on unless ``record`` is False), each run
+    right after a bare lockstep ceiling of the same agents and layout (ceiling, run, ceiling,
+    run...): ``fraction_of_ceiling`` is the median of the runs' RTFs over their own ceiling's
+    (at the scenario's control period), so a slower host does not read as a regression."""
     rows = []
     for r in range(runs):
+        bare = ceiling(agents, ceiling_layout(layout), ceiling_steps, 1, work)
+        bare_rtf = period_ms / bare['step_ms']
         run_dir = os.path.join(work, f'{tag}-{r}')
         args = ['--config', config, '--layout', layout, '--duration', str(duration_s),
                 '--run-dir', run_dir]
@@ -145,12 +158,17 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
                      # all processes at once (sampled by the launcher), else the sum of peaks
                      'rss_mb': s.get('rss_total_peak_mb') or sum(p['max_rss_mb'] for p in stats),
                      'deliveries_per_step': taken / steps, 'steal_pct': stolen,
+                     'ceiling_rtf': bare_rtf, 'fraction': duration_s / s['wall_s'] / bare_rtf,
                      'processes': {p['label']: {'cpu_s': p['cpu_user_s'] + p['cpu_system_s'],
                                                 'rss_mb': p['max_rss_mb']} for p in stats},
                      'total_wall_s': s['total_wall_s']})
     out = {key: median(r[key] for r in rows) for key in
            ('wall_s', 'rtf', 'p50_ms', 'p99_ms', 'cpu_s', 'rss_mb', 'deliveries_per_step',
-            'steal_pct')}
+            'steal_pct', 'ceiling_rtf', 'fraction')}
+    out['fraction_of_ceiling'] = out.pop('fraction')
+    out['ceiling_rtfs'] = [r['ceiling_rtf'] for r in rows]
+    out['fractions'] = [r['fraction'] for r in rows]
+    out['ceiling_layout'] = ceiling_layout(layout)
     labels = rows[0]['processes'].keys()
     out['processes'] = {lb: {k: median(r['processes'].get(lb, {}).get(k) for r in rows)
                              for k in ('cpu_s', 'rss_mb')} for lb in labels}
@@ -292,14 +310,16 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
         res['distributed'] = {}
         for layout in LAYOUTS:
             log(f'distributed paper scenario, {layout}, recording, {runs} x {d:g} s')
-            res['distributed'][layout] = distributed(PAPER, layout, d, runs, work, f'd-{layout}')
+            res['distributed'][layout] = distributed(PAPER, layout, d, runs, work, f'd-{layout}',
+                                                     ceiling_steps=sizes['ceiling_steps'])
             _save_partial(res, work)
     if 'period5' in parts:
         res['period5'] = {}
         for layout in LAYOUTS:
             log(f'distributed paper scenario at 5 ms, {layout}, recording, {runs} x {d:g} s')
             res['period5'][layout] = distributed(PAPER_5MS, layout, d, runs, work,
-                                                 f'd5-{layout}')
+                                                 f'd5-{layout}', period_ms=5.0,
+                                                 ceiling_steps=sizes['ceiling_steps'])
             _save_partial(res, work)
     if 'dscaling' in parts:
         res['dscaling'] = {}
@@ -307,7 +327,8 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
             log(f'distributed ring of {n} agents, per-agent, recording, {runs} x '
                 f'{sizes["dscaling_s"]:g} s')
             res['dscaling'][n] = distributed(scaled_config(n, PAPER, work), 'per-agent',
-                                             sizes['dscaling_s'], runs, work, f'ds-{n}')
+                                             sizes['dscaling_s'], runs, work, f'ds-{n}',
+                                             agents=n, ceiling_steps=sizes['ceiling_steps'])
             _save_partial(res, work)
     if 'campaign' in parts:
         log(f'campaign paper_faults.yaml ({sizes["campaign_samples"] or 1000} runs), {runs} x')
@@ -325,8 +346,16 @@ def _steal(r: dict) -> str:
     return ' / '.join(f'{p:.0f}' for p in pcts) if pcts else '-'
 
 
-def _fraction(rtf: float, ceiling_rtf: float | None) -> str:
-    return f'{rtf / ceiling_rtf:.2f}' if ceiling_rtf else '-'
+def _fraction(r: dict) -> str:
+    """'0.31 (0.30 / 0.33 / 0.31)': the run's RTF over its own interleaved ceiling."""
+    if 'fractions' not in r:
+        return '-'
+    return (f'{r["fraction_of_ceiling"]:.2f} ('
+            + ' / '.join(f'{f:.2f}' for f in r['fractions']) + ')')
+
+
+def _ceiling_rtfs(r: dict) -> str:
+    return ' / '.join(f'{c:.2f}' for c in r.get('ceiling_rtfs', [])) or '-'
 
 
 def markdown(res: dict, plot_name: str | None) -> str:
@@ -379,20 +408,21 @@ def markdown(res: dict, plot_name: str | None) -> str:
             lines.append(f'| {r["agents"]} | {r["layout"]} | {r["step_ms"]:.3f} | '
                          f'{r["rtf_1khz"]:.2f} | {r["rss_mb"]:.0f} |')
         lines.append('')
-    for key, title, period_ms in (('distributed', 'paper scenario at 1 kHz', 1.0),
-                                  ('period5', 'paper scenario at 5 ms (config/paper_5ms.yaml)',
-                                   5.0)):
+    for key, title in (('distributed', 'paper scenario at 1 kHz'),
+                       ('period5', 'paper scenario at 5 ms (config/paper_5ms.yaml)')):
         if key not in res:
             continue
         lines += [f'## Distributed, {title}, recording on', '',
-                  '| layout | RTF (runs) | of ceiling | step p50 [ms] | step p99 [ms] | '
-                  'CPU [s] | RSS [MB] | deliveries / step | host steal [%] |',
-                  '|---|---:|---:|---:|---:|---:|---:|---:|---:|']
+                  'Each run follows a bare lockstep ceiling of the same layout (per-node against '
+                  'the per-agent one), measured at this control period: "of ceiling" is the '
+                  "run's RTF over that ceiling's, the median over the runs (each run's).", '',
+                  '| layout | of ceiling (runs) | RTF (runs) | ceiling RTF (runs) | '
+                  'step p50 [ms] | step p99 [ms] | CPU [s] | RSS [MB] | deliveries / step | '
+                  'host steal [%] |',
+                  '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
         for layout, r in res[key].items():
-            c = ceil.get('4-single' if layout == 'single' else '4-per-agent', {})
-            c_rtf = c.get('step_ms') and period_ms / c['step_ms']
-            lines.append(f'| {layout} | {r["rtf"]:.3f} ({_runs(r)}) | '
-                         f'{_fraction(r["rtf"], c_rtf)} | '
+            lines.append(f'| {layout} | {_fraction(r)} | {r["rtf"]:.3f} ({_runs(r)}) | '
+                         f'{_ceiling_rtfs(r)} | '
                          f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["cpu_s"]:.0f} | '
                          f'{r["rss_mb"]:.0f} | {r["deliveries_per_step"]:.1f} | '
                          f'{_steal(r)} |')
@@ -405,12 +435,13 @@ def markdown(res: dict, plot_name: str | None) -> str:
     if 'dscaling' in res:
         lines += [f'## Distributed ring fleets, per-agent, 1 kHz, recording on '
                   f'({res["sizes"]["dscaling_s"]:g} s)', '',
-                  '| agents | RTF (runs) | of ceiling | step p50 [ms] | step p99 [ms] | '
-                  'RSS [MB] | deliveries / step | host steal [%] |',
-                  '|---:|---:|---:|---:|---:|---:|---:|---:|']
+                  '| agents | of ceiling (runs) | RTF (runs) | ceiling RTF (runs) | '
+                  'step p50 [ms] | step p99 [ms] | RSS [MB] | deliveries / step | '
+                  'host steal [%] |',
+                  '|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
         for n, r in res['dscaling'].items():
-            c = ceil.get(f'{n}-per-agent', {}).get('rtf_1khz')
-            lines.append(f'| {n} | {r["rtf"]:.3f} ({_runs(r)}) | {_fraction(r["rtf"], c)} | '
+            lines.append(f'| {n} | {_fraction(r)} | {r["rtf"]:.3f} ({_runs(r)}) | '
+                         f'{_ceiling_rtfs(r)} | '
                          f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["rss_mb"]:.0f} | '
                          f'{r["deliveries_per_step"]:.1f} | {_steal(r)} |')
         lines.append('')

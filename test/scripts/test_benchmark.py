@@ -24,11 +24,16 @@ def test_quick_benchmark_writes_tables_plot_and_figures(tmp_path):
         assert heading in text, heading
     for layout in ('per-node', 'per-agent', 'single'):
         assert f'| {layout} |' in text
+    assert '| layout | of ceiling (runs) | RTF (runs) | ceiling RTF (runs) |' in text
     assert (tmp_path / 'bench.png').stat().st_size > 10_000
     res = json.loads((tmp_path / 'bench.json').read_text())
     assert res['machine']['cores'] == os.cpu_count()
     for layout, row in res['distributed'].items():
         assert row['rtf'] > 0 and row['rss_mb'] > 0, layout
+        # Each run against its own ceiling, measured just before it.
+        assert len(row['fractions']) == len(row['rtfs']) == len(row['ceiling_rtfs']) == 1
+        assert row['fractions'][0] == pytest.approx(row['rtfs'][0] / row['ceiling_rtfs'][0])
+        assert row['ceiling_layout'] == ('single' if layout == 'single' else 'per-agent')
         assert row['deliveries_per_step'] > 8, layout      # 4 states + 4 commands at least
         assert 'simulator' in row['processes'] or 'all' in row['processes']
     assert res['ceiling']['4-per-agent']['step_ms'] > 0
