@@ -189,6 +189,13 @@ class Child:
             return f'was killed by {signal.Signals(-code).name}'
         return f'exited with code {code}'
 
+    def failure(self, when: str = '') -> str:
+        """'process quav1 (quav1/controller, ..., pid 123) exited with code 1<when>: <its
+        last log line>', for error messages."""
+        line = self.last_log_line()
+        return (f'process {self.label} ({", ".join(self.nodes)}, pid {self.proc.pid}) '
+                f'{self.describe_exit()}{when}' + (f': {line}' if line else ''))
+
     def last_log_line(self) -> str:
         """The last non-empty line the child logged, for error messages."""
         try:
@@ -408,10 +415,7 @@ class Launch:
             dead = [c for c in self.children if c.proc.poll() not in (None, 0)
                     and not self._lost_simulator(c)]
             if dead:
-                c = dead[0]
-                line = c.last_log_line()
-                self.failure = (f'process {c.label} ({", ".join(c.nodes)}, pid {c.proc.pid}) '
-                                f'{c.describe_exit()}' + (f': {line}' if line else ''))
+                self.failure = dead[0].failure()
                 break
             if on_progress is not None:
                 prog = self.member_progress()
@@ -473,11 +477,7 @@ class Launch:
                 break
             dead = [c for c in self.children if c is not sim and c.proc.poll() not in (None, 0)]
             if dead:
-                c = dead[0]
-                nodes = ', '.join(c.nodes)
-                line = c.last_log_line()
-                self.failure = (f'process {c.label} ({nodes}, pid {c.proc.pid}) {c.describe_exit()}'
-                                f' before the run ended' + (f': {line}' if line else ''))
+                self.failure = dead[0].failure(' before the run ended')
                 self.noticed_monotonic_s = time.monotonic()
                 sys.stderr.write(f'run_formation.py: {self.failure}; stopping the rest\n')
                 break
