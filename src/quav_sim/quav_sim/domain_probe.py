@@ -6,7 +6,8 @@ Joins the domain of its environment (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANG
 without any topic, watches the graph for up to WAIT_S (default 2 s: seen here, the first
 node of a running system shows within 0.8 s, all of them within 2 s), stops 0.3 s after the
 first node of this system shows (with ``--whole-wait``, for a run spread over hosts whose
-other hosts' nodes are expected there, it watches the whole time), and prints, as JSON, the fully qualified names of the nodes
+other hosts' nodes are expected there, it watches the whole time: the launcher gives it 4 s,
+as a loaded host was seen to show another launcher's nodes only after 2 s), and prints, as JSON, the fully qualified names of the nodes
 it found that belong to a run of this system (simulator, recorder, controllers, fault
 detectors) or publish its topics (a bag player).
 """

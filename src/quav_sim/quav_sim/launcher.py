@@ -303,7 +303,7 @@ class Launch:
         two runs under the same names would take each other's messages."""
         try:
             # Spread over hosts, the other hosts' nodes may show first: watch the whole time.
-            whole = ['--whole-wait'] if self.nodes is not None else []
+            whole = ['4', '--whole-wait'] if self.nodes is not None else []
             probe = subprocess.run([sys.executable, '-m', 'quav_sim.domain_probe', *whole],
                                    capture_output=True, text=True, timeout=30, env=env,
                                    stdin=subprocess.DEVNULL)
