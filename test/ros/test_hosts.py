@@ -99,6 +99,16 @@ def test_a_run_on_two_launchers_of_one_host_equals_the_run_in_process(tmp_path, 
                                '/quav2/controller', '/quav2/fault_detector']
 
 
+def test_a_run_id_that_reads_as_a_number_stays_a_string(tmp_path):
+    """rcl parses a bare 641190999e35 as a double: the params file quotes every string (an
+    automatic run id of hex digits hit it once)."""
+    proc = run_cli('--no-progress', '--layout', 'single', '--duration', '0.2',
+                   '--run-id', '641190999e35', '--summary', str(tmp_path / 's.json'),
+                   timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((tmp_path / 's.json').read_text())['run_id'] == '641190999e35'
+
+
 @pytest.mark.parametrize('args, message', [
     (['--nodes', 'quav1'], '--nodes: give every host of the run the same --run-id ID'),
     (['--nodes', 'quav9', '--run-id', 'x'], "--nodes: no process 'quav9' in the per-agent "

@@ -74,6 +74,17 @@ def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
 RUN_ID_CHARS = set('abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.-')
 
 
+class ParamsDumper(yaml.SafeDumper):
+    """Writes every string of a ROS params file in double quotes: rcl's own YAML parser takes
+    an unquoted ``641190999e35`` (a run id) for a double, where PyYAML writes it bare (seen: the
+    node refused its run_id parameter and the run never started)."""
+
+
+ParamsDumper.add_representer(
+    str, lambda dumper, value: dumper.represent_scalar('tag:yaml.org,2002:str', value,
+                                                       style='"'))
+
+
 def check_run_id(run_id: str) -> str:
     """``run_id`` if it can name a run (1-64 of letters, digits, '_', '.', '-')."""
     if not 1 <= len(run_id) <= 64 or not set(run_id) <= RUN_ID_CHARS:
@@ -263,7 +274,7 @@ class Launch:
             params['/recorder'] = {'ros__parameters': {
                 'bag_dir': os.path.abspath(self.bag_dir), 'record_all': self.record_all}}
         with open(params_file, 'w', encoding='utf-8') as stream:
-            yaml.safe_dump(params, stream)
+            yaml.dump(params, stream, Dumper=ParamsDumper)
         self.lock = DomainLock(self.domain_id)
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.lock.domain_id), PYTHONUNBUFFERED='1')
         if self.discovery_range:
