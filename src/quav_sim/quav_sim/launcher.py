@@ -37,6 +37,7 @@ from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, RawTrace, 
 from quav_sim.engine import summary_extra, RunResult, summary_for
 from quav_sim.faults import FaultSchedule
 from quav_sim.metrics import DEFAULT_WINDOWS_S
+from quav_sim.part_transfer import SEND_ACK_WAIT_S
 
 LAYOUTS = ('per-node', 'per-agent', 'single')
 DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
@@ -51,6 +52,8 @@ CHUNK_ROWS = 1000                # rows of the trace parts merged at a time
 # The simulator's host gives up on the trace parts of other hosts after this long without a
 # new piece of them [s].
 RECEIVE_PATIENCE_S = 20.0
+# ... and after this long when the run failed (a host may be gone) [s], as a sender does then.
+FAILED_RUN_PATIENCE_S = 5.0
 
 
 def process_groups(layout: str, agents: tuple[str, ...], record: bool = False
@@ -238,6 +241,7 @@ class Launch:
     interrupted: str | None = None
     failure: str | None = None
     noticed_monotonic_s: float | None = None
+    member_stepping_since: float | None = None   # monotonic s this host's nodes first wrote
     rss_peak_mb: float = 0.0        # largest RSS of all processes at once (sampled), launcher in
 
     def start(self) -> None:
@@ -363,7 +367,7 @@ class Launch:
         if not wanted:
             return []
         failed = self.failure is not None or self.interrupted is not None
-        patience = 5.0 if failed else RECEIVE_PATIENCE_S
+        patience = FAILED_RUN_PATIENCE_S if failed else RECEIVE_PATIENCE_S
         sys.stderr.write(f'run_formation.py: receiving the trace parts of {len(wanted)} nodes '
                          f'on other hosts (giving up after {patience:g} s without data)\n')
         try:
@@ -405,9 +409,9 @@ class Launch:
         if done == 0:
             return None
         now = time.monotonic()
-        if getattr(self, '_member_stepping_since', None) is None:
-            self._member_stepping_since = now
-        return done * self.scenario.timing.control_period_s, now - self._member_stepping_since
+        if self.member_stepping_since is None:
+            self.member_stepping_since = now
+        return done * self.scenario.timing.control_period_s, now - self.member_stepping_since
 
     def wait_as_member(self, should_stop: Callable[[], str | None] = lambda: None,
                        on_progress: Callable[[float, float], None] | None = None
@@ -443,7 +447,7 @@ class Launch:
         status = next((st for st in statuses if st.get('message') in ('complete', 'diverged',
                                                                      'failed')), None)
         if parts:
-            ack_wait = 5.0 if lost or self.failure else 30.0
+            ack_wait = FAILED_RUN_PATIENCE_S if lost or self.failure else SEND_ACK_WAIT_S
             subprocess.run([sys.executable, '-m', 'quav_sim.part_transfer', 'send', self.run_id,
                             f'{os.uname().nodename}-{os.getpid()}', self.trace_dir,
                             str(ack_wait), *parts],
