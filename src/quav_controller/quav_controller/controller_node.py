@@ -50,17 +50,20 @@ class ControllerNode(LockstepNode):
         self.inbox = self.role.inbox
         self.neighbours = [sc.agent_names[j] for j in self.inbox.senders]
 
-        self.error_pub = self.create_publisher(JointState, names.FORMATION_ERROR, CONTROL_QOS)
-        self.command_pub = self.create_publisher(WrenchStamped, names.COMMAND, CONTROL_QOS)
-        self.telemetry_pub = self.create_publisher(JointState, names.CONTROLLER_STATE,
-                                                   TELEMETRY_QOS)
-        self.reference_pub = self.create_publisher(PoseStamped, names.REFERENCE, TELEMETRY_QOS)
-        self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
-                                                  CONTROL_QOS, raw=True)
-        self.error_subs = [self.create_subscription(
+        self.error_pub = self.create_handoff_publisher(JointState, names.FORMATION_ERROR,
+                                                       CONTROL_QOS)
+        self.command_pub = self.create_handoff_publisher(WrenchStamped, names.COMMAND,
+                                                         CONTROL_QOS)
+        self.telemetry_pub = self.create_handoff_publisher(JointState, names.CONTROLLER_STATE,
+                                                           TELEMETRY_QOS)
+        self.reference_pub = self.create_handoff_publisher(PoseStamped, names.REFERENCE,
+                                                           TELEMETRY_QOS)
+        self.state_sub = self.create_handoff_subscription(Odometry, names.STATE,
+                                                          self._on_state, CONTROL_QOS)
+        self.error_subs = [self.create_handoff_subscription(
             JointState, names.agent_topic(nbr, names.FORMATION_ERROR),
             lambda data, info, nbr=nbr, j=j: self._on_neighbour_error(nbr, j, data, info),
-            CONTROL_QOS, raw=True) for nbr, j in zip(self.neighbours, self.inbox.senders)]
+            CONTROL_QOS) for nbr, j in zip(self.neighbours, self.inbox.senders)]
         # A neighbour's errors are needed with the next state: they wake this process only
         # while a step waits for them.
         self.quiet_subscriptions = list(self.error_subs)

@@ -40,12 +40,13 @@ class FaultDetectorNode(LockstepNode):
         self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s
                                                 / self.period_s)))
         self.role = DetectorRole(sc, (sc.agent_index(self.agent),))
-        self.residual_pub = self.create_publisher(JointState, names.RESIDUAL, TELEMETRY_QOS)
+        self.residual_pub = self.create_handoff_publisher(JointState, names.RESIDUAL,
+                                                          TELEMETRY_QOS)
         self.alarm_pub = self.create_publisher(DiagnosticStatus, names.FAULT_ALARM, LATCHED_QOS)
-        self.state_sub = self.create_subscription(Odometry, names.STATE, self._on_state,
-                                                  CONTROL_QOS, raw=True)
-        self.command_sub = self.create_subscription(WrenchStamped, names.COMMAND,
-                                                    self._on_command, CONTROL_QOS, raw=True)
+        self.state_sub = self.create_handoff_subscription(Odometry, names.STATE,
+                                                          self._on_state, CONTROL_QOS)
+        self.command_sub = self.create_handoff_subscription(WrenchStamped, names.COMMAND,
+                                                            self._on_command, CONTROL_QOS)
         self.residual_wire = NamedValuesWire(RESIDUAL_FIELDS)
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_sub, 1, 'command publisher')

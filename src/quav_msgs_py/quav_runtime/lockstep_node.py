@@ -32,12 +32,15 @@ from quav_msgs_py.converters import decode_state, status, status_values, step_of
 from quav_core import jit
 from quav_core.errors import QuavError
 from quav_core.trace_store import ChunkBuffer, RawTraceWriter
+from quav_runtime.intra_process import process_bus
 from quav_runtime.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
 RUN_OVER = ('complete', 'diverged', 'failed')
 # How long a process that ends waits for its readers to acknowledge its last samples [s].
 LAST_MESSAGES_WAIT_S = 1.0
+# The longest the spin loop runs handed-over samples before it looks at its timers again [s].
+HANDOFF_BUDGET_S = 0.005
 
 
 def ready_text(fqn: str, run_id: str) -> str:
@@ -124,6 +127,20 @@ class LockstepNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                      TELEMETRY_QOS)
         self._rejection_timer = self.create_timer(0.5, self.publish_rejections)
+
+    def create_handoff_publisher(self, msg_type, topic: str, qos):
+        """A publisher whose samples reach the subscriptions of this process in process
+        (quav_runtime.intra_process), and DDS while a reader outside the process matches."""
+        publisher = self.create_publisher(msg_type, topic, qos)
+        return process_bus().publisher(self, publisher, self.resolve_topic_name(topic))
+
+    def create_handoff_subscription(self, msg_type, topic: str, callback, qos, raw: bool = True
+                                    ) -> Subscription:
+        """A subscription that takes the samples of this process's hand-off publishers in
+        process and shares one DDS delivery with the other nodes of the process."""
+        subscription = self.create_subscription(msg_type, topic, callback, qos, raw=raw)
+        process_bus().subscription(self, subscription, self.resolve_topic_name(topic))
+        return subscription
 
     def fix_parameters(self) -> None:
         """From now on refuse every parameter change (the node is built and running)."""
@@ -371,12 +388,19 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     nodes (one thread, callbacks in arrival order per subscription), without rebuilding the
     wait set and the callback generators for every single callback.
 
+    The nodes' hand-off publishers and subscriptions (``quav_runtime.intra_process``) exchange
+    samples in process: the loop runs the queue of samples handed over on the critical path
+    right after the subscriptions that woke it (at most ``HANDOFF_BUDGET_S`` at a time, so
+    that timers and services keep their turn), and the deferred one (nodes off the critical
+    path) only when nothing urgent waits.
+
     Fewer wake-ups (each costs the middleware's listener thread, the scheduler and a round of
     this loop): a node's ``quiet_subscriptions`` are left out of the wait while the node does
     not need them (``needs_quiet``), and the subscriptions of nodes ``off_critical_path`` are
-    left out while a node on the critical path shares the process and has not finished. Both
-    are drained at every wake-up (and at least every ``timeout_s``), before the subscriptions
-    that woke the process, so nothing is lost or reordered within a subscription.
+    left out while a node on the critical path shares the process and has not finished. Quiet
+    subscriptions are drained at every wake-up before the subscriptions that woke the process;
+    those off the critical path after the urgent work, so that they never delay it. Nothing
+    is lost or reordered within a subscription.
 
     For ``busy_wait_s`` after the last message the loop polls (a zero-timeout wait, then
     ``sched_yield`` so that runnable processes go first) instead of blocking: a process that
@@ -390,15 +414,24 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     within ``timeout_s`` and the function returns its exit code (130, 143).
 
     ``counts`` (if given) receives ``wakeups`` (waits that found work), ``polls`` (waits that
-    found none) and ``messages_taken`` (messages delivered to this process's callbacks).
+    found none), ``messages_taken`` (samples taken from DDS for this process's callbacks),
+    ``handed_off`` (samples handed over in process), ``dds_skipped`` (samples of hand-off
+    publishers not put on DDS: no reader outside the process) and ``dds_copies_dropped``
+    (copies of this process's own samples that came back through DDS).
     """
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    subs = [s for n in nodes for s in n.subscriptions]
+    bus = process_bus()
+    readers = bus.link(nodes)
+    # Subscriptions whose samples come from the process's primary reader of the topic: never
+    # waited on, never taken from (their DDS history keeps the last samples, unread).
+    skipped = {sid for sid, r in readers.items() if r.mode == 'secondary'}
+    subs = [s for n in nodes for s in n.subscriptions if id(s) not in skipped]
     timers = [t for n in nodes for t in n.timers]
     services = [s for n in nodes for s in n.services]
     context = nodes[0].context
     critical = [n for n in nodes if not n.off_critical_path]
     off_path = [n for n in nodes if n.off_critical_path]
+    handoff_budget_ns = int(HANDOFF_BUDGET_S * 1e9)
     with ExitStack() as stack:
         for entity in subs + timers + services:
             stack.enter_context(entity.handle)
@@ -409,31 +442,53 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
         busy_ns = int(busy_wait_s * 1e9)
         wakeups = polls = taken_count = 0
         last_work_ns = time.perf_counter_ns()
+
+        def deliver_to(sub):
+            """The function a sample taken from ``sub`` goes to (its callback, after the
+            hand-off's checks)."""
+            reader = readers.get(id(sub))
+            with_info = sub._callback_type == Subscription.CallbackType.WithMessageInfo
+            callback = sub.callback
+            if reader is None or reader.mode == 'plain':
+                return callback if with_info else (lambda msg, info: callback(msg))
+            if reader.mode == 'local':
+                def deliver_local(msg, info):
+                    if reader.is_copy(msg, info):
+                        bus.counts['dds_copies_dropped'] += 1
+                    else:
+                        reader.call(msg, info)
+                return deliver_local
+            secondaries = reader.secondaries
+
+            def deliver_primary(msg, info):
+                reader.call(msg, info)
+                data, obj = (msg, None) if sub.raw else (None, msg)
+                for other in secondaries:
+                    bus.enqueue(other, other.adapt(data, obj), info)
+            return deliver_primary
+
         # Everything the loop needs per entity, looked up once (handles, pointers, callbacks).
-        entry = {s.handle.pointer: (s.handle, s.msg_type, s.raw, s.callback,
-                                    s._callback_type == Subscription.CallbackType.WithMessageInfo)
-                 for s in subs}
-        quiet_ids = {id(s) for n in nodes for s in n.quiet_subscriptions}
-        off_path_ids = {id(s) for n in off_path for s in n.subscriptions}
-        loud = [s.handle for s in subs if id(s) not in quiet_ids | off_path_ids]
-        quiet = [(n, [s.handle for s in n.quiet_subscriptions if id(s) not in off_path_ids])
+        entry = {s.handle.pointer: (s.handle, s.msg_type, s.raw, deliver_to(s)) for s in subs}
+        local_ids = {sid for sid, r in readers.items() if r.mode == 'local'}
+        quiet_ids = {id(s) for n in nodes for s in n.quiet_subscriptions} - local_ids
+        off_path_ids = {id(s) for n in off_path for s in n.subscriptions} - skipped
+        late_ids = off_path_ids | local_ids
+        loud = [s.handle for s in subs if id(s) not in quiet_ids | late_ids]
+        quiet = [(n, [s.handle for s in n.quiet_subscriptions if id(s) not in late_ids])
                  for n in nodes if n.quiet_subscriptions]
         off_path_handles = [s.handle for s in subs if id(s) in off_path_ids]
-        drained = [entry[h.pointer] for h in off_path_handles] + [
-            entry[h.pointer] for _, handles in quiet for h in handles]
+        quiet_drained = [entry[h.pointer] for _, handles in quiet for h in handles]
+        late_drained = [entry[s.handle.pointer] for s in subs if id(s) in late_ids]
         timer_handles = [t.handle for t in timers]
         timer_of = {t.handle.pointer: (t.handle, t.callback) for t in timers}
         service_handles = [s.handle for s in services]
         service_of = {s.handle.pointer: s for s in services}
 
-        def take_all(handle, msg_type, raw, callback, info) -> int:
+        def take_all(handle, msg_type, raw, deliver) -> int:
             taken_here = 0
             while (taken := handle.take_message(msg_type, raw)) is not None:
                 taken_here += 1
-                if info:
-                    callback(taken[0], taken[1])
-                else:
-                    callback(taken[0])
+                deliver(taken[0], taken[1])
             return taken_here
 
         def serve(service) -> None:
@@ -464,15 +519,18 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 wait_set.add_timer(handle)
             for handle in service_handles:
                 wait_set.add_service(handle)
+            queued = bool(bus.urgent or bus.deferred)
             polling = time.perf_counter_ns() - last_work_ns < busy_ns
-            wait_set.wait(0 if polling else timeout_ns)
+            wait_set.wait(0 if polling or queued else timeout_ns)
             ready_subs = wait_set.get_ready_entities('subscription')
             ready_timers = wait_set.get_ready_entities('timer')
             for pointer in wait_set.get_ready_entities('service') if services else ():
                 serve(service_of[pointer])
-            for args in drained:
+            for args in quiet_drained:
                 taken_count += take_all(*args)
-            if not ready_subs and not ready_timers:
+            if not ready_subs and not ready_timers and not queued:
+                for args in late_drained:
+                    taken_count += take_all(*args)
                 if polling:
                     polls += 1
                     os.sched_yield()
@@ -485,12 +543,19 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                     callback()
             for pointer in ready_subs:
                 taken_count += take_all(*entry[pointer])
-            if ready_subs:
+            bus.run_urgent(handoff_budget_ns)
+            if not bus.urgent:
+                # Off the critical path: once the urgent work is out.
+                for args in late_drained:
+                    taken_count += take_all(*args)
+                bus.run_deferred(handoff_budget_ns)
+            if ready_subs or queued:
                 last_work_ns = time.perf_counter_ns()
-                if batch_period_s > 0.0:
+                if batch_period_s > 0.0 and not bus.urgent:
                     time.sleep(batch_period_s)
         if counts is not None:
-            counts.update(wakeups=wakeups, polls=polls, messages_taken=taken_count)
+            counts.update(wakeups=wakeups, polls=polls, messages_taken=taken_count,
+                          **bus.counts)
     if all(n.finished for n in nodes):
         return max(n.exit_code for n in nodes)
     if stopped:
@@ -553,6 +618,7 @@ def run_nodes(factories, args=None) -> int:
                 pass
         deliver_last_messages(nodes, LAST_MESSAGES_WAIT_S)
         write_process_stats(nodes, counts)
+        process_bus().forget(nodes)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

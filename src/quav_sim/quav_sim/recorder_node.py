@@ -56,9 +56,9 @@ class RecorderNode(LockstepNode):
         self.opened = False
         self.subs = []
         for k, spec in enumerate(self.topics):
-            sub = self.create_subscription(spec.msg_class, spec.name,
-                                           lambda data, k=k: self._on_message(k, data),
-                                           spec.qos, raw=True)
+            sub = self.create_handoff_subscription(spec.msg_class, spec.name,
+                                                   lambda data, k=k: self._on_message(k, data),
+                                                   spec.qos)
             self.subs.append(sub)
             self.expect_peers(sub, 1, f'{spec.name} publisher')
         self.follow_run_status()

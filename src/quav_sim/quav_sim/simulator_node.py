@@ -83,19 +83,20 @@ class SimulatorNode(LockstepNode):
         self.timeout_s = dist.lockstep_timeout_s
         self.startup_timeout_s = dist.startup_timeout_s
 
-        self.state_pubs = [self.create_publisher(Odometry, names.agent_topic(a, names.STATE),
-                                                 CONTROL_QOS) for a in self.agents]
+        self.state_pubs = [self.create_handoff_publisher(
+            Odometry, names.agent_topic(a, names.STATE), CONTROL_QOS) for a in self.agents]
         self.state_wires = [StateWire(a) for a in self.agents]
-        self.ground_truth_pubs = [self.create_publisher(
+        self.ground_truth_pubs = [self.create_handoff_publisher(
             Odometry, names.agent_topic(a, names.GROUND_TRUTH), TELEMETRY_QOS)
             for a in self.agents]
         self.ground_truth_wires = [StateWire(a) for a in self.agents]
         self.truth_pubs = [self.create_publisher(JointState,
                                                  names.agent_topic(a, names.FAULT_TRUTH),
                                                  LATCHED_QOS) for a in self.agents]
-        self.clock_pub = self.create_publisher(Clock, names.CLOCK, TELEMETRY_QOS)
+        self.clock_pub = self.create_handoff_publisher(Clock, names.CLOCK, TELEMETRY_QOS)
         # The formation for RViz and Foxglove: poses, references, alarms, the links' delivery.
-        self.markers_pub = self.create_publisher(MarkerArray, names.MARKERS, TELEMETRY_QOS)
+        self.markers_pub = self.create_handoff_publisher(MarkerArray, names.MARKERS,
+                                                         TELEMETRY_QOS)
         self.alarmed = np.zeros(n, dtype=bool)
         self._links, self._network = _displayed_links(sc)
         self._delivered = [True] * len(self._links)
@@ -105,13 +106,13 @@ class SimulatorNode(LockstepNode):
         self.status_pub = self.create_publisher(DiagnosticStatus, names.RUN_STATUS, LATCHED_QOS)
         self.command_subs = []
         for i, agent in enumerate(self.agents):
-            self.command_subs.append(self.create_subscription(
+            self.command_subs.append(self.create_handoff_subscription(
                 WrenchStamped, names.agent_topic(agent, names.COMMAND),
-                lambda data, info, i=i: self._on_command(i, data, info), CONTROL_QOS, raw=True))
+                lambda data, info, i=i: self._on_command(i, data, info), CONTROL_QOS))
             # The detectors' progress matters only when one lags too far: quiet until then.
-            self.quiet_subscriptions.append(self.create_subscription(
+            self.quiet_subscriptions.append(self.create_handoff_subscription(
                 JointState, names.agent_topic(agent, names.RESIDUAL),
-                lambda data, i=i: self._on_residual(i, data), TELEMETRY_QOS, raw=True))
+                lambda data, i=i: self._on_residual(i, data), TELEMETRY_QOS))
             self.expect_peers(self.state_pubs[i], 2, f'{names.agent_topic(agent, names.STATE)} '
                               'subscribers')
             self.expect_peers(self.command_subs[i], 1,

@@ -1,0 +1,225 @@
+"""Intra-process hand-off: the nodes of one process exchange messages without DDS.
+
+As rclcpp's intra-process communication does, and on top of it what a process of several
+subscribers of one remote topic needs:
+
+- A *hand-off publisher* (``LockstepNode.create_handoff_publisher``) gives every sample to the
+  subscriptions of the same topic in its process (``LockstepNode.create_handoff_subscription``)
+  through the process's queue, in order, with the sequence number its DDS writer would have
+  given it. It publishes on DDS only while its writer has more matched readers than the
+  process's own (the recorder, another process, ``ros2 topic echo``): a topic heard only inside
+  the process never touches DDS, and is back on DDS for the very next sample once an outside
+  subscriber matches.
+- A process whose nodes subscribe to a topic written elsewhere takes each sample once: the
+  first subscription on the critical path (a controller's) takes it from DDS and the others
+  (the detector beside it) get it from the queue. Their own DDS readers stay (the graph, the
+  matching the simulator waits for, ``ros2 node info``) but are never taken from.
+- Local subscriptions keep their DDS readers; while a local writer also publishes on DDS, the
+  copies of its own samples that come back through them are recognised (sequence number and
+  bytes) and dropped; anything else on DDS (another writer on the topic) is delivered as before,
+  so the nodes' checks still see and count it.
+
+Deliveries to nodes off the critical path (``off_critical_path``: detectors, the recorder) are
+*deferred*: the spin loop runs them only when nothing on the critical path is waiting.
+"""
+
+from collections import deque
+from dataclasses import dataclass, field
+import time
+
+from rclpy.qos import DurabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.subscription import Subscription
+
+# Copies of local samples on DDS still expected per local reader (the oldest are forgotten).
+MAX_EXPECTED_COPIES = 4000
+
+
+@dataclass(eq=False)
+class LocalReader:
+    """A hand-off subscription: its rclpy subscription and how its callback takes samples."""
+
+    node: object
+    subscription: Subscription
+    topic: str
+    deferred: bool
+    # 'plain' (DDS only), 'local' (a local writer: queue, DDS copies dropped), 'primary'
+    # (takes from DDS for the process), 'secondary' (gets the primary's samples)
+    mode: str = 'plain'
+    secondaries: list['LocalReader'] = field(default_factory=list)
+    copies: dict[int, bytes] = field(default_factory=dict)
+
+    @property
+    def with_info(self) -> bool:
+        return self.subscription._callback_type == Subscription.CallbackType.WithMessageInfo
+
+    def call(self, msg, info) -> None:
+        """Run the subscription's callback on ``msg`` (bytes when raw)."""
+        if self.with_info:
+            self.subscription.callback(msg, info)
+        else:
+            self.subscription.callback(msg)
+
+    def adapt(self, data: bytes | None, msg) -> object:
+        """The sample as this subscription takes it (serialized when raw)."""
+        if self.subscription.raw:
+            return data if data is not None else serialize_message(msg)
+        return msg if msg is not None else deserialize_message(data, self.subscription.msg_type)
+
+    def expect_copy(self, sequence: int, data: bytes) -> None:
+        if len(self.copies) >= MAX_EXPECTED_COPIES:
+            del self.copies[next(iter(self.copies))]
+        self.copies[sequence] = data
+
+    def is_copy(self, data, info) -> bool:
+        """True for the DDS copy of a sample a local writer already handed over."""
+        if not self.copies or not isinstance(info, dict):
+            return False
+        expected = self.copies.get(info.get('publication_sequence_number'))
+        if expected is None:
+            return False
+        if (data if isinstance(data, bytes) else serialize_message(data)) != expected:
+            return False
+        del self.copies[info['publication_sequence_number']]
+        return True
+
+
+class HandOffPublisher:
+    """An rclpy publisher whose samples reach the process's own subscriptions in process."""
+
+    def __init__(self, bus: 'IntraProcess', publisher, topic: str):
+        self.bus = bus
+        self.publisher = publisher
+        self.topic = topic
+        self.msg_type = publisher.msg_type
+        self.readers: list[LocalReader] = []     # set by IntraProcess.link
+        self.published = 0                       # samples (the DDS sequence number they get)
+        self.dds_published = 0                   # of them on DDS
+
+    def publish(self, msg) -> None:
+        """Publish ``msg`` (a message or its serialized bytes)."""
+        self.published += 1
+        if not self.readers:
+            self.dds_published += 1
+            self.publisher.publish(msg)
+            return
+        data = msg if isinstance(msg, bytes) else None
+        obj = None if data is not None else msg
+        info = {'publication_sequence_number': self.published,
+                'source_timestamp': time.time_ns()}
+        for reader in self.readers:
+            self.bus.enqueue(reader, reader.adapt(data, obj), info)
+        # The process's own readers are matched with this writer too: publish on DDS only for
+        # readers beyond them.
+        if self.publisher.get_subscription_count() > len(self.readers):
+            self.dds_published += 1
+            payload = data if data is not None else serialize_message(obj)
+            for reader in self.readers:
+                reader.expect_copy(self.dds_published, payload)
+            self.publisher.publish(msg)
+        else:
+            self.bus.counts['dds_skipped'] += 1
+
+    def get_subscription_count(self) -> int:
+        return self.publisher.get_subscription_count()
+
+    @property
+    def handle(self):
+        return self.publisher.handle
+
+
+class IntraProcess:
+    """The hand-off registry and queues of one process."""
+
+    def __init__(self):
+        self.publishers: list[tuple[object, HandOffPublisher]] = []
+        self.readers: list[LocalReader] = []
+        self.urgent: deque = deque()
+        self.deferred: deque = deque()
+        self.counts = {'handed_off': 0, 'dds_skipped': 0, 'dds_copies_dropped': 0}
+
+    def publisher(self, node, publisher, topic: str) -> HandOffPublisher:
+        wrapped = HandOffPublisher(self, publisher, topic)
+        self.publishers.append((node, wrapped))
+        return wrapped
+
+    def subscription(self, node, subscription: Subscription, topic: str) -> None:
+        self.readers.append(LocalReader(node, subscription, topic,
+                                        bool(getattr(node, 'off_critical_path', False))))
+
+    def link(self, nodes) -> dict[int, LocalReader]:
+        """Decide how each hand-off subscription of ``nodes`` gets its samples; return the
+        readers by ``id`` of their subscription."""
+        hosted = {id(n) for n in nodes}
+        readers = [r for r in self.readers if id(r.node) in hosted]
+        for r in readers:
+            r.deferred = bool(getattr(r.node, 'off_critical_path', False))
+        by_topic: dict[str, list[LocalReader]] = {}
+        for r in readers:
+            by_topic.setdefault(r.topic, []).append(r)
+        for node, pub in self.publishers:
+            if id(node) in hosted:
+                pub.readers = list(by_topic.get(pub.topic, ()))
+        local_topics = {pub.topic for node, pub in self.publishers if id(node) in hosted}
+        for topic, group in by_topic.items():
+            if topic in local_topics:
+                for r in group:
+                    r.mode = 'local'
+                continue
+            volatile = all(r.subscription.qos_profile.durability == DurabilityPolicy.VOLATILE
+                           for r in group)
+            if len(group) < 2 or not volatile:
+                continue
+            # The first subscription on the critical path takes for the process.
+            primary = min(group, key=lambda r: r.deferred)
+            primary.mode = 'primary'
+            primary.secondaries = [r for r in group if r is not primary]
+            for r in primary.secondaries:
+                r.mode = 'secondary'
+        return {id(r.subscription): r for r in readers}
+
+    def forget(self, nodes) -> None:
+        """Drop the registrations of ``nodes`` (they are being destroyed)."""
+        hosted = {id(n) for n in nodes}
+        self.publishers = [(n, p) for n, p in self.publishers if id(n) not in hosted]
+        self.readers = [r for r in self.readers if id(r.node) not in hosted]
+        self.urgent.clear()
+        self.deferred.clear()
+
+    def enqueue(self, reader: LocalReader, msg, info) -> None:
+        (self.deferred if reader.deferred else self.urgent).append((reader, msg, info))
+
+    def run_urgent(self, budget_ns: int) -> int:
+        """Deliver urgent samples (and those they cause) for up to ``budget_ns``; return how
+        many."""
+        queue, done = self.urgent, 0
+        deadline = time.perf_counter_ns() + budget_ns
+        while queue:
+            reader, msg, info = queue.popleft()
+            reader.call(msg, info)
+            done += 1
+            if done % 64 == 0 and time.perf_counter_ns() > deadline:
+                break
+        self.counts['handed_off'] += done
+        return done
+
+    def run_deferred(self, budget_ns: int) -> int:
+        """Deliver deferred samples until an urgent one waits or ``budget_ns`` is spent."""
+        queue, done = self.deferred, 0
+        deadline = time.perf_counter_ns() + budget_ns
+        while queue and not self.urgent:
+            reader, msg, info = queue.popleft()
+            reader.call(msg, info)
+            done += 1
+            if done % 16 == 0 and time.perf_counter_ns() > deadline:
+                break
+        self.counts['handed_off'] += done
+        return done
+
+
+_PROCESS = IntraProcess()
+
+
+def process_bus() -> IntraProcess:
+    """The hand-off registry of this process."""
+    return _PROCESS
