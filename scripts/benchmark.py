@@ -15,9 +15,10 @@ way a user starts it (``run_formation.py``):
 - in-process engine, ring fleets of 4 to 256 agents (``quav_sim.fleet_scaling``);
 - the bare lockstep ceiling (``quav_sim.bare_lockstep``): the same exchange with no maths;
 - distributed paper scenario in each layout with recording on: RTF, per-step wall latency
-  p50 / p99, CPU and peak RSS of each process and in total, deliveries per step, and the RTF
-  as a fraction of the bare ceiling of the same layout, measured right before each run
-  (ceiling, run, ceiling, run: the fraction holds on a host whose speed moves);
+  p50 / p99, CPU and peak RSS of each process and in total, DDS deliveries, wake-ups and
+  in-process hand-offs per step, and the RTF as a fraction of the bare ceiling of the same
+  layout, measured right before each run (ceiling, run, ceiling, run: the fraction holds on a
+  host whose speed moves);
 - the same at a 5 ms control period (config/paper_5ms.yaml);
 - distributed ring fleets of 4, 8 and 16 agents (per-agent, 1 kHz);
 - the Monte Carlo campaign config/campaigns/paper_faults.yaml (1,000 runs of 60 s) through
@@ -141,6 +142,9 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
     for r in range(runs):
         bare = ceiling(agents, ceiling_layout(layout), ceiling_steps, 1, work)
         bare_rtf = period_ms / bare['step_ms']
+        # The same with the neighbour errors: what the middleware leaves for the maths.
+        bare_errors_rtf = period_ms / ceiling(agents, ceiling_layout(layout), ceiling_steps, 1,
+                                              work, errors=True)['step_ms']
         run_dir = os.path.join(work, f'{tag}-{r}')
         args = ['--config', config, '--layout', layout, '--duration', str(duration_s),
                 '--run-dir', run_dir]
@@ -152,19 +156,25 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
         stats = s.get('process_stats', [])
         steps = max(1, round(s['duration_s'] / s['control_period_s']))
         taken = sum(p.get('messages_taken', 0) for p in stats)
+        wakeups = sum(p.get('wakeups', 0) for p in stats)
+        handed = sum(p.get('handed_off', 0) for p in stats)
         rows.append({'wall_s': s['wall_s'], 'rtf': duration_s / s['wall_s'],
                      'p50_ms': s.get('step_wall_p50_ms'), 'p99_ms': s.get('step_wall_p99_ms'),
                      'cpu_s': sum(p['cpu_user_s'] + p['cpu_system_s'] for p in stats),
                      # all processes at once (sampled by the launcher), else the sum of peaks
                      'rss_mb': s.get('rss_total_peak_mb') or sum(p['max_rss_mb'] for p in stats),
-                     'deliveries_per_step': taken / steps, 'steal_pct': stolen,
+                     'deliveries_per_step': taken / steps, 'wakeups_per_step': wakeups / steps,
+                     'handed_off_per_step': handed / steps, 'steal_pct': stolen,
                      'ceiling_rtf': bare_rtf, 'fraction': duration_s / s['wall_s'] / bare_rtf,
+                     'errors_ceiling_rtf': bare_errors_rtf,
+                     'fraction_of_errors_ceiling': duration_s / s['wall_s'] / bare_errors_rtf,
                      'processes': {p['label']: {'cpu_s': p['cpu_user_s'] + p['cpu_system_s'],
                                                 'rss_mb': p['max_rss_mb']} for p in stats},
                      'total_wall_s': s['total_wall_s']})
     out = {key: median(r[key] for r in rows) for key in
            ('wall_s', 'rtf', 'p50_ms', 'p99_ms', 'cpu_s', 'rss_mb', 'deliveries_per_step',
-            'steal_pct', 'ceiling_rtf', 'fraction')}
+            'wakeups_per_step', 'handed_off_per_step', 'steal_pct', 'ceiling_rtf',
+            'fraction', 'errors_ceiling_rtf', 'fraction_of_errors_ceiling')}
     out['fraction_of_ceiling'] = out.pop('fraction')
     out['ceiling_rtfs'] = [r['ceiling_rtf'] for r in rows]
     out['fractions'] = [r['fraction'] for r in rows]
@@ -179,8 +189,10 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
     return out
 
 
-def ceiling(n: int, layout: str, steps: int, runs: int, work: str) -> dict:
-    """Median bare lockstep step time [ms] and its 1 kHz RTF."""
+def ceiling(n: int, layout: str, steps: int, runs: int, work: str,
+            errors: bool = False) -> dict:
+    """Median bare lockstep step time [ms] and its 1 kHz RTF (``errors``: with the neighbour
+    errors too)."""
     from quav_sim.bare_lockstep import measure
     from quav_sim.launcher import DomainLock
     results = []
@@ -190,7 +202,8 @@ def ceiling(n: int, layout: str, steps: int, runs: int, work: str) -> dict:
         os.environ.update(ROS_DOMAIN_ID=str(lock.domain_id),
                           ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
         try:
-            results.append(measure(n, steps, layout, os.path.join(work, f'bare-{n}-{layout}')))
+            results.append(measure(n, steps, layout, os.path.join(work, f'bare-{n}-{layout}'),
+                                   errors=errors))
         finally:
             os.environ.clear()
             os.environ.update(env_before)
@@ -341,6 +354,11 @@ def _runs(r: dict) -> str:
     return ' / '.join(f'{v:.3f}' for v in r.get('rtfs', []))
 
 
+def _per_step(r: dict, key: str) -> str:
+    """A per-step count of a result (a part measured before it was counted: '-')."""
+    return '-' if r.get(key) is None else f'{r[key]:.1f}'
+
+
 def _steal(r: dict) -> str:
     pcts = [p for p in r.get('steal_pcts', []) if p is not None]
     return ' / '.join(f'{p:.0f}' for p in pcts) if pcts else '-'
@@ -352,6 +370,13 @@ def _fraction(r: dict) -> str:
         return '-'
     return (f'{r["fraction_of_ceiling"]:.2f} ('
             + ' / '.join(f'{f:.2f}' for f in r['fractions']) + ')')
+
+
+def _errors_fraction(r: dict) -> str:
+    """The run's RTF over the ceiling with neighbour errors, and that ceiling's RTF."""
+    if r.get('fraction_of_errors_ceiling') is None:
+        return '- | -'
+    return f'{r["fraction_of_errors_ceiling"]:.2f} | {r["errors_ceiling_rtf"]:.2f}'
 
 
 def _ceiling_rtfs(r: dict) -> str:
@@ -415,17 +440,24 @@ def markdown(res: dict, plot_name: str | None) -> str:
         lines += [f'## Distributed, {title}, recording on', '',
                   'Each run follows a bare lockstep ceiling of the same layout (per-node against '
                   'the per-agent one), measured at this control period: "of ceiling" is the '
-                  "run's RTF over that ceiling's, the median over the runs (each run's).", '',
+                  "run's RTF over that ceiling's, the median over the runs (each run's). "
+                  '"With errors": against the same ceiling with the neighbour errors too (each '
+                  'agent to its two ring neighbours, every step), the middleware cost of the '
+                  "messages the design needs besides the maths. Deliveries: samples taken from "
+                  'DDS; wake-ups: waits that found work; in process: samples handed over '
+                  'without DDS (quav_runtime.intra_process); all per control step, summed over '
+                  'the processes.', '',
                   '| layout | of ceiling (runs) | RTF (runs) | ceiling RTF (runs) | '
-                  'step p50 [ms] | step p99 [ms] | CPU [s] | RSS [MB] | deliveries / step | '
-                  'host steal [%] |',
-                  '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
+                  'of ceiling with errors | its RTF | step p50 [ms] | step p99 [ms] | CPU [s] | RSS [MB] | deliveries / step | '
+                  'wake-ups / step | in process / step | host steal [%] |',
+                  '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
         for layout, r in res[key].items():
             lines.append(f'| {layout} | {_fraction(r)} | {r["rtf"]:.3f} ({_runs(r)}) | '
-                         f'{_ceiling_rtfs(r)} | '
+                         f'{_ceiling_rtfs(r)} | {_errors_fraction(r)} | '
                          f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["cpu_s"]:.0f} | '
                          f'{r["rss_mb"]:.0f} | {r["deliveries_per_step"]:.1f} | '
-                         f'{_steal(r)} |')
+                         f'{_per_step(r, "wakeups_per_step")} | '
+                         f'{_per_step(r, "handed_off_per_step")} | {_steal(r)} |')
         lines += ['', 'CPU [s] and peak RSS [MB] of each process:', '',
                   '| layout | process | CPU [s] | RSS [MB] |', '|---|---|---:|---:|']
         for layout, r in res[key].items():
@@ -436,14 +468,16 @@ def markdown(res: dict, plot_name: str | None) -> str:
         lines += [f'## Distributed ring fleets, per-agent, 1 kHz, recording on '
                   f'({res["sizes"]["dscaling_s"]:g} s)', '',
                   '| agents | of ceiling (runs) | RTF (runs) | ceiling RTF (runs) | '
-                  'step p50 [ms] | step p99 [ms] | RSS [MB] | deliveries / step | '
-                  'host steal [%] |',
-                  '|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
+                  'of ceiling with errors | its RTF | step p50 [ms] | step p99 [ms] | RSS [MB] | deliveries / step | '
+                  'wake-ups / step | in process / step | host steal [%] |',
+                  '|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
         for n, r in res['dscaling'].items():
             lines.append(f'| {n} | {_fraction(r)} | {r["rtf"]:.3f} ({_runs(r)}) | '
-                         f'{_ceiling_rtfs(r)} | '
+                         f'{_ceiling_rtfs(r)} | {_errors_fraction(r)} | '
                          f'{r["p50_ms"]:.2f} | {r["p99_ms"]:.2f} | {r["rss_mb"]:.0f} | '
-                         f'{r["deliveries_per_step"]:.1f} | {_steal(r)} |')
+                         f'{r["deliveries_per_step"]:.1f} | '
+                         f'{_per_step(r, "wakeups_per_step")} | '
+                         f'{_per_step(r, "handed_off_per_step")} | {_steal(r)} |')
         lines.append('')
     if 'campaign' in res:
         r = res['campaign']

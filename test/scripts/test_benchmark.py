@@ -34,7 +34,12 @@ def test_quick_benchmark_writes_tables_plot_and_figures(tmp_path):
         assert len(row['fractions']) == len(row['rtfs']) == len(row['ceiling_rtfs']) == 1
         assert row['fractions'][0] == pytest.approx(row['rtfs'][0] / row['ceiling_rtfs'][0])
         assert row['ceiling_layout'] == ('single' if layout == 'single' else 'per-agent')
-        assert row['deliveries_per_step'] > 8, layout      # 4 states + 4 commands at least
+        # 4 states and 4 commands a step at least: over DDS between processes, in process
+        # within one (single).
+        moved = row['deliveries_per_step'] + row['handed_off_per_step']
+        assert moved > 8 and row['wakeups_per_step'] > 0, layout
+        if layout == 'single':
+            assert row['deliveries_per_step'] < 1 < row['handed_off_per_step']
         assert 'simulator' in row['processes'] or 'all' in row['processes']
     assert res['ceiling']['4-per-agent']['step_ms'] > 0
     assert set(res['inprocess']) == {'nussbaum', 'pid', 'afo'}

@@ -24,6 +24,7 @@ Deliveries to nodes off the critical path (``off_critical_path``: detectors, the
 """
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 import time
 
@@ -49,16 +50,15 @@ class LocalReader:
     secondaries: list['LocalReader'] = field(default_factory=list)
     copies: dict[int, bytes] = field(default_factory=dict)
 
-    @property
-    def with_info(self) -> bool:
-        return self.subscription._callback_type == Subscription.CallbackType.WithMessageInfo
+    # call(msg, info): the subscription's callback, with the info if it takes one
+    call: Callable[[object, dict], None] = field(init=False, repr=False)
 
-    def call(self, msg, info) -> None:
-        """Run the subscription's callback on ``msg`` (bytes when raw)."""
-        if self.with_info:
-            self.subscription.callback(msg, info)
+    def __post_init__(self):
+        callback = self.subscription.callback
+        if self.subscription._callback_type == Subscription.CallbackType.WithMessageInfo:
+            self.call = callback
         else:
-            self.subscription.callback(msg)
+            self.call = lambda msg, info: callback(msg)
 
     def adapt(self, data: bytes | None, msg) -> object:
         """The sample as this subscription takes it (serialized when raw)."""
@@ -93,6 +93,7 @@ class HandOffPublisher:
         self.topic = topic
         self.msg_type = publisher.msg_type
         self.readers: list[LocalReader] = []     # set by IntraProcess.link
+        self.raw_readers = False                 # one of them takes serialized samples
         self.published = 0                       # samples (the DDS sequence number they get)
         self.dds_published = 0                   # of them on DDS
 
@@ -103,8 +104,12 @@ class HandOffPublisher:
             self.dds_published += 1
             self.publisher.publish(msg)
             return
-        data = msg if isinstance(msg, bytes) else None
-        obj = None if data is not None else msg
+        if isinstance(msg, bytes):
+            data, obj = msg, None
+        else:
+            # Serialized once, for the raw readers here and for DDS.
+            data = serialize_message(msg) if self.raw_readers else None
+            obj = msg
         info = {'publication_sequence_number': self.published,
                 'source_timestamp': time.time_ns()}
         for reader in self.readers:
@@ -113,10 +118,11 @@ class HandOffPublisher:
         # readers beyond them.
         if self.publisher.get_subscription_count() > len(self.readers):
             self.dds_published += 1
-            payload = data if data is not None else serialize_message(obj)
+            if data is None:
+                data = serialize_message(obj)
             for reader in self.readers:
-                reader.expect_copy(self.dds_published, payload)
-            self.publisher.publish(msg)
+                reader.expect_copy(self.dds_published, data)
+            self.publisher.publish(data)
         else:
             self.bus.counts['dds_skipped'] += 1
 
@@ -160,6 +166,7 @@ class IntraProcess:
         for node, pub in self.publishers:
             if id(node) in hosted:
                 pub.readers = list(by_topic.get(pub.topic, ()))
+                pub.raw_readers = any(r.subscription.raw for r in pub.readers)
         local_topics = {pub.topic for node, pub in self.publishers if id(node) in hosted}
         for topic, group in by_topic.items():
             if topic in local_topics:

@@ -7,7 +7,12 @@ Both ends reuse one wait set and take serialized samples straight from the subsc
 ``quav_runtime.lockstep_node.spin_until_finished`` does. ``layout`` is ``per-agent`` (a
 process per agent) or ``single`` (every node in one process).
 
-    python -m quav_sim.bare_lockstep --agents 4 --steps 3000 --layout per-agent
+With ``--errors`` each agent also sends a ``sensor_msgs/JointState`` of neighbour errors per
+step, after its command, to its two ring neighbours (who take it and do nothing with it): the
+middleware's share of the neighbour-error exchange the real controllers add (with d >= 1,
+off the critical path, as in the real lockstep).
+
+    python -m quav_sim.bare_lockstep --agents 4 --steps 3000 --layout per-agent [--errors]
 """
 
 import argparse
@@ -41,10 +46,12 @@ def _wait_set_loop(context, subs, callback, done, timeout_ns: int = int(os.envir
                     callback(i, taken[0])
 
 
-def _nodes(agents: list[str], role: str):
-    """(simulator parts, agent parts) for the agents this process hosts."""
+def _nodes(agents: list[str], role: str, errors: bool = False):
+    """(simulator parts, agent parts) for the agents this process hosts; with ``errors`` each
+    agent part also has an errors publisher and its ring neighbours' errors subscriptions."""
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
     from quav_msgs_py.qos import CONTROL_QOS
     import rclpy
     context = rclpy.get_default_context()
@@ -56,22 +63,33 @@ def _nodes(agents: list[str], role: str):
                                          CONTROL_QOS, raw=True) for a in agents]
         sim = (node, pubs, subs)
     hosted = agents if role == 'all' else ([] if role == 'simulator' else [role])
-    agent_parts = []
+    agent_parts, error_parts = [], []
     for a in hosted:
         node = rclpy.create_node('bare_agent', namespace=f'/{a}')
         pub = node.create_publisher(WrenchStamped, f'/{a}/command', CONTROL_QOS)
         sub = node.create_subscription(Odometry, f'/{a}/state', lambda m: None, CONTROL_QOS,
                                        raw=True)
         agent_parts.append((node, pub, sub))
-    return context, sim, agent_parts
+        if errors:
+            i, n = agents.index(a), len(agents)
+            neighbours = sorted({agents[(i - 1) % n], agents[(i + 1) % n]} - {a})
+            error_parts.append((node.create_publisher(JointState, f'/{a}/formation_error',
+                                                      CONTROL_QOS),
+                                [node.create_subscription(JointState, f'/{b}/formation_error',
+                                                          lambda m: None, CONTROL_QOS,
+                                                          raw=True) for b in neighbours]))
+    return context, sim, agent_parts, error_parts
 
 
-def run_process(agents: list[str], role: str, steps: int, result_file: str) -> None:
+def run_process(agents: list[str], role: str, steps: int, result_file: str,
+                errors: bool = False) -> None:
     """One process of the bare lockstep: the simulator, one agent, or ``all``."""
     import rclpy
-    from quav_msgs_py.converters import CommandWire, odometry_fields, StateWire
+    from quav_msgs_py.converters import CommandWire, ErrorsWire, odometry_fields, StateWire
     rclpy.init()
-    context, sim, agent_parts = _nodes(agents, role)
+    context, sim, agent_parts, error_parts = _nodes(agents, role, errors)
+    error_wire = ErrorsWire()
+    no_errors = np.zeros((5, 3))
     state_wires = [StateWire(a) for a in agents]
     command_wires = {a: CommandWire(a) for a in agents}
     state = np.zeros((len(agents), 12))
@@ -90,6 +108,9 @@ def run_process(agents: list[str], role: str, steps: int, result_file: str) -> N
     for j, (node, pub, sub) in enumerate(agent_parts):
         subs.append(sub)
         handlers.append(('state', j))
+    for _, error_subs in error_parts:
+        subs += error_subs
+        handlers += [('errors', None)] * len(error_subs)
 
     def on_message(index: int, data: bytes) -> None:
         kind, j = handlers[index]
@@ -99,7 +120,11 @@ def run_process(agents: list[str], role: str, steps: int, result_file: str) -> N
             stamp_ns = int.from_bytes(data[8:12], 'little') + 10**9 * int.from_bytes(
                 data[4:8], 'little')
             pub.publish(command_wires[agent].encode(stamp_ns, 13.72, np.zeros(3)))
+            if error_parts:
+                error_parts[j][0].publish(error_wire.encode(stamp_ns, no_errors))
             progress['answered'] += 1
+        elif kind == 'errors':
+            pass
         else:
             progress['replies'] += 1
             if progress['replies'] == len(agents):
@@ -137,8 +162,9 @@ def run_process(agents: list[str], role: str, steps: int, result_file: str) -> N
 
 
 def measure(n_agents: int, steps: int, layout: str, work_dir: str,
-            period_s: float = 0.001) -> dict:
-    """Run the bare lockstep once; returns its real-time factor at ``period_s`` and costs."""
+            period_s: float = 0.001, errors: bool = False) -> dict:
+    """Run the bare lockstep once (with ``errors``: and the neighbour errors); returns its
+    real-time factor at ``period_s`` and costs."""
     agents = [f'quav{i + 1}' for i in range(n_agents)]
     roles = ['all'] if layout == 'single' else ['simulator'] + agents
     os.makedirs(work_dir, exist_ok=True)
@@ -149,7 +175,8 @@ def measure(n_agents: int, steps: int, layout: str, work_dir: str,
             os.remove(out)
         procs.append((role, out, subprocess.Popen(
             [sys.executable, '-m', 'quav_sim.bare_lockstep', '--role', role, '--agents',
-             str(n_agents), '--steps', str(steps), '--result', out],
+             str(n_agents), '--steps', str(steps), '--result', out]
+            + (['--errors'] if errors else []),
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
             env=dict(os.environ, QUAV_JIT='0'))))
     results = []
@@ -167,7 +194,7 @@ def measure(n_agents: int, steps: int, layout: str, work_dir: str,
                 proc.kill()
                 proc.wait()
     sim = next(r for r in results if 'wall_s' in r)
-    return {'agents': n_agents, 'layout': layout, 'steps': steps,
+    return {'agents': n_agents, 'layout': layout, 'steps': steps, 'errors': errors,
             'step_ms': sim['step_ms'], 'rtf': period_s * 1e3 / sim['step_ms'],
             'cpu_s': sum(r['cpu_total_s'] for r in results),
             'rss_mb': sum(r['max_rss_mb'] for r in results)}
@@ -179,15 +206,18 @@ def main() -> None:
     parser.add_argument('--agents', type=int, default=4)
     parser.add_argument('--steps', type=int, default=3000)
     parser.add_argument('--layout', choices=('per-agent', 'single'), default='per-agent')
+    parser.add_argument('--errors', action='store_true',
+                        help='also the neighbour errors (ring neighbours, one per step)')
     parser.add_argument('--role', help='internal: the process to run')
     parser.add_argument('--result', help='internal: where the process writes its figures')
     parser.add_argument('--work-dir', default='/tmp/quav_bare_lockstep')
     args = parser.parse_args()
     agents = [f'quav{i + 1}' for i in range(args.agents)]
     if args.role:
-        run_process(agents, args.role, args.steps, args.result)
+        run_process(agents, args.role, args.steps, args.result, args.errors)
         return
-    print(json.dumps(measure(args.agents, args.steps, args.layout, args.work_dir)))
+    print(json.dumps(measure(args.agents, args.steps, args.layout, args.work_dir,
+                             errors=args.errors)))
 
 
 if __name__ == '__main__':

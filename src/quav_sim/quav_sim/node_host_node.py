@@ -5,8 +5,12 @@
 
 Each node keeps its own name and namespace, so topics, parameters (matched by fully qualified
 name in the params file) and the graph look exactly as with one process per node.
+
+With ``QUAV_PROFILE_DIR`` set in its environment the process runs under cProfile and writes
+``<dir>/<first node>-<pid>.prof`` when it ends (read it with ``python -m pstats``).
 """
 
+import os
 import sys
 
 from quav_msgs_py import names
@@ -52,7 +56,16 @@ def main(args=None) -> None:
         if not caused_by_interrupt(exc):
             raise
         sys.exit(130)
-    sys.exit(run_nodes(factories, args=argv))
+    profile_dir = os.environ.get('QUAV_PROFILE_DIR')
+    if not profile_dir:
+        sys.exit(run_nodes(factories, args=argv))
+    import cProfile
+    profiler = cProfile.Profile()
+    code = profiler.runcall(run_nodes, factories, args=argv)
+    os.makedirs(profile_dir, exist_ok=True)
+    profiler.dump_stats(os.path.join(profile_dir, f"{specs[0].replace('/', '_')}-{os.getpid()}"
+                                                  '.prof'))
+    sys.exit(code)
 
 
 if __name__ == '__main__':
