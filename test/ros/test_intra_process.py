@@ -47,10 +47,10 @@ def test_outside_subscriber_started_mid_run_gets_every_sample_from_then_on(tmp_p
                                                            recursive=True)]
     assert len(stats) == 1
     assert stats[0]['dds_skipped'] > 0 and stats[0]['handed_off'] > 10 * steps
-    # Once it joined, the copies of the process's own samples came back through DDS too:
-    # recognised and dropped; besides them, no step cost a DDS delivery.
-    assert stats[0]['dds_copies_dropped'] > 0
-    assert stats[0]['messages_taken'] - stats[0]['dds_copies_dropped'] < 200
+    # Once it joined, those topics reached the process's own readers through DDS, their
+    # sequence numbers renumbered to the nodes' count (the nodes' checks accepted them: the
+    # trace below is the in-process one).
+    assert stats[0]['dds_renumbered'] > 0
 
     solo = run_cli('--in-process', '--no-progress', '--duration', str(duration), '--set',
                    'timing.neighbour_delay_steps=1', '--trace', str(tmp_path / 'in.npz'))

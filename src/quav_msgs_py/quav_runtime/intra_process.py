@@ -3,21 +3,21 @@
 As rclcpp's intra-process communication does, and on top of it what a process of several
 subscribers of one remote topic needs:
 
-- A *hand-off publisher* (``LockstepNode.create_handoff_publisher``) gives every sample to the
-  subscriptions of the same topic in its process (``LockstepNode.create_handoff_subscription``)
-  through the process's queue, in order, with the sequence number its DDS writer would have
-  given it. It publishes on DDS only while its writer has more matched readers than the
-  process's own (the recorder, another process, ``ros2 topic echo``): a topic heard only inside
-  the process never touches DDS, and is back on DDS for the very next sample once an outside
-  subscriber matches.
-- A process whose nodes subscribe to a topic written elsewhere takes each sample once: the
-  first subscription on the critical path (a controller's) takes it from DDS and the others
-  (the detector beside it) get it from the queue. Their own DDS readers stay (the graph, the
-  matching the simulator waits for, ``ros2 node info``) but are never taken from.
-- Local subscriptions keep their DDS readers; while a local writer also publishes on DDS, the
-  copies of its own samples that come back through them are recognised (sequence number and
-  bytes) and dropped; anything else on DDS (another writer on the topic) is delivered as before,
-  so the nodes' checks still see and count it.
+- A *hand-off publisher* (``LockstepNode.create_handoff_publisher``) whose writer has no
+  matched reader outside its process gives every sample to the subscriptions of the same topic
+  in the process (``LockstepNode.create_handoff_subscription``) through the spin loop's queue,
+  in order, with the sequence number its DDS writer would have given it, and leaves DDS out. As
+  soon as a reader outside matches (the recorder, another process, ``ros2 topic echo``), the
+  next sample goes on DDS, with the same message and QoS, and DDS carries it to the process's
+  own readers too (their subscriptions stay on DDS: a second path for the same sample would
+  only add work, and any other writer's samples on the topic still reach the nodes' checks).
+  Samples on DDS after some that were not carry DDS sequence numbers behind the node's count:
+  the process's own readers get them renumbered (recognised by number and bytes).
+- A process whose nodes subscribe to a topic written elsewhere takes each sample for all of
+  them once: the first subscription on the critical path (a controller's) takes it from DDS and
+  the others (the detector beside it) get the same sample from the queue. Their own DDS readers
+  stay (the graph, the matching the simulator waits for, ``ros2 node info``); rclpy has no way
+  to stop DDS delivering to them, so their copies are taken off the critical path and dropped.
 
 Deliveries to nodes off the critical path (``off_critical_path``: detectors, the recorder) are
 *deferred*: the spin loop runs them only when nothing on the critical path is waiting.
@@ -32,7 +32,7 @@ from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 
-# Copies of local samples on DDS still expected per local reader (the oldest are forgotten).
+# Renumbered samples on DDS still expected per local reader (the oldest are forgotten).
 MAX_EXPECTED_COPIES = 4000
 
 
@@ -44,12 +44,14 @@ class LocalReader:
     subscription: Subscription
     topic: str
     deferred: bool
-    # 'plain' (DDS only), 'local' (a local writer: queue, DDS copies dropped), 'primary'
-    # (takes from DDS for the process), 'secondary' (gets the primary's samples)
+    # 'plain' (DDS only), 'local' (a local writer: the queue while it skips DDS, else DDS),
+    # 'primary' (takes from DDS for the process), 'secondary' (gets the primary's samples; its
+    # DDS copies are dropped)
     mode: str = 'plain'
     secondaries: list['LocalReader'] = field(default_factory=list)
-    copies: dict[int, bytes] = field(default_factory=dict)
-
+    # DDS sequence number -> (the node's sequence number, bytes) of a local writer's samples
+    # that went on DDS after some that did not
+    renumbered: dict[int, tuple[int, bytes]] = field(default_factory=dict)
     # call(msg, info): the subscription's callback, with the info if it takes one
     call: Callable[[object, dict], None] = field(init=False, repr=False)
 
@@ -66,22 +68,24 @@ class LocalReader:
             return data if data is not None else serialize_message(msg)
         return msg if msg is not None else deserialize_message(data, self.subscription.msg_type)
 
-    def expect_copy(self, sequence: int, data: bytes) -> None:
-        if len(self.copies) >= MAX_EXPECTED_COPIES:
-            del self.copies[next(iter(self.copies))]
-        self.copies[sequence] = data
+    def expect_renumbered(self, dds_sequence: int, sequence: int, data: bytes) -> None:
+        if len(self.renumbered) >= MAX_EXPECTED_COPIES:
+            del self.renumbered[next(iter(self.renumbered))]
+        self.renumbered[dds_sequence] = (sequence, data)
 
-    def is_copy(self, data, info) -> bool:
-        """True for the DDS copy of a sample a local writer already handed over."""
-        if not self.copies or not isinstance(info, dict):
-            return False
-        expected = self.copies.get(info.get('publication_sequence_number'))
+    def renumber(self, data, info):
+        """``info`` of a DDS sample, with the node's sequence number when it is a local
+        writer's sample that DDS numbered differently (else unchanged)."""
+        if not isinstance(info, dict):
+            return info
+        expected = self.renumbered.get(info.get('publication_sequence_number'))
         if expected is None:
-            return False
-        if (data if isinstance(data, bytes) else serialize_message(data)) != expected:
-            return False
-        del self.copies[info['publication_sequence_number']]
-        return True
+            return info
+        sequence, payload = expected
+        if (data if isinstance(data, bytes) else serialize_message(data)) != payload:
+            return info                   # another writer's sample under that number
+        del self.renumbered[info['publication_sequence_number']]
+        return dict(info, publication_sequence_number=sequence)
 
 
 class HandOffPublisher:
@@ -100,31 +104,25 @@ class HandOffPublisher:
     def publish(self, msg) -> None:
         """Publish ``msg`` (a message or its serialized bytes)."""
         self.published += 1
-        if not self.readers:
+        # The process's own readers are matched with this writer too: DDS is needed only for
+        # readers beyond them, and then carries the sample to them as well.
+        if not self.readers or self.publisher.get_subscription_count() > len(self.readers):
             self.dds_published += 1
+            if self.dds_published != self.published and self.readers:
+                data = msg if isinstance(msg, bytes) else serialize_message(msg)
+                for reader in self.readers:
+                    reader.expect_renumbered(self.dds_published, self.published, data)
             self.publisher.publish(msg)
             return
         if isinstance(msg, bytes):
             data, obj = msg, None
         else:
-            # Serialized once, for the raw readers here and for DDS.
-            data = serialize_message(msg) if self.raw_readers else None
+            data = serialize_message(msg) if self.raw_readers else None   # once for all
             obj = msg
-        info = {'publication_sequence_number': self.published,
-                'source_timestamp': time.time_ns()}
+        info = {'publication_sequence_number': self.published}
         for reader in self.readers:
             self.bus.enqueue(reader, reader.adapt(data, obj), info)
-        # The process's own readers are matched with this writer too: publish on DDS only for
-        # readers beyond them.
-        if self.publisher.get_subscription_count() > len(self.readers):
-            self.dds_published += 1
-            if data is None:
-                data = serialize_message(obj)
-            for reader in self.readers:
-                reader.expect_copy(self.dds_published, data)
-            self.publisher.publish(data)
-        else:
-            self.bus.counts['dds_skipped'] += 1
+        self.bus.counts['dds_skipped'] += 1
 
     def get_subscription_count(self) -> int:
         return self.publisher.get_subscription_count()
@@ -142,7 +140,8 @@ class IntraProcess:
         self.readers: list[LocalReader] = []
         self.urgent: deque = deque()
         self.deferred: deque = deque()
-        self.counts = {'handed_off': 0, 'dds_skipped': 0, 'dds_copies_dropped': 0}
+        self.counts = {'handed_off': 0, 'dds_skipped': 0, 'dds_renumbered': 0,
+                       'dds_duplicates_dropped': 0}
 
     def publisher(self, node, publisher, topic: str) -> HandOffPublisher:
         wrapped = HandOffPublisher(self, publisher, topic)

@@ -416,16 +416,18 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     ``counts`` (if given) receives ``wakeups`` (waits that found work), ``polls`` (waits that
     found none), ``messages_taken`` (samples taken from DDS for this process's callbacks),
     ``handed_off`` (samples handed over in process), ``dds_skipped`` (samples of hand-off
-    publishers not put on DDS: no reader outside the process) and ``dds_copies_dropped``
-    (copies of this process's own samples that came back through DDS).
+    publishers not put on DDS: no reader outside the process), ``dds_renumbered`` (local
+    samples that reached a local reader through DDS under a DDS sequence number behind the
+    node's) and ``dds_duplicates_dropped`` (DDS copies of samples a node of the process got
+    from its primary reader).
     """
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     bus = process_bus()
     readers = bus.link(nodes)
-    # Subscriptions whose samples come from the process's primary reader of the topic: never
-    # waited on, never taken from (their DDS history keeps the last samples, unread).
-    skipped = {sid for sid, r in readers.items() if r.mode == 'secondary'}
-    subs = [s for n in nodes for s in n.subscriptions if id(s) not in skipped]
+    subs = [s for n in nodes for s in n.subscriptions]
+    # Readers whose samples come from the process's primary reader of the topic: their DDS
+    # copies are taken off the critical path and dropped.
+    duplicate_ids = {sid for sid, r in readers.items() if r.mode == 'secondary'}
     timers = [t for n in nodes for t in n.timers]
     services = [s for n in nodes for s in n.services]
     context = nodes[0].context
@@ -451,12 +453,18 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
             callback = sub.callback
             if reader is None or reader.mode == 'plain':
                 return callback if with_info else (lambda msg, info: callback(msg))
+            if reader.mode == 'secondary':
+                def drop(msg, info):
+                    bus.counts['dds_duplicates_dropped'] += 1
+                return drop
             if reader.mode == 'local':
                 def deliver_local(msg, info):
-                    if reader.is_copy(msg, info):
-                        bus.counts['dds_copies_dropped'] += 1
-                    else:
-                        reader.call(msg, info)
+                    if reader.renumbered:
+                        renumbered = reader.renumber(msg, info)
+                        if renumbered is not info:
+                            bus.counts['dds_renumbered'] += 1
+                        info = renumbered
+                    reader.call(msg, info)
                 return deliver_local
             secondaries = reader.secondaries
 
@@ -469,10 +477,9 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
 
         # Everything the loop needs per entity, looked up once (handles, pointers, callbacks).
         entry = {s.handle.pointer: (s.handle, s.msg_type, s.raw, deliver_to(s)) for s in subs}
-        local_ids = {sid for sid, r in readers.items() if r.mode == 'local'}
-        quiet_ids = {id(s) for n in nodes for s in n.quiet_subscriptions} - local_ids
-        off_path_ids = {id(s) for n in off_path for s in n.subscriptions} - skipped
-        late_ids = off_path_ids | local_ids
+        quiet_ids = {id(s) for n in nodes for s in n.quiet_subscriptions}
+        off_path_ids = {id(s) for n in off_path for s in n.subscriptions}
+        late_ids = off_path_ids | duplicate_ids
         loud = [s.handle for s in subs if id(s) not in quiet_ids | late_ids]
         quiet = [(n, [s.handle for s in n.quiet_subscriptions if id(s) not in late_ids])
                  for n in nodes if n.quiet_subscriptions]
