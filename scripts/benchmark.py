@@ -52,9 +52,10 @@ LAYOUTS = ('per-node', 'per-agent', 'single')
 
 FULL = {'paper_s': 60.0, 'realistic_s': 10.0, 'scaling_agents': (4, 8, 16, 32, 64, 128, 256),
         'scaling_s': 10.0, 'ceiling_steps': 5000, 'dscaling_agents': (4, 8, 16), 'dscaling_s': 5.0,
-        'campaign_samples': None}
+        'campaign_samples': None, 'errors_ceiling_everywhere': True}
 QUICK = {'paper_s': 0.3, 'realistic_s': 0.3, 'scaling_agents': (4, 8), 'scaling_s': 0.2,
-         'ceiling_steps': 200, 'dscaling_agents': (4,), 'dscaling_s': 0.2, 'campaign_samples': 4}
+         'ceiling_steps': 200, 'dscaling_agents': (4,), 'dscaling_s': 0.2, 'campaign_samples': 4,
+         'errors_ceiling_everywhere': False}     # quick: only at 1 kHz
 
 
 def log(message: str) -> None:
@@ -133,7 +134,7 @@ def ceiling_layout(layout: str) -> str:
 
 def distributed(config: str, layout: str, duration_s: float, runs: int, work: str, tag: str,
                 record: bool = True, agents: int = 4, ceiling_steps: int = 5000,
-                period_ms: float = 1.0) -> dict:
+                period_ms: float = 1.0, errors_ceiling: bool = True) -> dict:
     """Median figures of distributed runs (recording on unless ``record`` is False), each run
     right after a bare lockstep ceiling of the same agents and layout (ceiling, run, ceiling,
     run...): ``fraction_of_ceiling`` is the median of the runs' RTFs over their own ceiling's
@@ -144,7 +145,8 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
         bare_rtf = period_ms / bare['step_ms']
         # The same with the neighbour errors: what the middleware leaves for the maths.
         bare_errors_rtf = period_ms / ceiling(agents, ceiling_layout(layout), ceiling_steps, 1,
-                                              work, errors=True)['step_ms']
+                                              work, errors=True)['step_ms'] if (
+            errors_ceiling) else None
         run_dir = os.path.join(work, f'{tag}-{r}')
         args = ['--config', config, '--layout', layout, '--duration', str(duration_s),
                 '--run-dir', run_dir]
@@ -167,7 +169,8 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
                      'handed_off_per_step': handed / steps, 'steal_pct': stolen,
                      'ceiling_rtf': bare_rtf, 'fraction': duration_s / s['wall_s'] / bare_rtf,
                      'errors_ceiling_rtf': bare_errors_rtf,
-                     'fraction_of_errors_ceiling': duration_s / s['wall_s'] / bare_errors_rtf,
+                     'fraction_of_errors_ceiling': (duration_s / s['wall_s'] / bare_errors_rtf
+                                                    if bare_errors_rtf else None),
                      'processes': {p['label']: {'cpu_s': p['cpu_user_s'] + p['cpu_system_s'],
                                                 'rss_mb': p['max_rss_mb']} for p in stats},
                      'total_wall_s': s['total_wall_s']})
@@ -332,7 +335,8 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
             log(f'distributed paper scenario at 5 ms, {layout}, recording, {runs} x {d:g} s')
             res['period5'][layout] = distributed(PAPER_5MS, layout, d, runs, work,
                                                  f'd5-{layout}', period_ms=5.0,
-                                                 ceiling_steps=sizes['ceiling_steps'])
+                                                 ceiling_steps=sizes['ceiling_steps'],
+                                                 errors_ceiling=sizes['errors_ceiling_everywhere'])
             _save_partial(res, work)
     if 'dscaling' in parts:
         res['dscaling'] = {}
@@ -341,7 +345,8 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
                 f'{sizes["dscaling_s"]:g} s')
             res['dscaling'][n] = distributed(scaled_config(n, PAPER, work), 'per-agent',
                                              sizes['dscaling_s'], runs, work, f'ds-{n}',
-                                             agents=n, ceiling_steps=sizes['ceiling_steps'])
+                                             agents=n, ceiling_steps=sizes['ceiling_steps'],
+                                             errors_ceiling=sizes['errors_ceiling_everywhere'])
             _save_partial(res, work)
     if 'campaign' in parts:
         log(f'campaign paper_faults.yaml ({sizes["campaign_samples"] or 1000} runs), {runs} x')
@@ -374,7 +379,8 @@ def _fraction(r: dict) -> str:
 
 def _errors_fraction(r: dict) -> str:
     """The run's RTF over the ceiling with neighbour errors, and that ceiling's RTF."""
-    if r.get('fraction_of_errors_ceiling') is None:
+    value = r.get('fraction_of_errors_ceiling')
+    if value is None or value != value:         # not measured (a quick run), or before
         return '- | -'
     return f'{r["fraction_of_errors_ceiling"]:.2f} | {r["errors_ceiling_rtf"]:.2f}'
 
@@ -448,9 +454,10 @@ def markdown(res: dict, plot_name: str | None) -> str:
                   'without DDS (quav_runtime.intra_process); all per control step, summed over '
                   'the processes.', '',
                   '| layout | of ceiling (runs) | RTF (runs) | ceiling RTF (runs) | '
-                  'of ceiling with errors | its RTF | step p50 [ms] | step p99 [ms] | CPU [s] | RSS [MB] | deliveries / step | '
+                  'of ceiling with errors | its RTF | step p50 [ms] | step p99 [ms] | CPU [s] | '
+                  'RSS [MB] | deliveries / step | '
                   'wake-ups / step | in process / step | host steal [%] |',
-                  '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
+                  '|---|' + '---:|' * 13]
         for layout, r in res[key].items():
             lines.append(f'| {layout} | {_fraction(r)} | {r["rtf"]:.3f} ({_runs(r)}) | '
                          f'{_ceiling_rtfs(r)} | {_errors_fraction(r)} | '
@@ -468,9 +475,10 @@ def markdown(res: dict, plot_name: str | None) -> str:
         lines += [f'## Distributed ring fleets, per-agent, 1 kHz, recording on '
                   f'({res["sizes"]["dscaling_s"]:g} s)', '',
                   '| agents | of ceiling (runs) | RTF (runs) | ceiling RTF (runs) | '
-                  'of ceiling with errors | its RTF | step p50 [ms] | step p99 [ms] | RSS [MB] | deliveries / step | '
+                  'of ceiling with errors | its RTF | step p50 [ms] | step p99 [ms] | RSS [MB] | '
+                  'deliveries / step | '
                   'wake-ups / step | in process / step | host steal [%] |',
-                  '|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|']
+                  '|' + '---:|' * 13]
         for n, r in res['dscaling'].items():
             lines.append(f'| {n} | {_fraction(r)} | {r["rtf"]:.3f} ({_runs(r)}) | '
                          f'{_ceiling_rtfs(r)} | {_errors_fraction(r)} | '

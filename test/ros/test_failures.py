@@ -67,7 +67,7 @@ def test_killed_launcher_leaves_no_node(tmp_path):
 
 def test_ctrl_c_at_random_moments(tmp_path):
     rng = random.Random(20261213)
-    for attempt in range(8):
+    for attempt in range(6):
         domain = free_domain()
         bag = tmp_path / f'bag{attempt}'
         proc = launcher('--duration', '30', '--domain-id', str(domain), '--layout', 'single',

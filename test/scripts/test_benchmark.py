@@ -40,6 +40,10 @@ def test_quick_benchmark_writes_tables_plot_and_figures(tmp_path):
         assert moved > 8 and row['wakeups_per_step'] > 0, layout
         if layout == 'single':
             assert row['deliveries_per_step'] < 1 < row['handed_off_per_step']
+        # Against the ceiling with the neighbour errors too (slower than the bare one).
+        assert row['fraction_of_errors_ceiling'] == pytest.approx(
+            row['rtfs'][0] / row['errors_ceiling_rtf'])
+        assert row['errors_ceiling_rtf'] > 0
         assert 'simulator' in row['processes'] or 'all' in row['processes']
     assert res['ceiling']['4-per-agent']['step_ms'] > 0
     assert set(res['inprocess']) == {'nussbaum', 'pid', 'afo'}

@@ -542,7 +542,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                     polls += 1
                     os.sched_yield()
                 continue
-            wakeups += 1
+            if ready_subs or ready_timers:
+                wakeups += 1          # a round that only ran the hand-off queue did not wait
             for pointer in ready_timers:
                 handle, callback = timer_of[pointer]
                 if handle.is_timer_ready():
