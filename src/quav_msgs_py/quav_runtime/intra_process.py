@@ -33,7 +33,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 
 # Renumbered samples on DDS still expected per local reader (the oldest are forgotten).
-MAX_EXPECTED_COPIES = 4000
+MAX_RENUMBERED = 4000
 
 
 @dataclass(eq=False)
@@ -43,7 +43,7 @@ class LocalReader:
     node: object
     subscription: Subscription
     topic: str
-    deferred: bool
+    deferred: bool = False      # its node is off the critical path (set by IntraProcess.link)
     # 'plain' (DDS only), 'local' (a local writer: the queue while it skips DDS, else DDS),
     # 'primary' (takes from DDS for the process), 'secondary' (gets the primary's samples; its
     # DDS copies are dropped)
@@ -69,7 +69,7 @@ class LocalReader:
         return msg if msg is not None else deserialize_message(data, self.subscription.msg_type)
 
     def expect_renumbered(self, dds_sequence: int, sequence: int, data: bytes) -> None:
-        if len(self.renumbered) >= MAX_EXPECTED_COPIES:
+        if len(self.renumbered) >= MAX_RENUMBERED:
             del self.renumbered[next(iter(self.renumbered))]
         self.renumbered[dds_sequence] = (sequence, data)
 
@@ -149,8 +149,7 @@ class IntraProcess:
         return wrapped
 
     def subscription(self, node, subscription: Subscription, topic: str) -> None:
-        self.readers.append(LocalReader(node, subscription, topic,
-                                        bool(getattr(node, 'off_critical_path', False))))
+        self.readers.append(LocalReader(node, subscription, topic))
 
     def link(self, nodes) -> dict[int, LocalReader]:
         """Decide how each hand-off subscription of ``nodes`` gets its samples; return the
@@ -198,22 +197,16 @@ class IntraProcess:
     def run_urgent(self, budget_ns: int) -> int:
         """Deliver urgent samples (and those they cause) for up to ``budget_ns``; return how
         many."""
-        queue, done = self.urgent, 0
-        deadline = time.perf_counter_ns() + budget_ns
-        while queue:
-            reader, msg, info = queue.popleft()
-            reader.call(msg, info)
-            done += 1
-            if done % 64 == 0 and time.perf_counter_ns() > deadline:
-                break
-        self.counts['handed_off'] += done
-        return done
+        return self._run(self.urgent, budget_ns, lambda: False)
 
     def run_deferred(self, budget_ns: int) -> int:
         """Deliver deferred samples until an urgent one waits or ``budget_ns`` is spent."""
-        queue, done = self.deferred, 0
+        return self._run(self.deferred, budget_ns, lambda: bool(self.urgent))
+
+    def _run(self, queue: deque, budget_ns: int, interrupted: Callable[[], bool]) -> int:
+        done = 0
         deadline = time.perf_counter_ns() + budget_ns
-        while queue and not self.urgent:
+        while queue and not interrupted():
             reader, msg, info = queue.popleft()
             reader.call(msg, info)
             done += 1
