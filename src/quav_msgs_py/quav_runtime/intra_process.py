@@ -36,6 +36,15 @@ from rclpy.subscription import Subscription
 MAX_RENUMBERED = 4000
 
 
+def info_callback(subscription: Subscription) -> Callable[[object, dict], None]:
+    """The subscription's callback as ``callback(msg, info)``, whether it takes the info or
+    not."""
+    callback = subscription.callback
+    if subscription._callback_type == Subscription.CallbackType.WithMessageInfo:
+        return callback
+    return lambda msg, info: callback(msg)
+
+
 @dataclass(eq=False)
 class LocalReader:
     """A hand-off subscription: its rclpy subscription and how its callback takes samples."""
@@ -56,11 +65,7 @@ class LocalReader:
     call: Callable[[object, dict], None] = field(init=False, repr=False)
 
     def __post_init__(self):
-        callback = self.subscription.callback
-        if self.subscription._callback_type == Subscription.CallbackType.WithMessageInfo:
-            self.call = callback
-        else:
-            self.call = lambda msg, info: callback(msg)
+        self.call = info_callback(self.subscription)
 
     def adapt(self, data: bytes | None, msg) -> object:
         """The sample as this subscription takes it (serialized when raw)."""
@@ -95,10 +100,9 @@ class HandOffPublisher:
         self.bus = bus
         self.publisher = publisher
         self.topic = topic
-        self.msg_type = publisher.msg_type
         self.readers: list[LocalReader] = []     # set by IntraProcess.link
         self.raw_readers = False                 # one of them takes serialized samples
-        self.published = 0                       # samples (the DDS sequence number they get)
+        self.published = 0                       # samples (the sequence number a node sees)
         self.dds_published = 0                   # of them on DDS
 
     def publish(self, msg) -> None:
@@ -126,10 +130,6 @@ class HandOffPublisher:
 
     def get_subscription_count(self) -> int:
         return self.publisher.get_subscription_count()
-
-    @property
-    def handle(self):
-        return self.publisher.handle
 
 
 class IntraProcess:

@@ -32,7 +32,7 @@ from quav_msgs_py.converters import decode_state, status, status_values, step_of
 from quav_core import jit
 from quav_core.errors import QuavError
 from quav_core.trace_store import ChunkBuffer, RawTraceWriter
-from quav_runtime.intra_process import process_bus
+from quav_runtime.intra_process import info_callback, process_bus
 from quav_runtime.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 
@@ -449,10 +449,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
             """The function a sample taken from ``sub`` goes to (its callback, after the
             hand-off's checks)."""
             reader = readers.get(id(sub))
-            with_info = sub._callback_type == Subscription.CallbackType.WithMessageInfo
-            callback = sub.callback
             if reader is None or reader.mode == 'plain':
-                return callback if with_info else (lambda msg, info: callback(msg))
+                return info_callback(sub)
             if reader.mode == 'secondary':
                 def drop(msg, info):
                     bus.counts['dds_duplicates_dropped'] += 1
