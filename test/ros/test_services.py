@@ -66,11 +66,17 @@ def read_progress(run_dir) -> float:
         return float(stream.read().split()[0])
 
 
+# Simulated seconds per layout, so that the run outlasts the client (about 5 s of wall time
+# here): the single process steps at about real time, the others at a third of it.
+DURATION_S = {'per-node': 6, 'per-agent': 6, 'single': 20}
+
+
 @pytest.mark.parametrize('layout', ['per-node', 'per-agent', 'single'])
 def test_parameter_services_answer_during_a_run(tmp_path, layout):
     domain = free_domain()
+    duration = str(DURATION_S[layout])
     run_dir, trace = tmp_path / 'run', tmp_path / 'ds.npz'
-    proc = launcher('--layout', layout, '--duration', '6', '--domain-id', str(domain),
+    proc = launcher('--layout', layout, '--duration', duration, '--domain-id', str(domain),
                     '--run-dir', str(run_dir), '--trace', str(trace),
                     '--set', 'timing.neighbour_delay_steps=1')
     try:
@@ -83,6 +89,8 @@ def test_parameter_services_answer_during_a_run(tmp_path, layout):
                                 capture_output=True, text=True, timeout=120, env=env)
         assert client.returncode == 0, client.stderr
         during = read_progress(run_dir)
+        # Else the nodes may have gone while the client asked: no answer is then expected.
+        assert proc.poll() is None, 'the run ended before the client was done: lengthen it'
         out, err = proc.communicate(timeout=180)
     finally:
         if proc.poll() is None:
@@ -92,7 +100,8 @@ def test_parameter_services_answer_during_a_run(tmp_path, layout):
     assert during > before, 'the run must have been stepping while the services answered'
     answers = json.loads(client.stdout)
     slowest = max(res[k]['s'] for res in answers.values() for k in res if 's' in res[k])
-    print(f'{layout}: slowest parameter service answer {slowest * 1e3:.1f} ms')
+    print(f'{layout}: slowest parameter service answer {slowest * 1e3:.1f} ms; progress '
+          f'{before} when the client started, {during} when it was done')
     for target, res in answers.items():
         for kind in ('list', 'get', 'describe', 'set'):
             assert 'error' not in res[kind], (target, kind, res[kind])
@@ -105,7 +114,7 @@ def test_parameter_services_answer_during_a_run(tmp_path, layout):
         assert not ok and 'fixed for the run' in reason, (target, reason)
     # The numbers are those of the run in process.
     ref = tmp_path / 'ip.npz'
-    ip = run_cli('--in-process', '--no-progress', '--duration', '6', '--trace', str(ref),
+    ip = run_cli('--in-process', '--no-progress', '--duration', duration, '--trace', str(ref),
                  '--set', 'timing.neighbour_delay_steps=1')
     assert ip.returncode == 0, ip.stderr
     assert_traces_agree(np.load(ref), np.load(trace))
