@@ -374,7 +374,9 @@ class Launch:
             done = subprocess.run(
                 [sys.executable, '-m', 'quav_sim.part_transfer', 'receive', self.run_id,
                  self.trace_dir, str(patience), *wanted], capture_output=True, text=True,
-                env=self.env, stdin=subprocess.DEVNULL, timeout=patience + 600)
+                env=self.env, stdin=subprocess.DEVNULL, timeout=patience + 600,
+                preexec_fn=_child_setup)
+            self._log_transfer('receive', done)
             missing = json.loads(done.stdout) if done.returncode == 0 else wanted
         except (subprocess.TimeoutExpired, ValueError):
             missing = wanted
@@ -382,6 +384,14 @@ class Launch:
             sys.stderr.write(f'run_formation.py: no trace part from {", ".join(missing)}: '
                              'their fields stay zero in the trace\n')
         return missing
+
+    def _log_transfer(self, what: str, done: subprocess.CompletedProcess) -> None:
+        """Keep the output of a part transfer that failed in ``logs/part_transfer_<what>.log``
+        (a stuck one prints its stacks there)."""
+        if done.returncode != 0:
+            path = os.path.join(self.log_dir, f'part_transfer_{what}.log')
+            with open(path, 'w', encoding='utf-8') as log:
+                log.write(f'exit code {done.returncode}\n{done.stdout or ""}{done.stderr or ""}')
 
     def _lost_simulator(self, child: Child) -> bool:
         """True when ``child`` ended because its nodes lost the simulator (their meta)."""
@@ -448,10 +458,12 @@ class Launch:
                                                                      'failed')), None)
         if parts:
             ack_wait = FAILED_RUN_PATIENCE_S if lost or self.failure else SEND_ACK_WAIT_S
-            subprocess.run([sys.executable, '-m', 'quav_sim.part_transfer', 'send', self.run_id,
-                            f'{os.uname().nodename}-{os.getpid()}', self.trace_dir,
-                            str(ack_wait), *parts],
-                           env=self.env, stdin=subprocess.DEVNULL, capture_output=True)
+            sent = subprocess.run(
+                [sys.executable, '-m', 'quav_sim.part_transfer', 'send', self.run_id,
+                 f'{os.uname().nodename}-{os.getpid()}', self.trace_dir, str(ack_wait), *parts],
+                env=self.env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                preexec_fn=_child_setup)
+            self._log_transfer('send', sent)
         if self.failure:
             return 1, self.failure
         if lost:

@@ -17,8 +17,13 @@ sender on ``/quav_sim/trace_parts_received`` (``std_msgs/msg/String`` 'RUN_ID SE
 latched); the sender exits on it, or gives up after PATIENCE_S without progress. The
 receiver prints, as JSON, the parts it did not get; it gives up after PATIENCE_S without a
 new message.
+
+Either one that is stuck (one call of the middleware not back for PATIENCE_S + STUCK_S)
+prints every thread's stack to stderr and exits with 1 (a watchdog thread of
+``faulthandler``: it works while the main thread is inside a C call that ignores signals).
 """
 
+import faulthandler
 import json
 import os
 import sys
@@ -32,6 +37,13 @@ CHUNK_BYTES = 1200
 BATCH = 50        # messages (60 kB) sent before waiting for the receiver to have them: a
                   # window that fits the queue of a slow link (tc tbf drops beyond it)
 SEND_ACK_WAIT_S = 30.0        # a sender gives up after this long without any progress [s]
+STUCK_S = 30.0                # one call not back this long after the patience: stuck [s]
+
+
+def watch(patience_s: float) -> None:
+    """(Re)arm the watchdog: the process prints its stacks and exits with 1 unless it
+    calls this again within ``patience_s + STUCK_S``."""
+    faulthandler.dump_traceback_later(patience_s + STUCK_S, exit=True)
 
 
 def _qos():
@@ -95,6 +107,7 @@ def send(run_id: str, sender: str, directory: str, parts: list[str],
     from rclpy.duration import Duration
     from std_msgs.msg import String, UInt8MultiArray
     parts_qos, _, ack_qos = _qos()
+    watch(ack_wait_s)
     rclpy.init()
     node = rclpy.create_node('trace_part_sender')
     acked = []
@@ -108,6 +121,7 @@ def send(run_id: str, sender: str, directory: str, parts: list[str],
         while not condition():
             if time.monotonic() > deadline:
                 return False
+            watch(ack_wait_s)
             rclpy.spin_once(node, timeout_sec=0.02)
         return True
     try:
@@ -170,6 +184,7 @@ def receive(run_id: str, directory: str, parts: list[str], patience_s: float) ->
     from rclpy.duration import Duration
     from std_msgs.msg import String, UInt8MultiArray
     _, parts_qos, ack_qos = _qos()
+    watch(patience_s)
     rclpy.init()
     node = rclpy.create_node('trace_part_receiver')
     receiver = Receiver(run_id, directory)
@@ -190,6 +205,7 @@ def receive(run_id: str, directory: str, parts: list[str], patience_s: float) ->
         acked: set[str] = set()
         wanted = set(parts)
         while time.monotonic() - heard[0] < patience_s:
+            watch(patience_s)
             rclpy.spin_once(node, timeout_sec=0.05)
             for sender in receiver.complete_senders():
                 if sender not in acked:
@@ -197,6 +213,7 @@ def receive(run_id: str, directory: str, parts: list[str], patience_s: float) ->
                     acked.add(sender)
             if wanted <= receiver.parts_of(sorted(acked)):
                 break
+        watch(patience_s)       # also over the clean-up below
         ack.wait_for_all_acked(Duration(seconds=2.0))
         return sorted(wanted - receiver.parts_of(sorted(acked)))
     finally:
