@@ -4,6 +4,8 @@ receiver and sender processes' watchdog and life tied to their launcher."""
 import filecmp
 import os
 
+import pytest
+
 from quav_sim.part_transfer import CHUNK_BYTES, messages, part_files, Receiver
 
 
@@ -106,6 +108,7 @@ def receivers_of(run_id: str) -> list[int]:
     return pids
 
 
+@pytest.mark.ros          # the receiver is a real rclpy process
 def test_a_part_receiver_dies_with_its_launcher(tmp_path):
     """Killed, the launcher leaves no receiver behind (it was orphaned before)."""
     import signal
