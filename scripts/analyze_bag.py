@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         for edge, counts in summary['network']['edges'].items():
             print(f'  {edge:>16}: {counts.get("missed_samples", 0):7d} samples lost, '
                   f'{counts.get("stale_steps", 0):7d} steps without fresh data')
-    print(f'telemetry period {summary["telemetry_period_s"]} s; messages per topic: '
+    print(f'telemetry period {summary["telemetry_period_s"]:.6g} s; messages per topic: '
           f'{sum(data.counts.values())} in {len(data.counts)} topics')
     if not args.no_figures:
         from quav_sim.figures import paper_figures

@@ -144,9 +144,10 @@ def distributed(config: str, layout: str, duration_s: float, runs: int, work: st
         bare = ceiling(agents, ceiling_layout(layout), ceiling_steps, 1, work)
         bare_rtf = period_ms / bare['step_ms']
         # The same with the neighbour errors: what the middleware leaves for the maths.
-        bare_errors_rtf = period_ms / ceiling(agents, ceiling_layout(layout), ceiling_steps, 1,
-                                              work, errors=True)['step_ms'] if (
-            errors_ceiling) else None
+        bare_errors_rtf = None
+        if errors_ceiling:
+            bare_errors_rtf = period_ms / ceiling(agents, ceiling_layout(layout), ceiling_steps,
+                                                  1, work, errors=True)['step_ms']
         run_dir = os.path.join(work, f'{tag}-{r}')
         args = ['--config', config, '--layout', layout, '--duration', str(duration_s),
                 '--run-dir', run_dir]
