@@ -4,7 +4,8 @@
     analyze_bag.py BAG [--out DIR] [--windows 0-10,5-10,...] [--no-figures]
 
 Prints per agent: fault onset (ground truth), detection time and delay, false alarms,
-position and attitude error RMS and max per window, and the formation shape error; writes
+position and attitude error RMS and max per window, the formation shape error, and whether the
+bag holds every sample of its run (else which topic lacks how many); writes
 DIR/summary.json (the layout of run_formation.py --summary) and DIR/fig5..fig10 PNGs
 (default DIR: BAG/analysis). Exit 0, or 2 with one line on stderr for a bad bag or flag.
 """
@@ -27,6 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     import yaml
 
     from quav_core.errors import QuavError
+    from quav_sim.bag_completeness import bag_completeness, format_completeness
     from quav_sim.bag_analysis import formation_shape_error_m, summary_from_run, trace_from_run
     from quav_sim.bag_reader import read_run
     from quav_sim.metrics import DEFAULT_WINDOWS_S, parse_windows, window_stats
@@ -37,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         data = read_run(args.bag)
         summary = summary_from_run(data, windows)
         trace = trace_from_run(data)
+        completeness = bag_completeness(args.bag)
     except (QuavError, ValueError, OSError, KeyError) as exc:
         sys.stderr.write(f'analyze_bag.py: error: {args.bag}: {exc}\n')
         return 2
@@ -51,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
         label = '-'.join(f'{v:g}' for v in window)
         summary['formation_shape_error'][label] = None if stats is None else {
             'rms_m': float(stats[0][0]), 'max_m': float(stats[1][0])}
+    summary['bag_completeness'] = {k: v for k, v in completeness.items() if k != 'topics'}
+    summary['bag_completeness']['missing'] = {t: v['missing'] for t, v in
+                                              completeness['topics'].items() if v['missing']}
     out = args.out or os.path.join(args.bag, 'analysis')
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, 'summary.json'), 'w', encoding='utf-8') as stream:
@@ -70,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
                   f'{counts.get("stale_steps", 0):7d} steps without fresh data')
     print(f'telemetry period {summary["telemetry_period_s"]:.6g} s; messages per topic: '
           f'{sum(data.counts.values())} in {len(data.counts)} topics')
+    print(format_completeness(completeness))
     if not args.no_figures:
         from quav_sim.figures import paper_figures
         onsets = [summary['agents'][a]['fault_onset_s'] for a in agents]

@@ -296,20 +296,40 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     finally:
         if writer is not None:
             writer.close()
-    code = finish(result, args, raw_dir)
+    bag_line = None
     if args.record:
-        if not os.path.exists(args.record):
-            sys.stderr.write(f'run_formation.py: no bag written ({args.record}): the recorder '
-                             f'had not started\n')
-        else:
-            state = ('complete' if os.path.exists(os.path.join(args.record, 'metadata.yaml'))
-                     else 'without metadata.yaml: rebuild it with scripts/reindex_bag.py')
-            sys.stderr.write(f'run_formation.py: bag {args.record} {state}\n')
+        bag_line, result.extra['bag'] = bag_report(args.record)
+    code = finish(result, args, raw_dir)
+    if bag_line:
+        sys.stderr.write(f'run_formation.py: {bag_line}\n')
     if code == EXIT_OK and not args.run_dir:
         shutil.rmtree(run_dir, ignore_errors=True)
     elif not args.run_dir:
         sys.stderr.write(f'run_formation.py: logs and trace parts kept in {run_dir}\n')
     return code
+
+
+def bag_report(bag: str) -> tuple[str, dict | None]:
+    """(a line for the user, the summary's ``bag`` entry) of the run's bag: whether it holds
+    every sample of the run (quav_sim.bag_completeness), which topic lacks how many."""
+    from quav_core.errors import QuavError
+    from quav_sim.bag_completeness import bag_completeness, format_completeness
+    if not os.path.exists(bag):
+        return f'no bag written ({bag}): the recorder had not started', None
+    if not os.path.exists(os.path.join(bag, 'metadata.yaml')):
+        return (f'bag {bag} without metadata.yaml: rebuild it with scripts/reindex_bag.py',
+                {'path': bag, 'closed': False})
+    size = sum(os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(bag)
+               for f in files)
+    entry = {'path': bag, 'closed': True, 'size_bytes': size}
+    try:
+        report = bag_completeness(bag)
+    except (QuavError, OSError) as exc:
+        return f'bag {bag}: {exc}', entry
+    entry.update(complete=report['complete'], missing_total=report['missing_total'],
+                 messages={t: v['messages'] for t, v in report['topics'].items()},
+                 missing={t: v['missing'] for t, v in report['topics'].items() if v['missing']})
+    return f'bag {bag} ({size / 1e6:.1f} MB): {format_completeness(report)}', entry
 
 
 def run_member(launch, requested: list[str], run_dir: str, args) -> int:

@@ -385,3 +385,63 @@ def test_bad_command_line(field, args, mode):
                                                              DISTRIBUTED_ONLY])
 def test_bad_distributed_command_line(field, args):
     assert_one_line_error(run(args), field)
+
+
+# An unknown key is blamed as a key, never through its value ("got 'uniform', expected ...").
+UNKNOWN_KEY_CASES = [c for c in CONFIG_CASES
+                     if c.name in ('unknown_top_key', 'unknown_nested_key', 'sensor_unknown_key')]
+
+
+@pytest.mark.parametrize('case', UNKNOWN_KEY_CASES, ids=[c.name for c in UNKNOWN_KEY_CASES])
+def test_unknown_key_is_named_as_a_key(case, bad_config):
+    proc = run(['--in-process', '--config', bad_config])
+    assert_one_line_error(proc, case.field)
+    leaf = case.field.rsplit('.', 1)[-1]
+    assert f"unknown key '{leaf}'" in proc.stderr and 'got ' not in proc.stderr, proc.stderr
+
+
+def test_unknown_set_key_is_named_as_a_key():
+    proc = run(['--in-process', '--set', 'timing.nope=1'])
+    assert_one_line_error(proc, '--set timing.nope')
+    assert "unknown key 'nope'" in proc.stderr and 'control_period_s' in proc.stderr
+
+
+RUN_CAMPAIGN = os.path.join(ROOT, 'scripts', 'run_campaign.py')
+CAMPAIGN = os.path.join(ROOT, 'config', 'campaigns', 'paper_faults.yaml')
+# (test id, what the line must name, the unknown key, edits of config/campaigns/paper_faults.yaml)
+CAMPAIGN_CASES = [
+    ('distribution_key', 'campaign.sample.faults.0.factors.dist', 'dist',
+     {'sample.faults.0.factors': {'dist': 'uniform', 'low': 0.2, 'high': 0.9, 'size': 4}}),
+    ('top_key', 'campaign.run', 'run', {'run': Add(10)}),
+    ('set_key', '--set timing.nope', 'nope', {'set.timing.nope': Add(1.0)}),
+]
+
+
+@pytest.mark.parametrize('field,key,edits', [c[1:] for c in CAMPAIGN_CASES],
+                         ids=[c[0] for c in CAMPAIGN_CASES])
+def test_campaign_unknown_key_is_named_as_a_key(tmp_path, field, key, edits):
+    with open(CAMPAIGN, encoding='utf-8') as stream:
+        raw = yaml.safe_load(stream)
+    for dotted, new in edits.items():
+        parent, _, last = dotted.rpartition('.') if not dotted.startswith('sample.') else (
+            'sample', '.', dotted[len('sample.'):])
+        if dotted.startswith('set.'):
+            parent, last = 'set', dotted[len('set.'):]
+        container = raw[parent] if parent else raw
+        if isinstance(new, Add):
+            assert last not in container, f'{dotted}: the campaign has it already'
+            container[last] = new.value
+        else:
+            assert last in container, f'{dotted}: the campaign has no such key any more'
+            container[last] = new
+    path = tmp_path / 'campaign.yaml'
+    raw['base'] = os.path.join(os.path.dirname(CAMPAIGN), raw['base'])
+    path.write_text(yaml.safe_dump(raw, sort_keys=False), encoding='utf-8')
+    proc = subprocess.run([sys.executable, RUN_CAMPAIGN, str(path), '--out',
+                           str(tmp_path / 'out'), '--no-progress'],
+                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], proc.stderr
+    assert f"unknown key '{key}'" in lines[0] and 'got ' not in lines[0], lines[0]
+    assert not (tmp_path / 'out').exists() or not any((tmp_path / 'out').iterdir())

@@ -56,7 +56,7 @@ class FaultDetectorNode(LockstepNode):
         self.commands: dict[int, tuple[float, np.ndarray]] = {}
         self.trace = self.open_trace(trace_layout.row_shapes(1, DetectorRole.TRACE_FIELDS,
                                                              with_time=False))
-        self._publish_alarm(None, 0)
+        self._publish_alarm(None, 0, diagnostics=False)
 
     def _on_state(self, data: bytes, info) -> None:
         checked = checked_state(self, data, info, self.next_step, self.states, self.steps)
@@ -98,10 +98,15 @@ class FaultDetectorNode(LockstepNode):
                      sample.exceeded.astype(float)))))
             if raised:
                 self._publish_alarm(sample, stamp_ns)
+            elif k == 0:
+                # The alarm's first state on /diagnostics once the run (and a recorder) is
+                # there: the latched alarm itself went out when the node started.
+                self._publish_diagnostics(self.alarm_status(None), stamp_ns)
             self.next_step = k + 1
         self.check_finished()
 
-    def _publish_alarm(self, sample, stamp_ns: int) -> None:
+    def alarm_status(self, sample) -> DiagnosticStatus:
+        """The alarm's status: no fault (``sample`` None) or the fault ``sample`` raised."""
         name = f'{self.agent}: actuator fault detector'
         if sample is None:
             msg = status(name, DiagnosticStatus.OK, 'no fault', self.agent,
@@ -112,7 +117,15 @@ class FaultDetectorNode(LockstepNode):
                           'detected_s': float(sample.detected_s[0]),
                           'residual_norm': float(sample.residual_norm[0]),
                           'threshold': float(sample.threshold[0])})
+        return msg
+
+    def _publish_alarm(self, sample, stamp_ns: int, diagnostics: bool = True) -> None:
+        msg = self.alarm_status(sample)
         self.alarm_pub.publish(msg)
+        if diagnostics:
+            self._publish_diagnostics(msg, stamp_ns)
+
+    def _publish_diagnostics(self, msg: DiagnosticStatus, stamp_ns: int) -> None:
         array = DiagnosticArray()
         array.header.stamp = time_of_ns(stamp_ns)
         array.status = [msg]

@@ -19,7 +19,7 @@ from typing import Any, Literal, Sequence
 import numpy as np
 import yaml
 
-from quav_core.errors import ConfigError
+from quav_core.errors import ConfigError, UnknownKeyError
 from quav_core.graph import is_connected
 
 _NOTHING = type('Nothing', (), {'__repr__': lambda self: 'nothing'})()
@@ -645,8 +645,7 @@ def _build(cls: type, raw: Any, path: str) -> Any:
     known = [f.name for f in fields(cls)]
     for key in raw:
         if key not in known:
-            where = f'{path}.{key}' if path else str(key)
-            raise ConfigError(where, raw[key], 'no such key; known keys here: ' + ', '.join(known))
+            raise UnknownKeyError(path, key, known)
     values = {}
     for f in fields(cls):
         where = f'{path}.{f.name}' if path else f.name
@@ -959,7 +958,11 @@ def apply_override(raw: dict, assignment: str) -> None:
             raise ConfigError(f'--set {key}', tok, f'{".".join(walked)} to be a mapping')
         if tok not in node:
             if _schema_type_at(walked + [tok]) is None:
-                raise ConfigError(f'--set {key}', tok, 'an existing key of the scenario')
+                parent = _schema_type_at(walked)
+                known = ([f.name for f in fields(parent)] if is_dataclass(parent)
+                         else sorted(str(k) for k in node))
+                raise UnknownKeyError(f'--set {".".join(walked)}' if walked else '--set ', tok,
+                                      known)
             node[tok] = {}
         if last:
             node[tok] = value

@@ -3,6 +3,7 @@
 - Control loop (state, command, formation error): reliable, volatile, deep enough that a
   lagging detector never loses a sample while the simulator bounds its lag.
 - Telemetry (residual, controller state, reference, clock): reliable, volatile, shallow.
+- Progress (the recorder's): reliable, volatile, depth 1: only the newest matters.
 - Events (fault alarm, fault truth, run status, ready): reliable, transient local, depth 1 so
   that a late subscriber gets the current state.
 """
@@ -24,3 +25,6 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LATCHED_MANY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                               reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)

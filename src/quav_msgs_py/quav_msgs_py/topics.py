@@ -30,6 +30,20 @@ def _spec(name: str, cls: type, qos: QoSProfile, stamped: bool = True) -> TopicS
     return TopicSpec(name, cls, f'{package}/msg/{cls.__name__}', qos, stamped)
 
 
+# What the recorder records: nothing, the telemetry, or also the control-loop topics.
+RECORD_MODES = ('', 'telemetry', 'all')
+
+
+def recorded_topic_names(agents: tuple[str, ...], mode: str) -> set[str]:
+    """Names of the topics a recorder of ``mode`` (RECORD_MODES) subscribes to."""
+    if mode not in RECORD_MODES:
+        raise ValueError(f'record mode: got {mode!r}, expected one of '
+                         + ', '.join(repr(m) for m in RECORD_MODES))
+    if not mode:
+        return set()
+    return {spec.name for spec in recorded_topics(agents, mode == 'all')}
+
+
 def recorded_topics(agents: tuple[str, ...], record_all: bool = False) -> list[TopicSpec]:
     """Telemetry, alarms, diagnostics, ground truth, the formation's markers and clock; with
     ``record_all`` also the full-rate control-loop topics."""

@@ -138,6 +138,7 @@ class IntraProcess:
     def __init__(self):
         self.publishers: list[tuple[object, HandOffPublisher]] = []
         self.readers: list[LocalReader] = []
+        self.hosted: list = []            # the nodes spun in this process (set by link)
         self.urgent: deque = deque()
         self.deferred: deque = deque()
         self.counts = {'handed_off': 0, 'dds_skipped': 0, 'dds_renumbered': 0,
@@ -154,6 +155,7 @@ class IntraProcess:
     def link(self, nodes) -> dict[int, LocalReader]:
         """Decide how each hand-off subscription of ``nodes`` gets its samples; return the
         readers by ``id`` of their subscription."""
+        self.hosted = list(nodes)
         hosted = {id(n) for n in nodes}
         readers = [r for r in self.readers if id(r.node) in hosted]
         for r in readers:
@@ -186,6 +188,7 @@ class IntraProcess:
     def forget(self, nodes) -> None:
         """Drop the registrations of ``nodes`` (they are being destroyed)."""
         hosted = {id(n) for n in nodes}
+        self.hosted = [n for n in self.hosted if id(n) not in hosted]
         self.publishers = [(n, p) for n, p in self.publishers if id(n) not in hosted]
         self.readers = [r for r in self.readers if id(r.node) not in hosted]
         self.urgent.clear()

@@ -35,12 +35,31 @@ from quav_core.trace_store import ChunkBuffer, RawTraceWriter
 from quav_runtime.intra_process import info_callback, process_bus
 from quav_runtime.interrupts import caused_by_interrupt, EXIT_CODE as SIGNAL_EXIT_CODE, StopRequests
 from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
+from quav_msgs_py.topics import recorded_topic_names
 
 RUN_OVER = ('complete', 'diverged', 'failed')
 # How long a process that ends waits for its readers to acknowledge its last samples [s].
 LAST_MESSAGES_WAIT_S = 1.0
 # The longest the spin loop runs handed-over samples before it looks at its timers again [s].
 HANDOFF_BUDGET_S = 0.005
+
+
+def recorder_max_lag_steps(scenario: Scenario) -> int:
+    """How far [control steps] the recorder's progress may fall behind the step being run
+    before the simulator waits for it: a detector's bound, plus the spacing of the samples the
+    recorder always gets (its progress is the newest stamp it has taken: with everything taken
+    it lags by up to that spacing)."""
+    dt, dist = scenario.timing.control_period_s, scenario.distributed
+    spacing = max(1, min(int(round(dist.telemetry_period_s / dt)),
+                         int(round(dist.clock_period_s / dt))))
+    return dist.detector_max_lag_steps + spacing
+
+
+def recorder_history_depth(scenario: Scenario) -> int:
+    """Depth of the recorder's readers: every sample (one a step at most per topic) that can
+    arrive between two of its takes while it lags the most it may, from a writer that lags the
+    most it may (a detector), with a margin."""
+    return recorder_max_lag_steps(scenario) + scenario.distributed.detector_max_lag_steps + 100
 
 
 def ready_text(fqn: str, run_id: str) -> str:
@@ -119,6 +138,15 @@ class LockstepNode(Node):
         self.simulator_lost: str | None = None
         self.heard_simulator_s = 0.0    # when a message of the simulator last came (monotonic)
         self._expected: list[tuple[object, int, str]] = []
+        # What the run's recorder records (quav_msgs_py.topics.RECORD_MODES), once known: the
+        # simulator's parameter, the recorder's own; the other nodes learn it from the run
+        # status. Every writer of a recorded topic waits for the recorder before readiness,
+        # so that the bag holds every sample from step 0 on.
+        self.record_mode: str | None = None
+        self._agent_names: tuple[str, ...] = ()
+        # Drain this node's subscriptions once more after the loop (the recorder: samples
+        # received but not yet taken when the run's last writer left).
+        self.drain_at_end = False
         self._ready_pub = self.create_publisher(String, names.READY, LATCHED_QOS)
         self._ready_sent = False
         self._ready_timer = self.create_timer(0.02, self._check_ready)
@@ -191,6 +219,7 @@ class LockstepNode(Node):
             raise QuavError(f'{self.get_fully_qualified_name()}: parameter scenario_file is '
                             'not set')
         scenario = resolve_delay(load_scenario(path), distributed=True)
+        self._agent_names = scenario.agent_names
         self.busy_wait_s = scenario.distributed.busy_wait_s
         dist = scenario.distributed
         # The simulator fails a step that waits lockstep_timeout_s and says so at once: a
@@ -228,8 +257,24 @@ class LockstepNode(Node):
         return endpoint.get_publisher_count()
 
     def missing_peers(self) -> list[str]:
-        """Descriptions of the endpoints still short of peers."""
-        return [f'{what} ({self._matched(e)}/{n})' for e, n, what in self._expected
+        """Descriptions of the endpoints still short of peers (the recorder counted among the
+        subscribers of every recorded topic)."""
+        if self.record_mode is None:
+            if getattr(self, '_status_sub', None) is not None:
+                return [f'{names.RUN_STATUS} (whether the run records)']
+            self.record_mode = ''         # a node that does not follow the run: no recorder
+        recorded = recorded_topic_names(self._agent_names, self.record_mode)
+        required, covered = [], set()
+        for endpoint, count, what in self._expected:
+            publisher = getattr(endpoint, 'publisher', endpoint)    # a hand-off publisher's
+            if hasattr(endpoint, 'get_subscription_count') and publisher.topic_name in recorded:
+                count, what = count + 1, f'{what} and the recorder'
+                covered.add(id(publisher))
+            required.append((endpoint, count, what))
+        for publisher in self.publishers:
+            if id(publisher) not in covered and publisher.topic_name in recorded:
+                required.append((publisher, 1, f'{publisher.topic_name} recorder'))
+        return [f'{what} ({self._matched(e)}/{n})' for e, n, what in required
                 if self._matched(e) < n]
 
     def _check_ready(self) -> None:
@@ -284,6 +329,8 @@ class LockstepNode(Node):
             return
         self.run_status = values
         self.run_status['message'] = msg.message
+        if self.record_mode is None:
+            self.record_mode = values.get('record', '')
         self.heard_simulator_s = time.monotonic()
         self.check_finished()
 
@@ -508,7 +555,10 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 service.send_response(response, header)
 
         stopped = stop_requests if stop_requests is not None else StopRequests()
-        while context.ok() and not stopped and not all(n.finished for n in nodes):
+        # Samples still queued in process are delivered before the loop ends (the recorder
+        # finishes only after every writer it records, and then takes what they left).
+        while context.ok() and not stopped and not (all(n.finished for n in nodes)
+                                                    and not bus.urgent and not bus.deferred):
             wait_set.clear_entities()
             for handle in loud:
                 wait_set.add_subscription(handle)
@@ -559,6 +609,19 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 last_work_ns = time.perf_counter_ns()
                 if batch_period_s > 0.0 and not bus.urgent:
                     time.sleep(batch_period_s)
+        if all(n.finished for n in nodes):
+            # Every node's last rejection counts (the 0.5 s timer may not have fired since
+            # them), then what reached the recorder's readers but was not yet taken: into the
+            # bag, also from this process.
+            for node in nodes:
+                node.publish_rejections()
+            for node in nodes:
+                if node.drain_at_end:
+                    for sub in node.subscriptions:
+                        if readers.get(id(sub)) is None or readers[id(sub)].mode != 'secondary':
+                            taken_count += take_all(*entry[sub.handle.pointer])
+            bus.run_urgent(timeout_ns)
+            bus.run_deferred(timeout_ns)
         if counts is not None:
             counts.update(wakeups=wakeups, polls=polls, messages_taken=taken_count,
                           **bus.counts)

@@ -39,7 +39,7 @@ import shlex
 import numpy as np
 
 from quav_core.config import apply_override, read_yaml, scenario_from_dict, Scenario
-from quav_core.errors import ConfigError
+from quav_core.errors import ConfigError, UnknownKeyError
 
 DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers')
 GRID_FORMS = ('linspace', 'geomspace')
@@ -135,8 +135,7 @@ def _check_distribution(key: str, raw) -> dict:
     kinds = [k for k in raw if k in DISTRIBUTIONS]
     unknown = [k for k in raw if k not in DISTRIBUTIONS + ('size', 'weights')]
     if unknown:
-        raise ConfigError(f'{field}.{unknown[0]}', raw[unknown[0]],
-                          'one of ' + ', '.join(DISTRIBUTIONS + ('size', 'weights')))
+        raise UnknownKeyError(field, unknown[0], DISTRIBUTIONS + ('size', 'weights'))
     if len(kinds) != 1:
         raise ConfigError(field, raw, 'exactly one of ' + ', '.join(DISTRIBUTIONS))
     kind = kinds[0]
@@ -223,7 +222,7 @@ def load_campaign(path: str) -> Campaign:
     raw = read_yaml(path)
     unknown = [k for k in raw if k not in TOP_KEYS]
     if unknown:
-        raise ConfigError(_field(unknown[0]), raw[unknown[0]], 'one of ' + ', '.join(TOP_KEYS))
+        raise UnknownKeyError('campaign', unknown[0], TOP_KEYS)
     for key in ('name', 'base', 'runs'):
         if key not in raw:
             raise ConfigError(_field(key), None, 'a value (the key is missing)')
@@ -312,7 +311,7 @@ def scenario_from_overrides(base_raw: dict, overrides, run: int | None = None) -
     except ConfigError as exc:
         if run is None:
             raise
-        raise ConfigError(f'run {run}: {exc.field}', exc.value, exc.expected) from None
+        raise exc.prefixed(f'run {run}: ') from None
 
 
 def replay_command(campaign: Campaign, run: RunSpec, cwd: str | None = None) -> str:

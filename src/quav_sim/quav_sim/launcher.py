@@ -275,6 +275,7 @@ class Launch:
                   '/simulator': {'ros__parameters': sim_params}}
         if self.bag_dir:
             sim_params['wait_for_nodes'] = [names.node_fqn(None, names.RECORDER_NODE)]
+            sim_params['record'] = 'all' if self.record_all else 'telemetry'
             params['/recorder'] = {'ros__parameters': {
                 'bag_dir': os.path.abspath(self.bag_dir), 'record_all': self.record_all}}
         with open(params_file, 'w', encoding='utf-8') as stream:

@@ -5,6 +5,16 @@ re-encode), with each topic's offered QoS (read from its publishers) in ``metada
 Log times follow sim time: the header stamp of stamped messages, the latest sim time seen for
 the unstamped status topics. Complete MCAP chunks reach the disk at least once a second, so a
 killed recorder loses at most the last second; ``scripts/reindex_bag.py`` rebuilds the metadata.
+
+Nothing is lost in between (checked by ``quav_sim.bag_completeness``):
+- the run starts only once every writer of a recorded topic counts this recorder among its
+  matched readers (``LockstepNode.missing_peers``), so every topic's first sample is step 0's;
+- the recorder publishes ``/recorder/progress`` (the sim time up to which it has taken every
+  sample) and the simulator waits when it lags too far, so its readers, deep enough for that
+  lag, never overflow: a slow recorder slows the run;
+- it finishes only after every node of the run that writes a recorded topic has finished (in
+  this process) or left (elsewhere: its process waited for this reader's acknowledgement of
+  its last samples), and then takes what is left.
 """
 
 import struct
@@ -14,15 +24,21 @@ import time
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 import yaml
 
+from rclpy.qos import QoSProfile
+from std_msgs.msg import Header
+
 from quav_msgs_py import names
 from quav_core.config import scenario_to_dict
+from quav_msgs_py.converters import time_of_ns
+from quav_msgs_py.qos import PROGRESS_QOS
 from quav_runtime.interrupts import signals_deferred
-from quav_runtime.lockstep_node import LockstepNode, run_nodes
+from quav_runtime.intra_process import process_bus
+from quav_runtime.lockstep_node import (LockstepNode, recorder_history_depth,
+                                        recorder_max_lag_steps, run_nodes)
 from quav_msgs_py.topics import recorded_topics
 from quav_sim.bag_writer import BagWriter
 
 FLUSH_PERIOD_S = 1.0
-QUIET_AFTER_END_S = 0.5
 
 
 class RecorderNode(LockstepNode):
@@ -43,7 +59,19 @@ class RecorderNode(LockstepNode):
         bag_dir = self.get_parameter('bag_dir').value
         if not bag_dir:
             raise ValueError('parameter bag_dir is not set')
-        self.topics = recorded_topics(sc.agent_names, self.get_parameter('record_all').value)
+        record_all = self.get_parameter('record_all').value
+        self.record_mode = 'all' if record_all else 'telemetry'
+        self.topics = recorded_topics(sc.agent_names, record_all)
+        self.period_s = sc.timing.control_period_s
+        self.run_writers = {names.node_fqn(None, names.SIMULATOR_NODE)} | {
+            names.node_fqn(a, n) for a in sc.agent_names
+            for n in (names.CONTROLLER_NODE, names.DETECTOR_NODE)}
+        # After the run, how long the recorder waits for the run's writers to leave before it
+        # closes the bag without them (a killed process: the bag analysis counts its losses).
+        self.writers_patience_s = sc.distributed.lockstep_timeout_s
+        depth = recorder_history_depth(sc)
+        self.progress_every_ns = int(max(1, recorder_max_lag_steps(sc) // 4)
+                                     * self.period_s * 1e9)
         self.writer = BagWriter(bag_dir)
         self.custom_data = {
             'scenario': yaml.safe_dump(scenario_to_dict(sc), sort_keys=False),
@@ -51,17 +79,24 @@ class RecorderNode(LockstepNode):
             'control_period_s': repr(sc.timing.control_period_s),
             'neighbour_delay_steps': str(sc.timing.neighbour_delay_steps),
             'recorder': 'quav-ftc recorder_node (rosbags)'}
-        self.pending: list[tuple[int, bytes]] = []
+        self.pending: list[tuple[int, int, bytes]] = []
         self.last_stamp_ns = 0
+        self.sent_progress_ns = -1
         self.opened = False
         self.subs = []
         for k, spec in enumerate(self.topics):
-            sub = self.create_handoff_subscription(spec.msg_class, spec.name,
-                                                   lambda data, k=k: self._on_message(k, data),
-                                                   spec.qos)
+            sub = self.create_handoff_subscription(
+                spec.msg_class, spec.name, lambda data, k=k: self._on_message(k, data),
+                QoSProfile(history=spec.qos.history, depth=max(spec.qos.depth, depth),
+                           reliability=spec.qos.reliability, durability=spec.qos.durability))
             self.subs.append(sub)
             self.expect_peers(sub, 1, f'{spec.name} publisher')
+        self.stamped = [spec.stamped for spec in self.topics]
+        self.progress_pub = self.create_handoff_publisher(Header, names.RECORDER_PROGRESS,
+                                                          PROGRESS_QOS)
+        self.expect_peers(self.progress_pub, 1, f'{names.RECORDER_PROGRESS} subscriber')
         self.follow_run_status()
+        self.drain_at_end = True
         self.ended_at: float | None = None
         self.flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush)
         self.end_timer = self.create_timer(0.1, self._check_end)
@@ -87,16 +122,20 @@ class RecorderNode(LockstepNode):
     def _on_message(self, k: int, data: bytes) -> None:
         # Kept until the next flush (the MCAP chunk is in memory until then anyway), then
         # written in one go with signals held back once, not once per message.
-        self.pending.append((k, data))
-
-    def _write(self, k: int, data: bytes) -> None:
-        if self.topics[k].stamped:
+        if self.stamped[k]:
             sec, nanosec = struct.unpack_from('<iI', data, 4)
             stamp_ns = sec * 1_000_000_000 + nanosec
-            self.last_stamp_ns = max(self.last_stamp_ns, stamp_ns)
+            if stamp_ns > self.last_stamp_ns:
+                self.last_stamp_ns = stamp_ns
+                if stamp_ns - self.sent_progress_ns >= self.progress_every_ns:
+                    self._publish_progress()
         else:
             stamp_ns = self.last_stamp_ns
-        self.writer.write(k, stamp_ns, data)
+        self.pending.append((k, stamp_ns, data))
+
+    def _publish_progress(self) -> None:
+        self.sent_progress_ns = self.last_stamp_ns
+        self.progress_pub.publish(Header(stamp=time_of_ns(self.last_stamp_ns)))
 
     def _flush(self) -> None:
         if self.opened:
@@ -105,9 +144,26 @@ class RecorderNode(LockstepNode):
                 self.writer.flush()
 
     def _write_pending(self) -> None:
-        for k, data in self.pending:
-            self._write(k, data)
+        write = self.writer.write
+        for k, stamp_ns, data in self.pending:
+            write(k, stamp_ns, data)
         self.pending.clear()
+
+    def writers_left(self) -> list[str]:
+        """The run's nodes that write a recorded topic and have not finished yet: in this
+        process, not finished; elsewhere, still in the graph."""
+        own = self.get_fully_qualified_name()
+        local = {n.get_fully_qualified_name(): n for n in process_bus().hosted}
+        left = set()
+        for spec in self.topics:
+            for info in self.get_publishers_info_by_topic(spec.name):
+                fqn = names.node_fqn(info.node_namespace.strip('/') or None, info.node_name)
+                if fqn == own or fqn not in self.run_writers:
+                    continue
+                node = local.get(fqn)
+                if node is None or not node.finished:
+                    left.add(fqn)
+        return sorted(left)
 
     def _check_end(self) -> None:
         if self.steps_in_run() is None:
@@ -115,8 +171,17 @@ class RecorderNode(LockstepNode):
         now = time.monotonic()
         if self.ended_at is None:
             self.ended_at = now
-        elif now - self.ended_at > QUIET_AFTER_END_S:
+        left = self.writers_left()
+        if not left:
             self.finished = True
+        elif now - self.ended_at > self.writers_patience_s:
+            self.get_logger().warn(
+                f'the run ended {now - self.ended_at:.0f} s ago and these writers of recorded '
+                f'topics are still there: {", ".join(left)}; closing the bag without the rest '
+                'of their samples (scripts/analyze_bag.py counts what is missing)')
+            self.finished = True
+        if self.finished:
+            self.end_timer.cancel()
 
     def on_shutdown(self) -> None:
         if not self.opened:

@@ -22,7 +22,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 from visualization_msgs.msg import MarkerArray
 
 from quav_msgs_py import names
@@ -30,12 +30,15 @@ from quav_msgs_py import cdr_codec
 from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, named_values, ns_of_step,
                                      odometry_fields, stamp_of_step, StateWire, status,
                                      status_values, step_of_ns, time_of_ns)
-from quav_core.errors import DivergenceError
+from quav_core.errors import DivergenceError, QuavError
 from quav_core import trace_layout
 from quav_core.state_layout import POS
 from quav_msgs_py.markers import FormationMarkers
-from quav_runtime.lockstep_node import LockstepNode, parse_ready, run_nodes
-from quav_msgs_py.qos import CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, TELEMETRY_QOS
+from quav_runtime.lockstep_node import (LockstepNode, parse_ready, recorder_max_lag_steps,
+                                        run_nodes)
+from quav_msgs_py.qos import (CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, PROGRESS_QOS,
+                              TELEMETRY_QOS)
+from quav_msgs_py.topics import RECORD_MODES
 from quav_sim.engine import warm_up_kernels
 from quav_sim.simulator_role import SimulatorRole
 
@@ -68,7 +71,16 @@ class SimulatorNode(LockstepNode):
             type=ParameterType.PARAMETER_STRING_ARRAY,
             description='more nodes (fully qualified names) that must be ready before step 0, '
             'e.g. /recorder'))
+        self.declare_parameter('record', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="what the run's recorder records: '' (no recorder), 'telemetry' or "
+            "'all'; every writer of a recorded topic waits for it before step 0"))
         sc = self.scenario = self.load_scenario()
+        self.record_mode = self.get_parameter('record').value
+        if self.record_mode not in RECORD_MODES:
+            raise QuavError(f'{self.get_fully_qualified_name()}: parameter record: got '
+                            f'{self.record_mode!r}, expected one of '
+                            + ', '.join(repr(m) for m in RECORD_MODES))
         n = sc.n_agents
         self.agents = sc.agent_names
         self.period_s = sc.timing.control_period_s
@@ -117,6 +129,16 @@ class SimulatorNode(LockstepNode):
                               'subscribers')
             self.expect_peers(self.command_subs[i], 1,
                               f'{names.agent_topic(agent, names.COMMAND)} publisher')
+        # The recorder's progress: a recorder that lags too far holds the run back (its readers
+        # never overflow), as a detector does. Needed only then: quiet until then.
+        self.recorder_step = -1
+        self.waiting_for_recorder = False
+        self.recorder_max_lag = recorder_max_lag_steps(sc)
+        if self.record_mode:
+            self.recorder_sub = self.create_handoff_subscription(
+                Header, names.RECORDER_PROGRESS, self._on_recorder_progress, PROGRESS_QOS)
+            self.quiet_subscriptions.append(self.recorder_sub)
+            self.expect_peers(self.recorder_sub, 1, f'{names.RECORDER_PROGRESS} publisher')
         self.create_subscription(String, names.READY, self._on_ready, LATCHED_MANY_QOS)
         for i, agent in enumerate(self.agents):
             self.create_subscription(
@@ -214,14 +236,26 @@ class SimulatorNode(LockstepNode):
         if self.phase == 'running':
             self._try_advance()
 
+    def _on_recorder_progress(self, data: bytes) -> None:
+        try:
+            step = step_of_ns(cdr_codec.stamp_ns_of(data), self.period_s)
+        except cdr_codec.CdrError as exc:
+            self.rejections.reject('recorder_progress_malformed', str(exc))
+            return
+        self.recorder_step = max(self.recorder_step, step)
+        if self.phase == 'running':
+            self._try_advance()
+
     def needs_quiet(self) -> bool:
-        return self.waiting_for_detectors
+        return self.waiting_for_detectors or self.waiting_for_recorder
 
     def _try_advance(self) -> None:
         if self.received_count < len(self.agents):
             return
         self.waiting_for_detectors = self.k - self.slowest_detector_step > self.max_lag
-        if self.waiting_for_detectors:
+        self.waiting_for_recorder = (bool(self.record_mode)
+                                     and self.k - self.recorder_step > self.recorder_max_lag)
+        if self.waiting_for_detectors or self.waiting_for_recorder:
             return
         k, t = self.k, self.k * self.period_s
         role = self.role
@@ -309,6 +343,9 @@ class SimulatorNode(LockstepNode):
                     for a, got in zip(self.agents, self.received) if not got]
             late += [names.node_fqn(a, names.DETECTOR_NODE)
                      for a, s in zip(self.agents, self.detector_step) if self.k - s > self.max_lag]
+            if self.waiting_for_recorder:
+                late.append(f'{names.node_fqn(None, names.RECORDER_NODE)} (it has taken the '
+                            f'samples up to step {self.recorder_step})')
             self._end('failed', what=f'step {self.k} (t = {t:.3f} s) waited more than '
                       f'{self.timeout_s:g} s for: ' + ', '.join(late))
 
@@ -323,7 +360,7 @@ class SimulatorNode(LockstepNode):
 
     def _publish_status(self, phase: str, extra: dict | None = None) -> None:
         values = {'steps_done': self.k, 't_s': self.k * self.period_s, 'steps': self.steps,
-                  'run_id': self.run_id}
+                  'run_id': self.run_id, 'record': self.record_mode}
         values.update({f'rejected_{kind}': n for kind, n in self.rejections.counts.items()})
         if self.run_wall_start is not None:
             values['wall_s'] = time.monotonic() - self.run_wall_start
