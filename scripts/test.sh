@@ -10,7 +10,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 args=()
 for arg in "$@"; do
     if [[ "$arg" == --fast ]]; then
-        args+=(-m "not ros")
+        args+=(-m "not ros" -n 2)     # no node processes: safe on both cores at once
     else
         args+=("$arg")
     fi
