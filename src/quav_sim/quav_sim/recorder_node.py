@@ -39,6 +39,8 @@ from quav_msgs_py.topics import recorded_topics
 from quav_sim.bag_writer import BagWriter
 
 FLUSH_PERIOD_S = 1.0
+# How long the recorder waits for the writers of a failed run to leave [s wall].
+FAILED_RUN_PATIENCE_S = 1.0
 
 
 class RecorderNode(LockstepNode):
@@ -172,9 +174,12 @@ class RecorderNode(LockstepNode):
         if self.ended_at is None:
             self.ended_at = now
         left = self.writers_left()
+        # After a failed run (a node lost) the writers still there may never leave.
+        patience = (self.writers_patience_s if self.run_status['message'] != 'failed'
+                    else FAILED_RUN_PATIENCE_S)
         if not left:
             self.finished = True
-        elif now - self.ended_at > self.writers_patience_s:
+        elif now - self.ended_at > patience:
             self.get_logger().warn(
                 f'the run ended {now - self.ended_at:.0f} s ago and these writers of recorded '
                 f'topics are still there: {", ".join(left)}; closing the bag without the rest '
