@@ -120,19 +120,25 @@ def main(argv: list[str] | None = None) -> int:
                         help='sim-time window of the step wall statistics [s]')
     parser.add_argument('--set', action='append', metavar='KEY=VALUE',
                         help='scenario override (as run_formation.py --set)')
+    parser.add_argument('--reanalyse', action='store_true',
+                        help='only analyse the soak already in --out DIR again')
     args = parser.parse_args(argv)
+    if args.reanalyse and not args.out:
+        parser.error('--reanalyse needs --out DIR (the soak to analyse)')
     if args.minutes <= 0 or args.sample_s <= 0 or args.window_s <= 0:
         parser.error('--minutes, --sample-s and --window-s must be positive')
-
-    import numpy as np
-    from quav_core import trace_layout
-    from quav_core.trace_store import RawTrace
-    from quav_sim.bag_completeness import bag_completeness
-    from quav_sim.soak_analysis import memory_growth, step_wall_windows
 
     out = args.out or os.path.join(ROOT, 'out', time.strftime('soak-%Y%m%d-%H%M%S'))
     os.makedirs(out, exist_ok=True)
     # The speed of this layout here, now: a 20 s run (start-up included) sets the duration.
+    if args.reanalyse:
+        with open(os.path.join(out, 'soak.json'), encoding='utf-8') as stream:
+            saved = json.load(stream)
+        with open(os.path.join(out, 'soak-summary.json'), encoding='utf-8') as stream:
+            summary = json.load(stream)
+        soak = {'code': 0, 'summary': summary, 'rss': saved['rss_samples'],
+                'run_dir': os.path.join(out, 'soak-run'), 'wall_s': saved['wall_s']}
+        return report(args, out, soak)
     probe = run(args, 20.0, out, 'probe', 1.0)
     if probe['code'] != 0:
         sys.stderr.write(f'soak.py: the 20 s probe run failed ({probe["code"]}): see '
@@ -147,19 +153,35 @@ def main(argv: list[str] | None = None) -> int:
     if soak['code'] != 0:
         sys.stderr.write(f'soak.py: the run failed ({soak["code"]}): see {out}/soak.log\n')
         return 1
+    return report(args, out, soak)
+
+
+def report(args, out: str, soak: dict) -> int:
+    """Analyse a finished soak run: write soak.json and soak.png, print the table."""
+    import numpy as np
+    from quav_core import trace_layout
+    from quav_core.trace_store import RawTrace
+    from quav_sim.bag_completeness import bag_completeness
+    from quav_sim.soak_analysis import memory_growth, step_wall_windows
+
     summary = soak['summary']
     period_s = summary['control_period_s']
     steps = int(round(summary['duration_s'] / period_s))
     sim = RawTrace(os.path.join(soak['run_dir'], 'trace_parts', 'simulator'))
     step_wall = sim.read(trace_layout.STEP_WALL, 1, steps)
     windows = step_wall_windows(step_wall, period_s, args.window_s)
+    # The run's memory: while the simulator lives (the launcher reads the trace and the bag
+    # after it, which is not growth over the run).
+    run_end_s = max(t for t, _ in soak['rss'].get('simulator', [(float('inf'), 0.0)]))
     growth = [g for label, s in sorted(soak['rss'].items())
-              if (g := memory_growth([t for t, _ in s], [v for _, v in s], label))]
+              if (g := memory_growth([t for t, _ in s if t <= run_end_s],
+                                     [v for t, v in s if t <= run_end_s], label))]
     bag = bag_completeness(os.path.join(out, 'soak-bag'))
     drift = windows.p99_drift()
     result = {
         'layout': args.layout, 'duration_s': summary['duration_s'], 'wall_s': soak['wall_s'],
         'real_time_factor': summary['real_time_factor'], 'steps': steps,
+        'memory_until_s': run_end_s,
         'memory': [{'process': g.process, 'rss_at_1min_mb': g.rss_at_settle_mb,
                     'rss_peak_after_mb': g.rss_peak_after_mb, 'rss_last_mb': g.rss_last_mb,
                     'growth': g.growth} for g in growth],

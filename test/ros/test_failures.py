@@ -42,7 +42,17 @@ def test_killed_node_is_noticed_named_and_data_kept(tmp_path, victim):
     assert data['failure_noticed_monotonic_s'] - killed < 2.0
     assert data['duration_s'] > 0.0                 # what was reached is summarised
     assert node_processes(domain) == []
+    if victim == 'quav2/fault_detector':
+        # What the dead detector never sent is named in the summary: the run was stopped,
+        # so the other writers may lack their last step too; the dead detector lacks far more
+        # (the simulator ran on until its lag bound, 500 steps).
+        missing = data['bag']['missing']
+        assert not data['bag']['complete'] and max(missing, key=missing.get) == '/quav2/residual'
+        assert missing['/quav2/residual'] >= 10, missing
+        # (the live detectors may lag too, never by the bound the dead one reached)
+        assert all(n <= 2 for t, n in missing.items() if not t.endswith('/residual')), missing
     if victim == 'recorder':
+        assert data['bag']['closed'] is False
         assert not (bag / 'metadata.yaml').exists()
         fix = subprocess.run([sys.executable, REINDEX, str(bag)],
                              capture_output=True, text=True, timeout=120)

@@ -4,7 +4,8 @@ A run's periodic topics have a sample at known steps: the control-loop topics (s
 formation error) at every step, the telemetry (ground truth, residual, controller state,
 reference, markers) every ``distributed.telemetry_period_s``, ``/clock`` every
 ``distributed.clock_period_s``, from step 0 to the last step the run completed (the latched
-run status's ``steps_done``). A bag written by a complete run holds every one of them
+run status's ``steps_done``; for a run stopped before its end, the newest step in the bag: then
+a writer may also lack the samples of the last step or two, which it never got to publish). A bag written by a complete run holds every one of them
 (``quav_sim.recorder_node``); where a sample is missing anyway (a process killed, a bag cut
 short), this says which topic lacks how many and the first steps missing. Events (alarms,
 fault truth, diagnostics, run status) have no expected count. Uses rosbags only: the log time
@@ -28,6 +29,7 @@ _TELEMETRY = (names.GROUND_TRUTH, names.RESIDUAL, names.CONTROLLER_STATE, names.
 # Topics without a stamp (the log time is the newest sim time the recorder had seen): counted.
 _UNSTAMPED = (names.MARKERS,)
 MISSING_SHOWN = 10          # first missing steps listed per topic
+RUN_OVER = ('complete', 'diverged', 'failed')
 
 
 def topic_rate(topic: str) -> str | None:
@@ -125,11 +127,20 @@ def bag_completeness(bag: str) -> dict:
     if status is None:
         raise QuavError(f'{bag}: no {names.RUN_STATUS} message: the run never started')
     values = {kv.key: kv.value for kv in status.values}
-    steps_done = int(values.get('steps_done', 0))
-    topics = check({t: np.asarray(v, dtype=np.int64) for t, v in times.items()}, steps_done,
-                   period_s, every)
+    phase = status.message
+    log_times = {t: np.asarray(v, dtype=np.int64) for t, v in times.items()}
+    if phase in RUN_OVER:
+        steps_done = int(values.get('steps_done', 0))
+    else:
+        # Stopped before it ended (Ctrl-C, a node killed): every step up to the newest one in
+        # the bag was published by the simulator, so every writer should have it.
+        newest = [v.max() for t, v in log_times.items()
+                  if v.size and topic_rate(t) and t not in _UNSTAMPED]
+        steps_done = int(round(max(newest) / (period_s * 1e9))) + 1 if newest else 0
+        phase = 'stopped'
+    topics = check(log_times, steps_done, period_s, every)
     missing = sum(t.missing for t in topics)
-    return {'steps_done': steps_done, 'phase': status.message, 'complete': missing == 0,
+    return {'steps_done': steps_done, 'phase': phase, 'complete': missing == 0,
             'missing_total': missing, 'topics': {t.topic: t.as_dict() for t in topics}}
 
 
