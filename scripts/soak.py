@@ -226,6 +226,10 @@ def figure(result: dict, path: str) -> None:
         t = [s[0] / 60.0 for s in samples]
         ax_rss.plot(t, [s[1] for s in samples], label=label)
     ax_rss.axvline(1.0, color='grey', lw=0.8, ls=':')
+    if result.get('memory_until_s') is not None:
+        ax_rss.axvline(result['memory_until_s'] / 60.0, color='grey', lw=0.8, ls='--')
+        ax_rss.annotate('run ends (after it: the launcher reads\nthe trace and the bag)',
+                        (result['memory_until_s'] / 60.0, 10), ha='right', fontsize=7)
     ax_rss.set_xlabel('wall time [min]')
     ax_rss.set_ylabel('RSS [MB]')
     ax_rss.set_title(f'soak, {result["layout"]}: {result["duration_s"]:g} s simulated, '
