@@ -43,13 +43,11 @@ def test_killed_node_is_noticed_named_and_data_kept(tmp_path, victim):
     assert data['duration_s'] > 0.0                 # what was reached is summarised
     assert node_processes(domain) == []
     if victim == 'quav2/fault_detector':
-        # What the dead detector never sent is named in the summary: the run was stopped,
-        # so the other writers may lack their last step too; the dead detector lacks far more
-        # (the simulator ran on until its lag bound, 500 steps).
+        # The launcher stops the run within about 50 ms: the dead detector's residual may lack
+        # a sample or two (or none), another writer its last step or two; the recorder itself
+        # loses nothing it had received (it takes what its readers hold before it closes).
         missing = data['bag']['missing']
-        assert not data['bag']['complete'] and max(missing, key=missing.get) == '/quav2/residual'
-        assert missing['/quav2/residual'] >= 10, missing
-        # (the live detectors may lag too, never by the bound the dead one reached)
+        assert data['bag']['complete'] == (not missing)
         assert all(n <= 2 for t, n in missing.items() if not t.endswith('/residual')), missing
     if victim == 'recorder':
         assert data['bag']['closed'] is False
@@ -59,6 +57,35 @@ def test_killed_node_is_noticed_named_and_data_kept(tmp_path, victim):
         assert fix.returncode == 0, fix.stderr
     run = read_run(str(bag))
     assert run.clock_s.size > 10
+
+
+def test_a_stopped_detector_s_losses_are_named_in_the_summary(tmp_path):
+    """A detector that stops (SIGSTOP) lets the run go on to its lag bound (500 steps), then
+    the lockstep timeout fails it: the bag lacks the detector's residuals of those steps, and
+    the summary says so; every other periodic topic is complete up to the failed step."""
+    domain = free_domain()
+    run_dir, bag, summary = tmp_path / 'run', tmp_path / 'bag', tmp_path / 's.json'
+    proc = launcher('--duration', '30', '--domain-id', str(domain), '--run-dir', str(run_dir),
+                    '--record', str(bag), '--summary', str(summary),
+                    '--set', 'distributed.lockstep_timeout_s=2.0')
+    wait_for_running(str(run_dir))
+    time.sleep(1.0)
+    victim = pid_of(domain, b' quav2/fault_detector ')
+    os.kill(victim, signal.SIGSTOP)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        try:
+            os.kill(victim, signal.SIGCONT)
+        except ProcessLookupError:
+            pass
+    assert proc.returncode == 1, err
+    assert 'waited more than 2 s for: /quav2/fault_detector' in err
+    missing = json.loads(summary.read_text())['bag']['missing']
+    # 500 steps at the 10 ms telemetry: about 50 residual samples, a few more with its lag
+    assert missing.get('/quav2/residual', 0) >= 45, missing
+    assert set(missing) == {'/quav2/residual'}, missing
+    assert 'INCOMPLETE' in err and '/quav2/residual' in err
 
 
 def test_killed_launcher_leaves_no_node(tmp_path):

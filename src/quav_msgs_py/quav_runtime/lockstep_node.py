@@ -609,19 +609,31 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 last_work_ns = time.perf_counter_ns()
                 if batch_period_s > 0.0 and not bus.urgent:
                     time.sleep(batch_period_s)
-        if all(n.finished for n in nodes):
+        finished = all(n.finished for n in nodes)
+        if finished:
             # Every node's last rejection counts (the 0.5 s timer may not have fired since
-            # them), then what reached the recorder's readers but was not yet taken: into the
-            # bag, also from this process.
+            # them), also for a recorder in this process.
             for node in nodes:
                 node.publish_rejections()
+        if context.ok():
+            # What reached the recorder's readers but was not yet taken goes into the bag,
+            # also when a signal stopped the run (the recorder may lag by its bound: up to
+            # half a second of samples would be lost).
             for node in nodes:
                 if node.drain_at_end:
                     for sub in node.subscriptions:
                         if readers.get(id(sub)) is None or readers[id(sub)].mode != 'secondary':
                             taken_count += take_all(*entry[sub.handle.pointer])
-            bus.run_urgent(timeout_ns)
-            bus.run_deferred(timeout_ns)
+            if finished:
+                bus.run_urgent(timeout_ns)
+                bus.run_deferred(timeout_ns)
+            else:
+                # Stopped: the other nodes do no more work; the recorder gets its share.
+                for queue in (bus.urgent, bus.deferred):
+                    for reader, msg, info in list(queue):
+                        if reader.node.drain_at_end:
+                            reader.call(msg, info)
+                    queue.clear()
         if counts is not None:
             counts.update(wakeups=wakeups, polls=polls, messages_taken=taken_count,
                           **bus.counts)
