@@ -2,7 +2,11 @@
 
 - Control loop (state, command, formation error): reliable, volatile, deep enough that a
   lagging detector never loses a sample while the simulator bounds its lag.
-- Telemetry (residual, controller state, reference, clock): reliable, volatile, shallow.
+- Telemetry (residual, controller state, reference, clock): reliable, volatile, as deep as
+  the control loop: a sample a reader missed (a shared-memory port that overflowed while its
+  process waited for a core) is resent only after the writer's next heartbeat (3 s by
+  default), and the writer must still hold it then: at 1 kHz telemetry 100 samples did not
+  (the recorder lost two of a run with a core kept busy).
 - Progress (the recorder's): reliable, volatile, depth 1: only the newest matters.
 - Events (fault alarm, fault truth, run status, ready): reliable, transient local, depth 1 so
   that a late subscriber gets the current state.
@@ -15,7 +19,7 @@ CONTROL_DEPTH = 2000
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=CONTROL_DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-TELEMETRY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+TELEMETRY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=CONTROL_DEPTH,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
