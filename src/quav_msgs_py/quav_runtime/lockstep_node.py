@@ -38,8 +38,11 @@ from quav_msgs_py.qos import LATCHED_QOS, TELEMETRY_QOS
 from quav_msgs_py.topics import recorded_topic_names
 
 RUN_OVER = ('complete', 'diverged', 'failed')
-# How long a process that ends waits for its readers to acknowledge its last samples [s].
-LAST_MESSAGES_WAIT_S = 1.0
+# How long a process that ends waits for its readers to acknowledge its last samples [s]:
+# after a run it finished, long (a recorder on a loaded host may receive a second or more
+# behind: its samples would be lost with the writer); when stopped or failed, briefly.
+LAST_MESSAGES_WAIT_S = 10.0
+LAST_MESSAGES_WAIT_STOPPED_S = 1.0
 # The longest the spin loop runs handed-over samples before it looks at its timers again [s].
 HANDOFF_BUDGET_S = 0.005
 
@@ -343,6 +346,12 @@ class LockstepNode(Node):
         if self.run_status is None or self.run_status['message'] not in RUN_OVER:
             return None
         return int(self.run_status['steps_done'])
+
+    def run_ended_well(self) -> bool:
+        """True once the run is complete or diverged (every node alive to its end), not when
+        it failed or is still going."""
+        phase = (self.run_status or {}).get('message') or getattr(self, 'phase', None)
+        return phase in ('complete', 'diverged')
 
     def caught_up(self, next_step: int) -> bool:
         """True once the run is over and this node has processed every step of it.
@@ -697,7 +706,8 @@ def run_nodes(factories, args=None) -> int:
                 node.publish_rejections()
             except Exception:  # noqa: BLE001 - a context already shut down: nothing to send
                 pass
-        deliver_last_messages(nodes, LAST_MESSAGES_WAIT_S)
+        deliver_last_messages(nodes, LAST_MESSAGES_WAIT_S if code in (0, 3) and nodes and all(
+            n.finished and n.run_ended_well() for n in nodes) else LAST_MESSAGES_WAIT_STOPPED_S)
         write_process_stats(nodes, counts)
         process_bus().forget(nodes)
         for node in nodes:
