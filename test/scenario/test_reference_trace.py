@@ -1,7 +1,7 @@
 """The paper scenario's numbers never change by accident: a 12 s in-process ``--trace`` run must
 reproduce, bit for bit, the SHA-256 of every array recorded before the step pipeline was
-restructured (test/data/paper_12s_trace_sha256.json, a copy of
-../shared/reference/paper_12s_trace_sha256.json; arrays hashed as contiguous float64)."""
+restructured (test/data/paper_12s_trace_sha256.json, recorded on 2026-12-16; arrays hashed as contiguous
+float64)."""
 
 import hashlib
 import json
