@@ -13,6 +13,7 @@ from quav_controller.interface import Command, ERROR_ROWS
 from quav_controller.network_inbox import network_links, NetworkInbox
 from quav_controller.neighbour_inbox import NeighbourInbox
 from quav_core.config import Scenario
+from quav_core.errors import ConfigError
 from quav_core.jit import float_array
 from quav_core.state_layout import STATE_SIZE
 from quav_core.trace_layout import CONTROLLER, fields_for, role_fields
@@ -26,9 +27,22 @@ class ControllerRole:
     def __init__(self, scenario: Scenario, indices: tuple[int, ...], kind: str | None = None):
         self.indices = tuple(indices)
         self.period_s = scenario.timing.control_period_s
-        self.controller = make_controller(scenario, self.indices, kind)
+        self.controller = ctrl = make_controller(scenario, self.indices, kind)
+        m = len(self.indices)
+        self._state_shape, self._errors_shape = (m, STATE_SIZE), (m, ERROR_ROWS, 3)
+        # The built-ins' entries for checked arrays; a plugin with only the protocol's
+        # local_errors and step has its outputs checked and converted at every step.
+        if hasattr(ctrl, 'local_errors_arrays') and hasattr(ctrl, 'step_arrays'):
+            self._local_errors, self._step = ctrl.local_errors_arrays, ctrl.step_arrays
+        else:
+            self._local_errors, self._step = self._plugin_local_errors, self._plugin_step
         self.trace_fields = role_fields(CONTROLLER, fields_for(scenario))
         self.network = scenario.network.enabled
+        if self.network and not hasattr(ctrl, 'sync_weights'):
+            raise ConfigError('controller.type', kind or scenario.controller.type,
+                              'a controller with sync_weights (m, 2) for network.enabled: the '
+                              'network model sets the weights of the live edges each step '
+                              '(FormationControllerBase has them; docs/plugins.md)')
         if self.network:
             self.inbox = NetworkInbox(scenario, self.indices)
             weights = scenario.controller.formation
@@ -42,8 +56,6 @@ class ControllerRole:
             self.inbox = NeighbourInbox(scenario.graph.adjacency, self.indices,
                                         scenario.timing.neighbour_delay_steps)
             self.errors_before_command = scenario.timing.neighbour_delay_steps == 0
-        m = len(self.indices)
-        self._state_shape, self._errors_shape = (m, STATE_SIZE), (m, ERROR_ROWS, 3)
         self._checked: tuple = (None, None)
 
     def shared_errors(self, k: int, state) -> np.ndarray:
@@ -57,7 +69,7 @@ class ControllerRole:
     def shared_errors_arrays(self, k: int, state: np.ndarray) -> np.ndarray:
         """``shared_errors`` of states that are C-contiguous float64 ``(m, 12)`` already (a
         simulator role's: the in-process engine's path)."""
-        return self.controller.local_errors_arrays(k * self.period_s, state)
+        return self._local_errors(k * self.period_s, state)
 
     def command(self, k: int, state, own) -> Command:
         """The command of step k from the states ``(m, 12)``, the own errors ``(m, 5, 3)``
@@ -81,7 +93,19 @@ class ControllerRole:
             sync = self.controller.sync_weights
             sync[:, 0] = w1 + w2 * self.inbox.degree
             sync[:, 1] = w3 + w4 * self.inbox.degree
-        return self.controller.step_arrays(k * self.period_s, state, own, nsum)
+        return self._step(k * self.period_s, state, own, nsum)
+
+    def _plugin_local_errors(self, t_s: float, state: np.ndarray) -> np.ndarray:
+        return float_array(self.controller.local_errors(t_s, state), self._errors_shape,
+                           'local_errors of controller.type')
+
+    def _plugin_step(self, t_s: float, state: np.ndarray, own: np.ndarray,
+                     nsum: np.ndarray) -> Command:
+        cmd = self.controller.step(t_s, state, own, nsum)
+        return Command(float_array(cmd.thrust_n, self._state_shape[:1],
+                                   'thrust_n of controller.type'),
+                       float_array(cmd.torque_b_nm, (self._state_shape[0], 3),
+                                   'torque_b_nm of controller.type'))
 
     def reference_w_m(self, k: int) -> np.ndarray:
         """Reference positions ``(m, 3)`` [m; world] at step k."""

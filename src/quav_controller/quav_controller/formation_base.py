@@ -50,6 +50,10 @@ class FormationControllerBase:
         runs of a batch, quav_sim.batch).
     """
 
+    # A batch of runs (quav_sim.batch) sets a quav_sim.guard.DivergenceCollector here: a run
+    # whose command fails (eq 31) stops alone instead of raising.
+    divergence = None
+
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         if not indices or any(not 0 <= i < scenario.n_agents for i in indices):
             raise ConfigError('agent indices', indices, f'indices in 0..{scenario.n_agents - 1}')

@@ -8,7 +8,8 @@ from quav_core.config import Scenario
 from quav_core.jit import float_array
 from quav_core.state_layout import STATE_SIZE
 from quav_core.trace_layout import DETECTOR, role_fields
-from quav_fault_detector.detector import DetectorSample, FaultDetector
+from quav_fault_detector.detector import DetectorSample
+from quav_fault_detector.factory import make_detector, sample_shape_problem
 
 
 class DetectorRole:
@@ -18,8 +19,10 @@ class DetectorRole:
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
         self.period_s = scenario.timing.control_period_s
-        self.detector = FaultDetector(scenario, tuple(indices))
+        self.detector = det = make_detector(scenario, tuple(indices))
         self._agents = len(self.detector.agent_names)
+        # The built-in's entry for checked arrays; a plugin's samples are checked each step.
+        self._step = det.step_arrays if hasattr(det, 'step_arrays') else self._plugin_step
 
     @property
     def alarm(self) -> np.ndarray:
@@ -38,7 +41,15 @@ class DetectorRole:
                     torque_b_nm: np.ndarray) -> DetectorSample:
         """``step`` for arrays that are C-contiguous float64 of their shapes already (the
         in-process engine's path: a simulator role's states, a controller role's commands)."""
-        return self.detector.step_arrays(k * self.period_s, state, thrust_n, torque_b_nm)
+        return self._step(k * self.period_s, state, thrust_n, torque_b_nm)
+
+    def _plugin_step(self, t_s: float, state: np.ndarray, thrust_n: np.ndarray,
+                     torque_b_nm: np.ndarray) -> DetectorSample:
+        sample = self.detector.step(t_s, state, thrust_n, torque_b_nm)
+        problem = sample_shape_problem(sample, self._agents)
+        if problem is not None:
+            raise ValueError(f'detector.type: a detector whose {problem} (at t = {t_s} s)')
+        return sample
 
     @staticmethod
     def record(rows: dict, r: int, sample: DetectorSample) -> None:

@@ -21,13 +21,16 @@ import yaml
 
 from quav_core.errors import ConfigError, UnknownKeyError
 from quav_core.graph import is_connected
+from quav_core.plugins import (BUILTIN_CONTROLLERS, BUILTIN_DETECTORS, check_name,
+                               CONTROLLER_GROUP, DETECTOR_GROUP)
 
 _NOTHING = type('Nothing', (), {'__repr__': lambda self: 'nothing'})()
 AGENT_NAME = re.compile(r'^[a-z][a-z0-9_]*$')
 
 
 def spec(default: Any = MISSING, *, shape: tuple | None = None, check: str | None = None,
-         unit: str = '', convert: typing.Callable | None = None) -> Any:
+         unit: str = '', convert: typing.Callable | None = None,
+         default_factory: typing.Callable | Any = MISSING) -> Any:
     """A schema field.
 
     Parameters
@@ -38,9 +41,32 @@ def spec(default: Any = MISSING, *, shape: tuple | None = None, check: str | Non
         ``'probability'`` (0 <= x <= 1).
     unit : unit shown in error messages.
     convert : custom converter ``f(raw, path) -> value`` that replaces the generic one.
+    default_factory : makes the default of a mutable field (a mapping).
     """
-    return field(default=default,
-                 metadata={'shape': shape, 'check': check, 'unit': unit, 'convert': convert})
+    metadata = {'shape': shape, 'check': check, 'unit': unit, 'convert': convert}
+    if default_factory is not MISSING:
+        return field(default_factory=default_factory, metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+def _plain_mapping(raw: Any, path: str) -> dict:
+    """A mapping of string keys to plain YAML data (numbers, strings, booleans, lists and
+    mappings of them), copied: a plugin's parameters, which the plugin checks itself."""
+    if not isinstance(raw, dict):
+        raise ConfigError(path, raw, 'a mapping of parameter names to values')
+
+    def plain(value: Any, where: str) -> Any:
+        if isinstance(value, dict):
+            for k in value:
+                if not isinstance(k, str) or not k:
+                    raise ConfigError(where, k, 'a non-empty string key')
+            return {k: plain(v, f'{where}.{k}') for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [plain(v, f'{where}.{j}') for j, v in enumerate(value)]
+        if value is None or isinstance(value, (bool, int, float, str)):
+            return value
+        raise ConfigError(where, value, 'a number, string, boolean, list or mapping')
+    return plain(raw, path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -179,7 +205,11 @@ class AfoGains:
 class Controller:
     """Which controller runs, and every controller's parameters."""
 
-    type: Literal['nussbaum', 'pid', 'afo'] = spec('nussbaum')
+    # A built-in (nussbaum, pid, afo), a package.module:Class path or a name registered in
+    # the entry-point group quav_ftc.controllers (quav_controller.factory; docs/plugins.md).
+    type: str = spec('nussbaum')
+    # A plugin's own parameters (any YAML mapping), given to it as scenario.controller.params.
+    params: dict = spec(convert=_plain_mapping, default_factory=dict)
     formation: FormationWeights = spec()
     command_filter: CommandFilter = spec()
     gains: ControllerGains = spec()
@@ -208,8 +238,13 @@ def _convert_p(raw: Any, path: str) -> tuple:
 
 @dataclass(frozen=True, kw_only=True)
 class Detector:
-    """Auxiliary state observer and threshold (DESIGN 1.2)."""
+    """Which detector runs, and the auxiliary state observer and threshold (DESIGN 1.2)."""
 
+    # The built-in Theorem 1 detector (observer), a package.module:Class path or a name
+    # registered in the entry-point group quav_ftc.detectors (quav_fault_detector.factory).
+    type: str = spec('observer')
+    # A plugin's own parameters (any YAML mapping), given to it as scenario.detector.params.
+    params: dict = spec(convert=_plain_mapping, default_factory=dict)
     q1: tuple = spec(shape=(3,), check='positive', unit='1/s')
     q2: tuple = spec(shape=(3,), check='positive', unit='1/s')
     p: tuple = spec(convert=_convert_p)
@@ -650,7 +685,7 @@ def _build(cls: type, raw: Any, path: str) -> Any:
     for f in fields(cls):
         where = f'{path}.{f.name}' if path else f.name
         if f.name not in raw:
-            if f.default is MISSING:
+            if f.default is MISSING and f.default_factory is MISSING:
                 raise ConfigError(where, _NOTHING, 'a value (this key is required)')
             continue
         values[f.name] = _convert(hints[f.name], raw[f.name], where, f.metadata)
@@ -662,6 +697,8 @@ def _build(cls: type, raw: Any, path: str) -> Any:
 
 
 def _validate(s: Scenario) -> None:
+    check_name('controller.type', s.controller.type, BUILTIN_CONTROLLERS, CONTROLLER_GROUP)
+    check_name('detector.type', s.detector.type, BUILTIN_DETECTORS, DETECTOR_GROUP)
     t = s.timing
     if t.plant_step_s > t.control_period_s:
         raise ConfigError('timing.plant_step_s', t.plant_step_s,
@@ -902,7 +939,9 @@ def _schema_type_at(tokens: Sequence[str]) -> Any:
     """Schema type reached by following ``tokens`` from the Scenario, or None."""
     tp: Any = Scenario
     for tok in tokens:
-        if is_dataclass(tp):
+        if tp is dict or tp is Any:
+            tp = Any                   # a free mapping (a plugin's params): any key
+        elif is_dataclass(tp):
             hints = typing.get_type_hints(tp)
             if tok not in hints:
                 return None

@@ -8,6 +8,8 @@ compiled kernels (``state[i, VEL0 + c]``, ``state[i, PITCH]``), where numba read
 integers as compile-time constants.
 """
 
+import numpy as np
+
 POS = slice(0, 3)
 VEL = slice(3, 6)
 EULER = slice(6, 9)
@@ -26,3 +28,12 @@ P, Q, R = OMEGA0, OMEGA0 + 1, OMEGA0 + 2          # body rates about body x, y, 
 # torques about body x, y, z.
 K_THRUST, K_TORQUE_X, K_TORQUE_Y, K_TORQUE_Z = 0, 1, 2, 3
 FACTOR_SIZE = 4
+
+
+def initial_states(agents):
+    """``(n, 12)`` float64 states of ``agents`` (quav_core.config.Agent) at their initial
+    conditions, in this layout."""
+    import numpy as np
+    return np.array([np.concatenate((a.initial.position_w_m, a.initial.velocity_w_m_s,
+                                     a.initial.euler_rad, a.initial.omega_b_rad_s))
+                     for a in agents], dtype=float)

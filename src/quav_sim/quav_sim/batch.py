@@ -29,12 +29,14 @@ from typing import Callable, Sequence
 import numpy as np
 
 from quav_controller.controller_role import ControllerRole
+from quav_controller.factory import controller_class
 from quav_core.config import resolve_delay, Scenario, scenario_to_dict
 from quav_core import trace_layout
 from quav_core.errors import DivergenceError
 from quav_core.state_layout import EULER0, POS0, STATE_SIZE
 from quav_core.trace_store import ChunkBuffer, MemorySink
 from quav_fault_detector.detector_role import DetectorRole
+from quav_fault_detector.factory import detector_class
 from quav_sim.engine import RunResult, summary_extra, summary_for, warm_up_kernels
 from quav_sim.guard import DivergenceCollector
 from quav_sim.metrics import DEFAULT_WINDOWS_S
@@ -52,16 +54,25 @@ PER_RUN_FIELDS = (('controller', 'gains'), ('detector', 'floor'))
 def batch_key(scenario: Scenario, controller: str | None = None) -> str | None:
     """What runs must share to be stepped as one fleet (a JSON text), or None for a scenario
     that runs alone: with the network model on, each link's random stream is keyed by the
-    agents' indices in the fleet."""
+    agents' indices in the fleet; a plugin controller without a ``divergence`` slot (a run of
+    a batch that diverges must stop alone: docs/plugins.md) runs alone too. A plugin without
+    ``set_gains`` (controller) or ``set_floor`` (detector) batches only with runs of the same
+    gains or floor."""
     if scenario.network.enabled:
         return None
+    ctrl_cls = controller_class(scenario, controller)
+    if not hasattr(ctrl_cls, 'divergence'):
+        return None
+    per_run = {('controller', 'gains'): hasattr(ctrl_cls, 'set_gains'),
+               ('detector', 'floor'): hasattr(detector_class(scenario), 'set_floor')}
     sc = resolve_delay(scenario, distributed=False)
     raw = scenario_to_dict(sc)
     for key in PER_RUN_KEYS:
         raw.pop(key)
     raw['sensors'].pop('agents')
     for section, key in PER_RUN_FIELDS:
-        raw[section].pop(key)
+        if per_run[(section, key)]:
+            raw[section].pop(key)
     raw['controller']['type'] = controller or sc.controller.type
     return json.dumps(raw, sort_keys=True)
 
@@ -158,9 +169,13 @@ class BatchedEngine:
         self.divergence = DivergenceCollector(groups)
         self.simulator.divergence = self.divergence
         self.controllers.controller.divergence = self.divergence
+        # A plugin without set_gains / set_floor batches only runs that share them (batch_key).
+        ctrl, det = self.controllers.controller, self.detectors.detector
         for run, block in zip(self.runs, self.blocks):
-            self.controllers.controller.set_gains(block, run.controller.gains)
-            self.detectors.detector.set_floor(block, run.detector.floor)
+            if hasattr(ctrl, 'set_gains'):
+                ctrl.set_gains(block, run.controller.gains)
+            if hasattr(det, 'set_floor'):
+                det.set_floor(block, run.detector.floor)
         self._run_of_agent = groups
         warm_up_kernels(self.runs[0], self.controller_kind)
 
@@ -188,7 +203,7 @@ class BatchedEngine:
         parked = np.zeros(sc.n_agents, dtype=bool)
         hover_n = np.array([model.vehicle.mass_kg * model.vehicle.gravity_m_s2
                             for model in self.runs for _ in range(model.n_agents)])
-        yaw_rad = ctrl.controller.reference.yaw_rad
+        yaw_rad = np.array([a.reference.yaw_rad for a in sc.agents])
 
         def stop(k: int, x_measured: np.ndarray | None) -> int:
             """Stop the runs that diverged at step k; returns how many still run."""

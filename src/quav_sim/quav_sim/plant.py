@@ -12,7 +12,8 @@ import numpy as np
 from quav_core.jit import float_array, kernel
 from quav_core.rigid_body import gyroscopic_terms, thrust_axis
 from quav_core.state_layout import (K_THRUST, K_TORQUE_X, K_TORQUE_Y, K_TORQUE_Z, P, PITCH, PX,
-                                    PY, PZ, Q, R, ROLL, STATE_SIZE, VX, VY, VZ, YAW)
+                                    PY, PZ, Q, R, ROLL, STATE_SIZE, VX, VY, VZ, YAW,
+                                    initial_states)
 
 # QuadrotorFleet.params: the vehicle constants of the kernels in one float64 vector, made once;
 # DRAG_X..DRAG_Z are the linear drag coefficients [N s/m] per body axis (DESIGN 3.2).
@@ -199,9 +200,7 @@ def _inputs(state, thrust_n, torque_b_nm, factors) -> tuple[np.ndarray, ...]:
 
 def initial_state(agents) -> np.ndarray:
     """``(n, 12)`` initial state from a sequence of quav_core.config.Agent."""
-    return np.array([np.concatenate((a.initial.position_w_m, a.initial.velocity_w_m_s,
-                                     a.initial.euler_rad, a.initial.omega_b_rad_s))
-                     for a in agents], dtype=float)
+    return initial_states(agents)
 
 
 def saturate(thrust_n: np.ndarray, torque_b_nm: np.ndarray, limits
