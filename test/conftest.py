@@ -36,6 +36,12 @@ def run_cli(*args: str, timeout: float = 600.0) -> subprocess.CompletedProcess:
                           text=True, timeout=timeout, cwd=ROOT)
 
 
+def pytest_addoption(parser):
+    parser.addoption('--plugin', action='append', default=[], metavar='package.module:Class',
+                     help='also run the controller or detector contract '
+                     '(test/quav_sim/test_plugin_contract.py) against this plugin')
+
+
 def pytest_collection_modifyitems(items):
     """Mark the tests of test/ros ``ros`` and those of test/scenario ``scenario`` (a
     ``pytestmark`` in a conftest marks nothing), so that ``-m 'not ros'`` deselects them."""

@@ -97,6 +97,35 @@ def load_class(key: str, spec: object, builtins: Mapping[str, type], group: str)
     return obj
 
 
+def import_roots(specs) -> list[str]:
+    """The directories the ``package.module:Class`` paths among ``specs`` import from here
+    (the parent of each top-level package or module found on this process's sys.path): the
+    launcher puts them on its node processes' PYTHONPATH, so that a plugin this process
+    imports (from the working directory, or a path a notebook added) imports there too."""
+    import importlib.util
+    import os
+    roots: list[str] = []
+    for spec in specs:
+        if not (isinstance(spec, str) and is_plugin_path(spec)):
+            continue
+        top = spec.partition(':')[0].split('.')[0]
+        try:
+            found = importlib.util.find_spec(top)
+        except (ImportError, ValueError):
+            continue
+        if found is None:
+            continue
+        if found.submodule_search_locations:
+            where = os.path.dirname(os.path.abspath(list(found.submodule_search_locations)[0]))
+        elif found.origin and os.path.isfile(found.origin):
+            where = os.path.dirname(os.path.abspath(found.origin))
+        else:
+            continue
+        if where not in roots:
+            roots.append(where)
+    return roots
+
+
 def missing_members(cls: type, members: tuple[str, ...]) -> list[str]:
     """The names of ``members`` that ``cls`` lacks (methods, properties or attributes set
     on the class; attributes an instance sets are checked on the instance)."""

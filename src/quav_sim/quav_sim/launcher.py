@@ -30,6 +30,7 @@ import yaml
 from quav_msgs_py import names
 from quav_core.config import resolve_delay, Scenario, scenario_to_dict
 from quav_core.errors import DivergenceError, QuavError
+from quav_core.plugins import import_roots
 from quav_runtime.interrupts import EXIT_CODE as SIGNAL_EXIT_CODE
 from quav_core import jit, trace_layout
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
@@ -282,6 +283,13 @@ class Launch:
             yaml.dump(params, stream, Dumper=ParamsDumper)
         self.lock = DomainLock(self.domain_id)
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.lock.domain_id), PYTHONUNBUFFERED='1')
+        # Plugins (controller.type, detector.type) import in the nodes from where they
+        # import here.
+        paths = [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
+        roots = [r for r in import_roots((sc.controller.type, sc.detector.type))
+                 if r not in paths]
+        if roots:
+            env['PYTHONPATH'] = os.pathsep.join(roots + paths)
         if self.discovery_range:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
         if self.peers:
