@@ -19,15 +19,12 @@ line on stderr, nothing run), 130 interrupted (the finished batches are kept).
 """
 
 import argparse
-import json
 import os
 import sys
-import time
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 PROG = 'run_campaign.py'
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SUMMARY_NAME = 'campaign_summary.json'
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from run_formation import OneLineParser, positive_int  # noqa: E402 - the scripts' own CLI parts
 
@@ -58,117 +55,30 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from quav_core.errors import ConfigError
-    from quav_sim import campaign_runner as cr
-    from quav_sim.campaign import load_campaign, plan
-    if args.dask and args.workers:
-        sys.stderr.write(f'{PROG}: error: --workers and --dask exclude each other\n')
-        return EXIT_BAD_INPUT
+    from quav_sim import api
+    from quav_sim.campaign_runner import log
+    trace_runs = None
     try:
-        campaign = load_campaign(args.campaign)
-        runs = plan(campaign, limit=args.samples)
-        by_id = {r.run: r for r in runs}
-        trace_runs = None
         if args.trace_runs is not None:
-            from quav_sim.campaign import check_trace_runs
             try:
-                ids = [int(v) for v in args.trace_runs.split(',') if v.strip()]
+                trace_runs = [int(v) for v in args.trace_runs.split(',') if v.strip()]
             except ValueError:
                 raise ConfigError('--trace-runs', args.trace_runs, 'run ids: ID,ID,...') \
                     from None
-            trace_runs = check_trace_runs(campaign, ids, '--trace-runs')
-        tasks = cr.plan_batches(campaign, runs, args.batch_runs or cr.DEFAULT_BATCH_RUNS,
-                                trace_runs=trace_runs)
-        digest = cr.plan_digest(campaign, tasks)
-        out_dir = args.out or os.path.join(ROOT, 'out', 'campaigns', campaign.name)
-        store = cr.ResultStore(out_dir)
-        store.prepare(campaign, digest, args.resume, len(runs), len(tasks))
+        if args.dask and args.workers:
+            raise ConfigError('--workers', args.workers, 'nothing with --dask (they exclude '
+                              'each other)')
+        result = api.run_campaign(args.campaign, out=args.out, resume=args.resume,
+                                  workers=args.workers, dask=args.dask,
+                                  batch_runs=args.batch_runs, samples=args.samples,
+                                  trace_runs=trace_runs, report=not args.no_report,
+                                  progress=not args.no_progress, log=log, prog=PROG)
     except ConfigError as exc:
         sys.stderr.write(f'{PROG}: error: {exc}\n')
         return EXIT_BAD_INPUT
-    except OSError as exc:
-        sys.stderr.write(f'{PROG}: error: --out: cannot write {args.out!r} ({exc.strerror})\n')
-        return EXIT_BAD_INPUT
-    done = store.done_batches() if args.resume else set()
-    todo = [t for t in tasks if t.batch not in done]
-    workers = args.workers or os.cpu_count() or 1
-    where = (f'the Dask cluster at {args.dask}' if args.dask
-             else f'{min(workers, max(1, len(todo)))} local worker(s)')
-    cr.log(f'{PROG}: {campaign.name}: {len(runs)} runs in {len(tasks)} batches'
-           f'{f", {len(tasks) - len(todo)} done before" if args.resume else ""}; '
-           f'{len(todo)} batches on {where}; results in {out_dir}')
-    from quav_sim.progress import ProgressReport
-    progress = ProgressReport(PROG, sum(len(t.runs) for t in todo), not args.no_progress,
-                              unit='runs')
-    diverged_runs = [0]
-
-    def take(task, result) -> None:
-        # The traces first: a batch with a part is done, with everything it keeps.
-        for run, trace in result['traces'].items():
-            store.write_trace(run, trace)
-        rows = result['rows']
-        for row in rows:
-            row.update(cr.parameter_columns(campaign, by_id[row['run']]))
-        store.write_part(task.batch, rows)
-        diverged_runs[0] += len({r['run'] for r in rows if r['diverged']})
-        progress.update(progress.done + len(task.runs), f'{diverged_runs[0]} diverged')
-
-    start = time.perf_counter()
-    try:
-        if args.dask:
-            failed = cr.run_dask(todo, args.dask, take)
-        else:
-            failed = cr.run_local(todo, min(workers, max(1, len(todo))), take)
     except KeyboardInterrupt:
-        progress.close()
-        cr.log(f'{PROG}: interrupted; the finished batches are in {store.parts_dir} (continue '
-               'with --resume)')
         return EXIT_INTERRUPTED
-    except OSError as exc:
-        progress.close()
-        cr.log(f'{PROG}: error: {exc}; the finished batches are in {store.parts_dir} '
-               '(continue with --resume)')
-        return EXIT_FAILED
-    progress.close()
-    wall = time.perf_counter() - start
-    if failed:
-        for task, error in failed:
-            runs_of = ', '.join(str(r) for r, _ in task.runs[:5])
-            more = ', ...' if len(task.runs) > 5 else ''
-            cr.log(f'{PROG}: error: batch {task.batch} (runs {runs_of}{more}) failed: {error}')
-        cr.log(f'{PROG}: {len(failed)} of {len(todo)} batches failed; the others are kept in '
-               f'{store.parts_dir}: run again with --resume')
-        return EXIT_FAILED
-    path = store.combine(by_id)
-    import pyarrow.parquet as pq
-    table = pq.read_table(path, columns=['run', 'simulated_s', 'agent_index', 'diverged'])
-    first_rows = [i for i, a in enumerate(table.column('agent_index').to_pylist()) if a == 0]
-    sim = table.column('simulated_s').to_pylist()
-    div = table.column('diverged').to_pylist()
-    simulated = sum(sim[i] for i in first_rows)
-    ran = sum(len(t.runs) for t in todo)
-    summary = {
-        'campaign': campaign.name, 'runs': len(runs), 'runs_this_call': ran,
-        'batches': len(tasks), 'diverged_runs': sum(bool(div[i]) for i in first_rows),
-        'wall_s': wall, 'workers': None if args.dask else min(workers, max(1, len(todo))),
-        'dask': args.dask, 'runs_per_minute': ran / wall * 60.0 if wall > 0 and ran else None,
-        'simulated_s': simulated,
-        'aggregate_real_time_factor': (simulated * ran / len(runs) / wall
-                                       if wall > 0 and ran else None),
-        'results': path,
-    }
-    with open(os.path.join(out_dir, SUMMARY_NAME), 'w', encoding='utf-8') as stream:
-        json.dump(summary, stream, indent=2)
-        stream.write('\n')
-    if not args.no_report:
-        from quav_sim.campaign_report import write_report
-        report = write_report(out_dir)
-        cr.log(f'{PROG}: report: {report}')
-    rpm = summary['runs_per_minute']
-    cr.log(f'{PROG}: {ran} runs in {wall:.1f} s'
-           + (f' ({rpm:.0f} runs/min, aggregate {summary["aggregate_real_time_factor"]:.0f}x '
-              'real time)' if rpm else '')
-           + f'; {summary["diverged_runs"]} of {len(runs)} runs diverged; table: {path}')
-    return EXIT_OK
+    return EXIT_FAILED if result.failed else EXIT_OK
 
 
 if __name__ == '__main__':

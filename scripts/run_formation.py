@@ -157,15 +157,15 @@ def main(argv: list[str] | None = None) -> int:
                            run_dir=args.run_dir)
     except OutputPathError as exc:
         return fail(str(exc))
+    from quav_sim import api
     try:
         scenario = load_scenario(args.config, overrides)
-        from quav_sim.engine import InProcessEngine
-        engine = InProcessEngine(scenario)
+        api.check(scenario)
     except ConfigError as exc:
         return fail(str(exc))
     if not args.in_process:
-        return run_distributed(scenario, engine.controller_kind, args, windows)
-    return run_in_process(engine, args, windows)
+        return run_distributed(scenario, args, windows)
+    return run_in_process(scenario, args, windows)
 
 
 def fail(message: str) -> int:
@@ -186,9 +186,9 @@ def finish(result, args, raw_trace_dir: str | None = None) -> int:
     """Write the files, print the table, and choose the exit code. A file that cannot be
     written does not keep the others from being written; the loss is named."""
     from quav_sim.report import format_summary
-    from quav_sim.run_output import summary_dict, write_outputs
+    from quav_sim.run_output import write_outputs
 
-    summary = summary_dict(result)
+    summary = result.summary
     lost = write_outputs(summary, summary_path=args.summary, trace_path=args.trace,
                          raw_trace_dir=raw_trace_dir, trace=result.trace)
     print(format_summary(summary))
@@ -221,18 +221,18 @@ def raw_trace_writer(scenario, args):
         scenario.n_agents, trace_layout.fields_for(scenario)))
 
 
-def run_in_process(engine, args, windows) -> int:
-    bar = progress_bar(engine.scenario, not args.no_progress)
-    raw_dir, writer = raw_trace_writer(engine.scenario, args)
+def run_in_process(scenario, args, windows) -> int:
+    from quav_sim import api
+    bar = progress_bar(scenario, not args.no_progress)
+    raw_dir, writer = raw_trace_writer(scenario, args)
 
     def progress(t_s: float) -> None:
         wall = time.monotonic() - bar.start
         bar.update(t_s, f'RTF {t_s / wall:.2f}' if wall > 0 else '')
     try:
-        result = engine.run(progress=progress if bar is not None else None, keep_trace=False,
-                            trace_every=args.trace_every,
-                            trace_sinks=[writer] if writer is not None else [],
-                            windows=windows)
+        result = api.run(scenario, progress=progress if bar is not None else None,
+                         keep_trace=False, trace_every=args.trace_every,
+                         trace_sinks=[writer] if writer is not None else [], windows=windows)
     finally:
         if bar is not None:
             bar.close()
@@ -241,12 +241,12 @@ def run_in_process(engine, args, windows) -> int:
     return finish(result, args, raw_dir)
 
 
-def run_distributed(scenario, controller: str, args, windows) -> int:
+def run_distributed(scenario, args, windows) -> int:
     import shutil
     import signal
     import tempfile
     from quav_core.errors import QuavError
-    from quav_sim.launcher import Launch
+    from quav_sim import api
 
     requested: list[str] = []
 
@@ -255,17 +255,49 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     run_dir = args.run_dir or tempfile.mkdtemp(prefix='quav_run_')
-    launch = Launch(scenario, layout=args.layout, run_dir=run_dir, domain_id=args.domain_id,
-                    discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
-                    else args.discovery_range, bag_dir=args.record, record_all=args.record_all,
-                    jit=args.user_jit, nodes=args.node_list, peers=args.peer_list,
-                    run_id=args.run_id, dds_profile=NETWORK_DDS_PROFILE)
+    launch_args = dict(layout=args.layout, run_dir=run_dir, domain_id=args.domain_id,
+                       discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
+                       else args.discovery_range, jit=args.user_jit, nodes=args.node_list,
+                       peers=args.peer_list, run_id=args.run_id, dds_profile=NETWORK_DDS_PROFILE)
+    if args.node_list is not None and 'simulator' not in args.node_list:
+        return run_member(scenario, launch_args, requested, run_dir, args)
+    bar = [None]
+
+    def on_started(launch) -> None:
+        announce(launch, args)
+        bar[0] = progress_bar(scenario, not args.no_progress)
+
+    def on_progress(sim_s: float, wall_s: float) -> None:
+        if bar[0] is not None:
+            bar[0].update(sim_s, f'RTF {sim_s / wall_s:.2f}' if wall_s > 0 else '')
+    raw_dir, writer = raw_trace_writer(scenario, args)
     try:
-        launch.start()
+        result = api.run_distributed(
+            scenario, record=args.record, record_all=args.record_all, keep_trace=False,
+            trace_every=args.trace_every, trace_sink=writer, windows=windows,
+            on_progress=on_progress, should_stop=lambda: requested[0] if requested else None,
+            on_started=on_started, **launch_args)
     except QuavError as exc:
         if not args.run_dir:
             shutil.rmtree(run_dir, ignore_errors=True)
         return fail(str(exc))
+    finally:
+        if bar[0] is not None:
+            bar[0].close()
+        if writer is not None:
+            writer.close()
+    code = finish(result, args, raw_dir)
+    if result.extra.get('bag_line'):
+        sys.stderr.write(f'run_formation.py: {result.extra["bag_line"]}\n')
+    if code == EXIT_OK and not args.run_dir:
+        shutil.rmtree(run_dir, ignore_errors=True)
+    elif not args.run_dir:
+        sys.stderr.write(f'run_formation.py: logs and trace parts kept in {run_dir}\n')
+    return code
+
+
+def announce(launch, args) -> None:
+    """The line saying what was started, where."""
     where = ''
     if args.node_list is not None:
         where = (f' of run {launch.run_id} ('
@@ -275,67 +307,22 @@ def run_distributed(scenario, controller: str, args, windows) -> int:
                      f'{launch.discovery_range or "(system default)"}'
                      + (f', ROS_STATIC_PEERS={";".join(launch.peers)}' if launch.peers else '')
                      + '\n')
-    if not launch.owns_run:
-        return run_member(launch, requested, run_dir, args)
-    bar = progress_bar(scenario, not args.no_progress)
-
-    def on_progress(sim_s: float, wall_s: float) -> None:
-        if bar is not None:
-            bar.update(sim_s, f'RTF {sim_s / wall_s:.2f}' if wall_s > 0 else '')
-    try:
-        launch.wait(on_progress, lambda: requested[0] if requested else None)
-    finally:
-        if bar is not None:
-            bar.close()
-    if args.node_list is not None:
-        launch.receive_remote_parts()
-    raw_dir, writer = raw_trace_writer(scenario, args)
-    try:
-        result = launch.collect(controller, windows=windows, trace_every=args.trace_every,
-                                trace_sink=writer, keep_trace=False)
-    finally:
-        if writer is not None:
-            writer.close()
-    bag_line = None
-    if args.record:
-        bag_line, result.extra['bag'] = bag_report(args.record)
-    code = finish(result, args, raw_dir)
-    if bag_line:
-        sys.stderr.write(f'run_formation.py: {bag_line}\n')
-    if code == EXIT_OK and not args.run_dir:
-        shutil.rmtree(run_dir, ignore_errors=True)
-    elif not args.run_dir:
-        sys.stderr.write(f'run_formation.py: logs and trace parts kept in {run_dir}\n')
-    return code
 
 
-def bag_report(bag: str) -> tuple[str, dict | None]:
-    """(a line for the user, the summary's ``bag`` entry) of the run's bag: whether it holds
-    every sample of the run (quav_sim.bag_completeness), which topic lacks how many."""
-    from quav_core.errors import QuavError
-    from quav_sim.bag_completeness import bag_completeness, format_completeness
-    if not os.path.exists(bag):
-        return f'no bag written ({bag}): the recorder had not started', None
-    if not os.path.exists(os.path.join(bag, 'metadata.yaml')):
-        return (f'bag {bag} without metadata.yaml: rebuild it with scripts/reindex_bag.py',
-                {'path': bag, 'closed': False})
-    size = sum(os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(bag)
-               for f in files)
-    entry = {'path': bag, 'closed': True, 'size_bytes': size}
-    try:
-        report = bag_completeness(bag)
-    except (QuavError, OSError) as exc:
-        return f'bag {bag}: {exc}', entry
-    entry.update(complete=report['complete'], missing_total=report['missing_total'],
-                 messages={t: v['messages'] for t, v in report['topics'].items()},
-                 missing={t: v['missing'] for t, v in report['topics'].items() if v['missing']})
-    return f'bag {bag} ({size / 1e6:.1f} MB): {format_completeness(report)}', entry
-
-
-def run_member(launch, requested: list[str], run_dir: str, args) -> int:
+def run_member(scenario, launch_args: dict, requested: list[str], run_dir: str, args) -> int:
     """A host without the simulator: its nodes until the run ends, their trace parts sent
     to the simulator's host, the run's status as exit code."""
     import shutil
+    from quav_core.errors import QuavError
+    from quav_sim.launcher import Launch
+    launch = Launch(scenario, **launch_args)
+    try:
+        launch.start()
+    except QuavError as exc:
+        if not args.run_dir:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        return fail(str(exc))
+    announce(launch, args)
     sys.stderr.write(f'run_formation.py: waiting for the simulator of run {launch.run_id} '
                      '(the host started with --nodes simulator) and for the run to end\n')
     bar = progress_bar(launch.scenario, not args.no_progress)

@@ -12,6 +12,7 @@ fault truth, diagnostics, run status) have no expected count. Uses rosbags only:
 of a stamped topic is its header stamp, so nothing is decoded but the run status.
 """
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -158,3 +159,24 @@ def format_completeness(report: dict) -> str:
             lines.append(f'  {topic}: {t["missing"]} of {t["expected"]} missing'
                          + (f' (first steps: {shown})' if shown else ''))
     return '\n'.join(lines)
+
+
+def bag_report(bag: str) -> tuple[str, dict | None]:
+    """(a line for the user, the summary's ``bag`` entry) of the run's bag: whether it holds
+    every sample of the run (quav_sim.bag_completeness), which topic lacks how many."""
+    if not os.path.exists(bag):
+        return f'no bag written ({bag}): the recorder had not started', None
+    if not os.path.exists(os.path.join(bag, 'metadata.yaml')):
+        return (f'bag {bag} without metadata.yaml: rebuild it with scripts/reindex_bag.py',
+                {'path': bag, 'closed': False})
+    size = sum(os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(bag)
+               for f in files)
+    entry = {'path': bag, 'closed': True, 'size_bytes': size}
+    try:
+        report = bag_completeness(bag)
+    except (QuavError, OSError) as exc:
+        return f'bag {bag}: {exc}', entry
+    entry.update(complete=report['complete'], missing_total=report['missing_total'],
+                 messages={t: v['messages'] for t, v in report['topics'].items()},
+                 missing={t: v['missing'] for t, v in report['topics'].items() if v['missing']})
+    return f'bag {bag} ({size / 1e6:.1f} MB): {format_completeness(report)}', entry

@@ -351,3 +351,139 @@ def _error_text(exc: BaseException) -> str:
 def log(text: str) -> None:
     sys.stderr.write(text + '\n')
     sys.stderr.flush()
+
+
+SUMMARY_NAME = 'campaign_summary.json'
+# The project's root (default campaign outputs in out/campaigns/<name>).
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))))
+
+
+@dataclass
+class CampaignResult:
+    """A campaign's outcome: ``summary`` (what campaign_summary.json holds), the batches that
+    failed (each with its error; ``resume=True`` runs them again), the results table's path
+    (one row per run and agent) and the report's."""
+
+    summary: dict | None
+    failed: list
+    out_dir: str
+    results_path: str | None
+    report_path: str | None = None
+
+    def table(self):
+        """The results as a pyarrow Table (``.to_pandas()`` where pandas is installed)."""
+        import pyarrow.parquet as pq
+        if self.results_path is None:
+            raise ValueError('the campaign has no results table (some batches failed)')
+        return pq.read_table(self.results_path)
+
+
+def run_campaign(campaign_path, *, out: str | None = None, resume: bool = False,
+                 workers: int | None = None, dask=None, batch_runs: int | None = None,
+                 samples: int | None = None, trace_runs=None, report: bool = True,
+                 progress: bool = False, log: Callable[[str], None] | None = None,
+                 prog: str = 'campaign'):
+    """Run a campaign file end to end (quav_sim.api.run_campaign documents it): plan its
+    batches, run those not done, combine the table, write the summary and the report.
+    Returns a quav_sim.api.CampaignResult; ConfigError for bad input, before any run."""
+    from quav_sim.campaign import check_trace_runs, load_campaign
+    from quav_sim.progress import ProgressReport
+    say = log or (lambda text: None)
+    if dask is not None and workers:
+        raise ConfigError('workers', workers, 'nothing with dask (they exclude each other)')
+    campaign = load_campaign(os.fspath(campaign_path))
+    runs = plan(campaign, limit=samples)
+    by_id = {r.run: r for r in runs}
+    if trace_runs is not None:
+        trace_runs = check_trace_runs(campaign, list(trace_runs), '--trace-runs')
+    tasks = plan_batches(campaign, runs, batch_runs or DEFAULT_BATCH_RUNS,
+                         trace_runs=trace_runs)
+    digest = plan_digest(campaign, tasks)
+    out_dir = out or os.path.join(ROOT, 'out', 'campaigns', campaign.name)
+    store = ResultStore(out_dir)
+    try:
+        store.prepare(campaign, digest, resume, len(runs), len(tasks))
+    except OSError as exc:
+        raise ConfigError('--out', out, f'a directory that can be written ({exc.strerror})') \
+            from None
+    done = store.done_batches() if resume else set()
+    todo = [t for t in tasks if t.batch not in done]
+    workers = workers or os.cpu_count() or 1
+    pool = min(workers, max(1, len(todo)))
+    where = f'the Dask cluster at {dask}' if dask is not None else f'{pool} local worker(s)'
+    say(f'{prog}: {campaign.name}: {len(runs)} runs in {len(tasks)} batches'
+        f'{f", {len(tasks) - len(todo)} done before" if resume else ""}; '
+        f'{len(todo)} batches on {where}; results in {out_dir}')
+    bar = ProgressReport(prog, sum(len(t.runs) for t in todo), progress, unit='runs')
+    diverged_runs = [0]
+
+    def take(task, result) -> None:
+        # The traces first: a batch with a part is done, with everything it keeps.
+        for run, trace in result['traces'].items():
+            store.write_trace(run, trace)
+        rows = result['rows']
+        for row in rows:
+            row.update(parameter_columns(campaign, by_id[row['run']]))
+        store.write_part(task.batch, rows)
+        diverged_runs[0] += len({r['run'] for r in rows if r['diverged']})
+        bar.update(bar.done + len(task.runs), f'{diverged_runs[0]} diverged')
+
+    start = time.perf_counter()
+    try:
+        failed = run_dask(todo, dask, take) if dask is not None else run_local(todo, pool, take)
+    except KeyboardInterrupt:
+        bar.close()
+        say(f'{prog}: interrupted; the finished batches are in {store.parts_dir} (continue '
+            'with --resume)')
+        raise
+    except OSError as exc:
+        bar.close()
+        say(f'{prog}: error: {exc}; the finished batches are in {store.parts_dir} '
+            '(continue with --resume)')
+        return CampaignResult(summary=None, failed=[(None, str(exc))], out_dir=out_dir,
+                              results_path=None)
+    bar.close()
+    wall = time.perf_counter() - start
+    if failed:
+        for task, error in failed:
+            runs_of = ', '.join(str(r) for r, _ in task.runs[:5])
+            more = ', ...' if len(task.runs) > 5 else ''
+            say(f'{prog}: error: batch {task.batch} (runs {runs_of}{more}) failed: {error}')
+        say(f'{prog}: {len(failed)} of {len(todo)} batches failed; the others are kept in '
+            f'{store.parts_dir}: run again with --resume')
+        return CampaignResult(summary=None, failed=failed, out_dir=out_dir, results_path=None)
+    path = store.combine(by_id)
+    import pyarrow.parquet as pq
+    table = pq.read_table(path, columns=['run', 'simulated_s', 'agent_index', 'diverged'])
+    first_rows = [i for i, a in enumerate(table.column('agent_index').to_pylist()) if a == 0]
+    sim = table.column('simulated_s').to_pylist()
+    div = table.column('diverged').to_pylist()
+    simulated = sum(sim[i] for i in first_rows)
+    ran = sum(len(t.runs) for t in todo)
+    summary = {
+        'campaign': campaign.name, 'runs': len(runs), 'runs_this_call': ran,
+        'batches': len(tasks), 'diverged_runs': sum(bool(div[i]) for i in first_rows),
+        'wall_s': wall, 'workers': None if dask is not None else pool,
+        'dask': None if dask is None else str(dask),
+        'runs_per_minute': ran / wall * 60.0 if wall > 0 and ran else None,
+        'simulated_s': simulated,
+        'aggregate_real_time_factor': (simulated * ran / len(runs) / wall
+                                       if wall > 0 and ran else None),
+        'results': path,
+    }
+    with open(os.path.join(out_dir, SUMMARY_NAME), 'w', encoding='utf-8') as stream:
+        json.dump(summary, stream, indent=2)
+        stream.write('\n')
+    report_path = None
+    if report:
+        from quav_sim.campaign_report import write_report
+        report_path = write_report(out_dir)
+        say(f'{prog}: report: {report_path}')
+    rpm = summary['runs_per_minute']
+    say(f'{prog}: {ran} runs in {wall:.1f} s'
+        + (f' ({rpm:.0f} runs/min, aggregate {summary["aggregate_real_time_factor"]:.0f}x '
+           'real time)' if rpm else '')
+        + f'; {summary["diverged_runs"]} of {len(runs)} runs diverged; table: {path}')
+    return CampaignResult(summary=summary, failed=[], out_dir=out_dir, results_path=path,
+                          report_path=report_path)
