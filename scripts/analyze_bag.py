@@ -28,11 +28,11 @@ def main(argv: list[str] | None = None) -> int:
     import yaml
 
     from quav_core.errors import QuavError
-    from quav_sim.bag_completeness import bag_completeness, format_completeness
-    from quav_sim.bag_analysis import formation_shape_error_m, summary_from_run, trace_from_run
-    from quav_sim.bag_reader import read_run
-    from quav_sim.metrics import DEFAULT_WINDOWS_S, parse_windows, window_stats
-    from quav_sim.report import format_summary
+    from quav_sim.record.bag_completeness import bag_completeness, format_completeness
+    from quav_sim.record.bag_analysis import formation_shape_error_m, summary_from_run, trace_from_run
+    from quav_sim.record.bag_reader import read_run
+    from quav_sim.run.metrics import DEFAULT_WINDOWS_S, parse_windows, window_stats
+    from quav_sim.run.report import format_summary
 
     try:
         windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
           f'{sum(data.counts.values())} in {len(data.counts)} topics')
     print(format_completeness(completeness))
     if not args.no_figures:
-        from quav_sim.figures import paper_figures
+        from quav_sim.record.figures import paper_figures
         onsets = [summary['agents'][a]['fault_onset_s'] for a in agents]
         detected = [summary['agents'][a]['detected_s'] for a in agents]
         for path in paper_figures(trace, agents, onsets, detected, adjacency, out):

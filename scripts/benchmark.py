@@ -12,8 +12,8 @@ way a user starts it (``run_formation.py``):
 - in-process engine, config/realistic.yaml (sensor noise, turbulence, drag, model mismatch,
   rotor model), 10 s before the first rotor fault, PID and AFO (the Nussbaum controller
   diverges there at 0.03 s);
-- in-process engine, ring fleets of 4 to 256 agents (``quav_sim.fleet_scaling``);
-- the bare lockstep ceiling (``quav_sim.bare_lockstep``): the same exchange with no maths;
+- in-process engine, ring fleets of 4 to 256 agents (``quav_sim.study.fleet_scaling``);
+- the bare lockstep ceiling (``quav_sim.ros.bare_lockstep``): the same exchange with no maths;
 - distributed paper scenario in each layout with recording on: RTF, per-step wall latency
   p50 / p99, CPU and peak RSS of each process and in total, DDS deliveries, wake-ups and
   in-process hand-offs per step, and the RTF as a fraction of the bare ceiling of the same
@@ -102,10 +102,10 @@ def median(values) -> float:
 
 
 def scaled_config(n: int, base: str, work: str) -> str:
-    """A scenario file with ``n`` agents on a ring (quav_sim.fleet_scaling)."""
+    """A scenario file with ``n`` agents on a ring (quav_sim.study.fleet_scaling)."""
     import yaml
     from quav_core.config import load_scenario, scenario_to_dict
-    from quav_sim.fleet_scaling import ring_fleet
+    from quav_sim.study.fleet_scaling import ring_fleet
     path = os.path.join(work, f'ring{n}-{os.path.basename(base)}')
     with open(path, 'w', encoding='utf-8') as stream:
         yaml.safe_dump(scenario_to_dict(ring_fleet(load_scenario(base), n)), stream,
@@ -197,8 +197,8 @@ def ceiling(n: int, layout: str, steps: int, runs: int, work: str,
             errors: bool = False) -> dict:
     """Median bare lockstep step time [ms] and its 1 kHz RTF (``errors``: with the neighbour
     errors too)."""
-    from quav_sim.bare_lockstep import measure
-    from quav_sim.launcher import DomainLock
+    from quav_sim.ros.bare_lockstep import measure
+    from quav_sim.ros.processes import DomainLock
     results = []
     for r in range(runs):
         lock = DomainLock()

@@ -33,7 +33,7 @@ def exercise_kernels() -> None:
     import numpy as np
     from quav_core.config import load_scenario
     from quav_core.rigid_body import odometry_fields
-    from quav_sim.engine import InProcessEngine
+    from quav_sim.run.engine import InProcessEngine
     scenario = load_scenario(CONFIG)
     for controller in ('nussbaum', 'pid', 'afo'):
         InProcessEngine(scenario, controller).run(

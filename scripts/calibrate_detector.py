@@ -118,7 +118,7 @@ def fail(message: str, code: int = EXIT_BAD_INPUT) -> int:
 
 def probe_output(flag: str, path: str) -> str | None:
     """None if ``path`` can be written (parent directories are made), else the reason."""
-    from quav_sim.output_paths import OutputPathError, probe_file
+    from quav_sim.run.output_paths import OutputPathError, probe_file
     try:
         probe_file(flag, path)
     except OutputPathError as exc:
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     # Imported here so that --help and usage errors answer at once.
     from quav_core.config import load_scenario
     from quav_core.errors import ConfigError
-    from quav_sim import detector_calibration as dc
+    from quav_sim.study import detector_calibration as dc
 
     if args.settle is None:
         args.settle = min(1.0, args.duration / 2)
@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.config, overrides)
         free = load_scenario(args.config, overrides + ['faults=[]', 'rotor_faults=[]'])
-        from quav_sim.engine import InProcessEngine
+        from quav_sim.run.engine import InProcessEngine
         InProcessEngine(free)         # builds the detector: checks P (ConfigError)
     except ConfigError as exc:
         return fail(str(exc))
@@ -189,8 +189,8 @@ class Diverged(Exception):
 def one_run(scenario, seed: int, args, onsets=None, grid=()):
     """Run ``scenario`` with ``seed`` for --duration; (tracker, RunResult)."""
     import dataclasses
-    from quav_sim.detector_calibration import ExcessTracker
-    from quav_sim.engine import InProcessEngine
+    from quav_sim.study.detector_calibration import ExcessTracker
+    from quav_sim.run.engine import InProcessEngine
 
     sc = dataclasses.replace(scenario, seed=seed)
     engine = InProcessEngine(sc)
@@ -208,8 +208,8 @@ def divergence_line(kind: str, seed: int, exc, controller: str) -> str:
 
 def calibrate(args, scenario, free, write_text: str | None) -> int:
     import numpy as np
-    from quav_sim import detector_calibration as dc
-    from quav_sim.engine import fault_onsets_s
+    from quav_sim.study import detector_calibration as dc
+    from quav_sim.run.engine import fault_onsets_s
 
     names = free.agent_names
     controller = free.controller.type
@@ -510,7 +510,7 @@ def write_floor(args, s: dict, text: str) -> str | None:
     """Write the floor into ``--write``'s file (checked to load first); None or the problem."""
     from quav_core.config import load_scenario
     from quav_core.errors import ConfigError
-    from quav_sim import detector_calibration as dc
+    from quav_sim.study import detector_calibration as dc
 
     value = dc.format_floor(s['floor'])
     today = datetime.datetime.now(datetime.timezone.utc).date().isoformat()

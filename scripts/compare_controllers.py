@@ -22,10 +22,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from quav_core.errors import QuavError
-    from quav_sim.bag_analysis import fault_onset_s, summary_from_run, trace_from_run
-    from quav_sim.bag_reader import read_run
-    from quav_sim.figures import fig11_comparison
-    from quav_sim.metrics import parse_windows, position_error_m
+    from quav_sim.record.bag_analysis import fault_onset_s, summary_from_run, trace_from_run
+    from quav_sim.record.bag_reader import read_run
+    from quav_sim.record.figures import fig11_comparison
+    from quav_sim.run.metrics import parse_windows, position_error_m
 
     windows = parse_windows(args.windows)
     curves, rows, onset = [], [], None

@@ -30,8 +30,8 @@ def row(config: str, controller: str, duration_s: float | None, overrides: list[
     """One run's findings (a dict of plain values)."""
     import numpy as np
     from quav_core.config import load_scenario
-    from quav_sim.engine import fault_onsets_s, InProcessEngine
-    from quav_sim.metrics import position_error_m
+    from quav_sim.run.engine import fault_onsets_s, InProcessEngine
+    from quav_sim.run.metrics import position_error_m
     scenario = load_scenario(config, overrides)
     onsets = fault_onsets_s(scenario)
     first = min((t for t in onsets if t is not None), default=None)

@@ -10,7 +10,7 @@ direction with yaw offsets 0.05 (i mod 4) rad (the conventions of fleet_scaling.
 and the graph's adjacency with unit weights: ring (N >= 3), line (the path 1-2-...-N), star
 (quav1 the hub), complete, or random: a connected graph with mean degree D (default 3, or
 N - 1 when smaller), drawn with --seed S (default 0): a uniform random spanning tree, then
-uniformly drawn extra edges up to round(D N / 2) edges (quav_sim.scenario_maker). D must lie
+uniformly drawn extra edges up to round(D N / 2) edges (quav_sim.study.scenario_maker). D must lie
 between 2 (N - 1) / N (a tree) and N - 1 (complete). Faults, rotor faults, disturbances,
 per-agent sensor settings and network links of BASE stay on the agents they name when those
 exist (links: when linked in the new graph; network.graphs switches only when the graph is
@@ -54,7 +54,7 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from quav_sim.scenario_maker import GRAPH_KINDS
+    from quav_sim.study.scenario_maker import GRAPH_KINDS
     parser = OneLineParser(prog=PROG, description=__doc__.split('\n\n')[0],
                            formatter_class=argparse.RawDescriptionHelpFormatter,
                            epilog=__doc__.split('\n\n', 2)[2])
@@ -100,7 +100,7 @@ def same_file(a: str, b: str) -> bool:
 
 def check_args(args) -> str | None:
     """The one-line complaint about the flags, or None."""
-    from quav_sim.scenario_maker import MAX_AGENTS, mean_degree_ok, mean_degree_range
+    from quav_sim.study.scenario_maker import MAX_AGENTS, mean_degree_ok, mean_degree_range
     if same_file(args.out, args.config):
         return f'--out: {args.out} is the --config file; write the new scenario elsewhere'
     n = args.agents
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     import yaml
     from quav_core.config import apply_override, read_yaml, scenario_from_dict
     from quav_core.errors import ConfigError
-    from quav_sim import scenario_maker as sm
+    from quav_sim.study import scenario_maker as sm
 
     n, kind = args.agents, args.graph
     mean_degree = seed = None

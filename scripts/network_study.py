@@ -8,7 +8,7 @@
 
 For every grid point (agents N, coupling w, delay d, loss p, missing-data policy, cut), one
 in-process run of ``--duration`` s of the paper scenario (N = 4: config/paper.yaml as it is;
-other N: ``quav_sim.fleet_scaling.ring_fleet`` of it, N = 2 the same construction with two
+other N: ``quav_sim.study.fleet_scaling.ring_fleet`` of it, N = 2 the same construction with two
 agents) with its Nussbaum controller, its faults and its seed, and:
 
 - ``controller.formation.omega2 = omega4 = w`` (the paper: 0.001),
@@ -21,7 +21,7 @@ agents) with its Nussbaum controller, its faults and its seed, and:
 Each finished run is appended at once to ``<out-dir>/network_study.jsonl`` (one JSON object a
 line, flushed): the grid values, ``status`` (completed | diverged | error), the divergence
 (time, agent, reason), the formation shape RMS after 10 s (``shape_rms_m``: RMS over the
-graph's edges of |(x_i - x_i^d) - (x_j - x_j^d)|, ``quav_sim.metrics``; None when the run
+graph's edges of |(x_i - x_i^d) - (x_j - x_j^d)|, ``quav_sim.run.metrics``; None when the run
 diverged before; a run shorter than 20 s takes it over its second half, ``shape_after_s``),
 the largest position error of the run and after that time, the samples lost and
 the steps without fresh data over all edges, the wall time. ``--resume`` keeps the rows of that
@@ -56,7 +56,7 @@ EXIT_OK, EXIT_ERRORS, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 POLICIES = ('zero', 'hold', 'drop')
 CUT_CHOICES = ('both', 'with', 'without')
 CUT_AGENTS = ('quav1', 'quav2')
-SHAPE_AFTER_S = 10.0       # quav_sim.metrics.SHAPE_AFTER_S: the shape error's window start
+SHAPE_AFTER_S = 10.0       # quav_sim.run.metrics.SHAPE_AFTER_S: the shape error's window start
 MATTERS_REL = 0.10         # "the consensus matters": shape error off the paper's by > 10 %
 
 DEFAULTS = {'agents': '4,16', 'couplings': '0.001,0.01,0.1,0.5,1', 'delays': '0,1,5,20,50',
@@ -190,7 +190,7 @@ def _fleet_raw(n: int) -> dict:
     raw = read_yaml(PAPER_YAML)
     if n == 4:
         return raw
-    from quav_sim.fleet_scaling import ring_fleet
+    from quav_sim.study.fleet_scaling import ring_fleet
     base = scenario_from_dict(raw)
     if n >= 3:
         return scenario_to_dict(ring_fleet(base, n))
@@ -225,7 +225,7 @@ def build_scenario(point: dict):
 
 
 def shape_after_s(duration_s: float) -> float:
-    """Where the shape error window starts: 10 s (quav_sim.metrics), or half a run shorter
+    """Where the shape error window starts: 10 s (quav_sim.run.metrics), or half a run shorter
     than 20 s (so that --quick has one)."""
     return SHAPE_AFTER_S if duration_s >= 2 * SHAPE_AFTER_S else duration_s / 2
 
@@ -246,8 +246,8 @@ def run_point(point: dict) -> dict:
         try:
             scenario = build_scenario(point)
             row['seed'] = scenario.seed
-            from quav_sim.engine import fault_onsets_s, InProcessEngine
-            from quav_sim.metrics import StreamingSummary, window_label
+            from quav_sim.run.engine import fault_onsets_s, InProcessEngine
+            from quav_sim.run.metrics import StreamingSummary, window_label
             duration = float(point['duration_s'])
             after = shape_after_s(duration)
             row['shape_after_s'] = after

@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     import rclpy
     from rclpy.signals import SignalHandlerOptions
-    from quav_sim.bag_player import BagPlayer
+    from quav_sim.record.bag_player import BagPlayer
     stop = []
     signal.signal(signal.SIGINT, lambda *_: stop.append('SIGINT'))
     signal.signal(signal.SIGTERM, lambda *_: stop.append('SIGTERM'))

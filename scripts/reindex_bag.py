@@ -14,7 +14,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write('usage: reindex_bag.py BAG\n')
         return 2
     from quav_core.errors import QuavError
-    from quav_sim.bag_repair import reindex
+    from quav_sim.record.bag_repair import reindex
     try:
         counts = reindex(args[0])
     except (QuavError, OSError) as exc:

@@ -4,9 +4,9 @@
     run_campaign.py CAMPAIGN [--out DIR] [--resume] [--workers N | --dask ADDRESS]
                     [--batch-runs N] [--samples N] [--no-progress] [--no-report]
 
-CAMPAIGN is a campaign file (config/campaigns/*.yaml; quav_sim.campaign documents the format).
+CAMPAIGN is a campaign file (config/campaigns/*.yaml; quav_sim.study.campaign documents the format).
 Runs that share their fleet-wide settings step together as one fleet in batches of up to
---batch-runs runs (quav_sim.batch); each run of a batch equals the same run alone, whose
+--batch-runs runs (quav_sim.study.batch); each run of a batch equals the same run alone, whose
 command is in the table's `replay` column. Batches run on a process pool of --workers local
 processes (default: one per core), or with --dask on an existing Dask cluster (a scheduler
 address such as tcp://10.0.0.5:8786). Every finished batch is kept in DIR/parts at once:
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from quav_core.errors import ConfigError
     from quav_sim import api
-    from quav_sim.campaign_runner import log
+    from quav_sim.study.campaign_runner import log
     trace_runs = None
     try:
         if args.trace_runs is not None:

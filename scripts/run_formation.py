@@ -2,7 +2,7 @@
 """Fly a formation scenario and score it: the command line of quav-ftc.
 
     run_formation.py [--in-process | --layout per-node|per-agent|single] [--config PATH]
-                     [--controller nussbaum|pid|afo] [--duration S] [--set dotted.key=value ...]
+                     [--controller NAME] [--duration S] [--set dotted.key=value ...]
                      [--summary PATH] [--trace PATH] [--windows 0-10,5-10]
                      [--domain-id N] [--discovery-range LOCALHOST|SUBNET|SYSTEM_DEFAULT]
                      [--run-dir DIR] [--nodes NAME,... --run-id ID [--peers HOST,...]]
@@ -62,7 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='run the whole loop in this process, without ROS')
     parser.add_argument('--config', default=DEFAULT_CONFIG,
                         help='scenario YAML (default: config/paper.yaml)')
-    parser.add_argument('--controller', help='nussbaum | pid | afo (default: from the config)')
+    parser.add_argument('--controller', metavar='NAME',
+                        help='nussbaum | pid | afo | package.module:Class of a plugin '
+                        '(default: controller.type of the config; docs/plugins.md)')
     parser.add_argument('--duration', metavar='S', help='simulated time [s] (default: config)')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='KEY=VALUE', help='override a config value (repeatable), e.g. '
@@ -114,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     # Imported here so that --help and usage errors answer at once.
     from quav_core.config import load_scenario
     from quav_core.errors import ConfigError
-    from quav_sim.metrics import DEFAULT_WINDOWS_S, parse_windows
+    from quav_sim.run.metrics import DEFAULT_WINDOWS_S, parse_windows
 
     overrides = list(args.overrides)
     if args.controller is not None:
@@ -151,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         if not all(peers):
             return fail(f'--peers: an empty host in {args.peers!r}')
     args.node_list, args.peer_list = nodes, peers or []
-    from quav_sim.output_paths import check_output_paths, OutputPathError
+    from quav_sim.run.output_paths import check_output_paths, OutputPathError
     try:
         check_output_paths(summary=args.summary, trace=args.trace, record=args.record,
                            run_dir=args.run_dir)
@@ -174,19 +176,19 @@ def fail(message: str) -> int:
 
 
 def progress_bar(scenario, enabled: bool):
-    """Progress in sim seconds with the real-time factor (quav_sim.progress: a bar on a
+    """Progress in sim seconds with the real-time factor (quav_sim.run.progress: a bar on a
     terminal, a line every 10 s otherwise), or None without it."""
     if not enabled:
         return None
-    from quav_sim.progress import ProgressReport
+    from quav_sim.run.progress import ProgressReport
     return ProgressReport('run_formation.py', scenario.timing.duration_s, True)
 
 
 def finish(result, args, raw_trace_dir: str | None = None) -> int:
     """Write the files, print the table, and choose the exit code. A file that cannot be
     written does not keep the others from being written; the loss is named."""
-    from quav_sim.report import format_summary
-    from quav_sim.run_output import write_outputs
+    from quav_sim.run.report import format_summary
+    from quav_sim.run.run_output import write_outputs
 
     summary = result.summary
     lost = write_outputs(summary, summary_path=args.summary, trace_path=args.trace,
@@ -247,6 +249,7 @@ def run_distributed(scenario, args, windows) -> int:
     import tempfile
     from quav_core.errors import QuavError
     from quav_sim import api
+    from quav_sim.ros.launcher import StartInterrupted
 
     requested: list[str] = []
 
@@ -277,6 +280,11 @@ def run_distributed(scenario, args, windows) -> int:
             trace_every=args.trace_every, trace_sink=writer, windows=windows,
             on_progress=on_progress, should_stop=lambda: requested[0] if requested else None,
             on_started=on_started, **launch_args)
+    except StartInterrupted as exc:
+        if not args.run_dir:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        sys.stderr.write(f'run_formation.py: {exc}\n')
+        return EXIT_SIGNAL.get(exc.request, EXIT_FAILED)
     except QuavError as exc:
         if not args.run_dir:
             shutil.rmtree(run_dir, ignore_errors=True)
@@ -314,10 +322,15 @@ def run_member(scenario, launch_args: dict, requested: list[str], run_dir: str, 
     to the simulator's host, the run's status as exit code."""
     import shutil
     from quav_core.errors import QuavError
-    from quav_sim.launcher import Launch
+    from quav_sim.ros.launcher import Launch, StartInterrupted
     launch = Launch(scenario, **launch_args)
     try:
-        launch.start()
+        launch.start(lambda: requested[0] if requested else None)
+    except StartInterrupted as exc:
+        if not args.run_dir:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        sys.stderr.write(f'run_formation.py: {exc}\n')
+        return EXIT_SIGNAL.get(exc.request, EXIT_FAILED)
     except QuavError as exc:
         if not args.run_dir:
             shutil.rmtree(run_dir, ignore_errors=True)

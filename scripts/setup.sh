@@ -5,7 +5,8 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
 python="${PYTHON:-python3}"
-stamp_src=$(cat "$root/requirements.txt" "$root"/src/*/setup.py | sha256sum | cut -d' ' -f1)
+stamp_src=$(cat "$root/requirements.txt" "$root"/src/*/setup.py "$root/scripts/setup.sh" \
+            | sha256sum | cut -d' ' -f1)
 log="$root/.venv-setup.log"
 # Build the numeric kernels ahead of time (quav_core.jit) when they are missing or older
 # than their sources: a quick check (~0.3 s) when they are current.
@@ -45,8 +46,15 @@ echo "setup: installing pinned dependencies into $venv (about a minute; log: $lo
   for pkg in quav_msgs_py quav_fault_detector quav_controller quav_sim; do
     "$venv/bin/python" -m pip install --no-deps -e "$root/src/$pkg"
   done
+  # The package sources on sys.path itself: setuptools' editable installs resolve a package
+  # through an import hook that comes after the path search, so a directory of the same name
+  # on sys.path (pytest puts test/, holding test/quav_sim/run/ ..., there) would shadow the
+  # real subpackages as namespace packages. A regular package found on sys.path always wins.
+  site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+  printf '%s\n' "$root"/src/quav_msgs_py "$root"/src/quav_fault_detector \
+    "$root"/src/quav_controller "$root"/src/quav_sim > "$site/quav_ftc_src.pth"
 } > "$log" 2>&1 || { echo "setup: installation failed; the end of $log:" >&2; tail -20 "$log" >&2; exit 1; }
-QUAV_JIT=0 "$venv/bin/python" -c 'import rclpy, numpy, rosbags, numba, quav_sim.engine' \
+QUAV_JIT=0 "$venv/bin/python" -c 'import rclpy, numpy, rosbags, numba, quav_sim.run.engine' \
   || { echo "setup: the installed packages do not import" >&2; exit 1; }
 build_kernels
 echo "$stamp_src" > "$venv/.quav-stamp"

@@ -9,7 +9,7 @@ time as ``--minutes`` of wall allow (the speed measured by a short run first), s
 of every process of the run every ``--sample-s`` seconds, and reports:
 
 - per process, its RSS one minute in and its peak after (target: no more than 10 % growth);
-- the bag's messages per periodic topic against the steps run (quav_sim.bag_completeness:
+- the bag's messages per periodic topic against the steps run (quav_sim.record.bag_completeness:
   target: none missing);
 - the simulator's wall time per control step, p50 and p99 per ``--window-s`` of sim time, and
   the drift of p99 over the run (target: no upward drift);
@@ -38,10 +38,10 @@ def process_label(pid: int) -> str | None:
             argv = stream.read().decode(errors='replace').split('\0')
     except OSError:
         return None
-    if 'quav_sim.node_host_node' not in argv:
+    if 'quav_sim.ros.node_host_node' not in argv:
         return None
     specs = []
-    for arg in argv[argv.index('quav_sim.node_host_node') + 1:]:
+    for arg in argv[argv.index('quav_sim.ros.node_host_node') + 1:]:
         if not arg or arg.startswith('-'):
             break
         specs.append(arg)
@@ -160,8 +160,8 @@ def report(args, out: str, soak: dict) -> int:
     import numpy as np
     from quav_core import trace_layout
     from quav_core.trace_store import RawTrace
-    from quav_sim.bag_completeness import bag_completeness
-    from quav_sim.soak_analysis import memory_growth, step_wall_windows
+    from quav_sim.record.bag_completeness import bag_completeness
+    from quav_sim.study.soak_analysis import memory_growth, step_wall_windows
 
     summary = soak['summary']
     period_s = summary['control_period_s']

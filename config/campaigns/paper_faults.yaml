@@ -1,6 +1,6 @@
 # 1,000 runs of the paper scenario (60 s, Nussbaum controller), each with one random loss of
 # effectiveness: a random agent, a random onset, random factors on thrust and the three torques.
-# Run: scripts/run_campaign.py config/campaigns/paper_faults.yaml (quav_sim.campaign: format).
+# Run: scripts/run_campaign.py config/campaigns/paper_faults.yaml (quav_sim.study.campaign: format).
 name: paper_faults
 description: random loss-of-effectiveness faults under the Nussbaum controller
 base: ../paper.yaml

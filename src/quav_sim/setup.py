@@ -20,9 +20,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'simulator_node = quav_sim.simulator_node:main',
-            'quav_node_host = quav_sim.node_host_node:main',
-            'recorder_node = quav_sim.recorder_node:main',
+            'simulator_node = quav_sim.ros.simulator_node:main',
+            'quav_node_host = quav_sim.ros.node_host_node:main',
+            'recorder_node = quav_sim.record.recorder_node:main',
         ],
     },
 )

@@ -6,7 +6,7 @@ import pytest
 from quav_controller.factory import CONTROLLERS, make_controller
 from quav_controller.interface import ERROR_ROWS, FormationController
 from quav_controller.neighbour_inbox import NeighbourInbox
-from quav_sim.plant import initial_state
+from quav_sim.world.plant import initial_state
 
 
 def near_hover_state(paper, rng):

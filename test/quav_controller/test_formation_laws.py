@@ -14,8 +14,8 @@ from quav_fault_detector.observer import _propagate
 from quav_core import jit
 from quav_core.rigid_body import (euler_rate_matrix, euler_rate_matrix_inv, euler_rates,
                                      gyroscopic_accel, thrust_direction, wrap_angle)
-from quav_sim import plant
-from quav_sim.plant import fleet_derivative, fleet_rk4
+from quav_sim.world import plant
+from quav_sim.world.plant import fleet_derivative, fleet_rk4
 
 from conftest import scenario_with
 

@@ -7,7 +7,7 @@ import pytest
 from conftest import scenario_with
 from quav_controller.controller_role import ControllerRole
 from quav_controller.interface import E1, E1_DOT
-from quav_sim.engine import InProcessEngine
+from quav_sim.run.engine import InProcessEngine
 
 OMEGA1, OMEGA2 = 1.0, 0.5
 

@@ -16,7 +16,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def backend_of_fresh_process(mode: str) -> dict:
-    code = ('import json, sys; import quav_sim.engine, quav_controller.controller_node; '
+    code = ('import json, sys; import quav_sim.run.engine, quav_controller.controller_node; '
             'from quav_core import jit; '
             'print(json.dumps({"backend": jit.BACKEND, "numba": "numba" in sys.modules}))')
     out = subprocess.run([sys.executable, '-c', code], env=dict(os.environ, QUAV_JIT=mode),
@@ -63,7 +63,7 @@ def test_every_kernel_is_in_the_build():
     manifest_path = jit.AOT_MANIFEST
     if not os.path.exists(manifest_path):
         pytest.skip('kernels not built ahead of time')
-    for module in ('quav_sim.engine', 'quav_msgs_py.converters'):   # every kernel module
+    for module in ('quav_sim.run.engine', 'quav_msgs_py.converters'):   # every kernel module
         importlib.import_module(module)
     with open(manifest_path, encoding='utf-8') as stream:
         exports = json.load(stream)['exports']
@@ -103,8 +103,8 @@ def test_a_fallback_is_announced_once_and_recorded():
     code = ('import quav_core.jit as jit\n'
             'jit.AOT_MANIFEST = "/nonexistent/_aot_kernels.json"\n'
             'from quav_core.config import load_scenario\n'
-            'from quav_sim.engine import InProcessEngine\n'
-            'from quav_sim.run_output import summary_dict\n'
+            'from quav_sim.run.engine import InProcessEngine\n'
+            'from quav_sim.run.run_output import summary_dict\n'
             'r = InProcessEngine(load_scenario("config/paper.yaml")).run(duration_s=0.01)\n'
             'print(summary_dict(r)["kernel_backend"])\n')
     done = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,

@@ -12,8 +12,8 @@ from quav_controller.factory import CONTROLLERS
 from quav_controller.neighbour_inbox import NeighbourInbox
 from quav_core.jit import float_array
 from quav_fault_detector.detector_role import DetectorRole
-from quav_sim.plant import initial_state
-from quav_sim.simulator_role import SimulatorRole
+from quav_sim.world.plant import initial_state
+from quav_sim.world.simulator_role import SimulatorRole
 
 
 def strided(values: np.ndarray) -> np.ndarray:
@@ -143,7 +143,7 @@ def test_core_classes_called_directly(paper):
     once gave wrong numbers from the kernels built ahead of time)."""
     from quav_controller.factory import make_controller
     from quav_fault_detector.detector import FaultDetector
-    from quav_sim.guard import check_state
+    from quav_sim.world.guard import check_state
     x = near_hover(paper, seed=7)
     thrust, torque = np.full(4, 13.7), np.array([[0.001, 0.002, -0.001]] * 4)
 

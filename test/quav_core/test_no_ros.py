@@ -29,10 +29,10 @@ def test_core_and_engine_run_without_ros():
     done = run_without_ros(
         'import quav_core.config, quav_core.rigid_body, quav_core.graph, quav_core.jit\n'
         'import quav_core.trace_layout\n'
-        'import quav_sim.simulator_role, quav_controller.controller_role\n'
+        'import quav_sim.world.simulator_role, quav_controller.controller_role\n'
         'import quav_fault_detector.detector_role, quav_controller.neighbour_inbox\n'
         'from quav_core.config import load_scenario\n'
-        'from quav_sim.engine import InProcessEngine\n'
+        'from quav_sim.run.engine import InProcessEngine\n'
         'sc = load_scenario("config/paper.yaml")\n'
         'for kind in ("nussbaum", "pid", "afo"):\n'
         '    r = InProcessEngine(sc, kind).run(duration_s=0.01)\n'

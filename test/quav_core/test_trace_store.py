@@ -6,7 +6,7 @@ import numpy as np
 from quav_core import trace_layout
 from quav_core.trace_store import (ChunkBuffer, every_nth, MemorySink, raw_to_npz, RawTrace,
                                    RawTraceWriter)
-from quav_sim.metrics import StreamingSummary, summarize
+from quav_sim.run.metrics import StreamingSummary, summarize
 
 SHAPES = {'t_s': ((), np.dtype(float)), 'x': ((2, 3), np.dtype(float)),
           'flag': ((2,), np.dtype(bool))}

@@ -7,7 +7,7 @@ from quav_fault_detector.detector import FaultDetector
 from quav_fault_detector.observer import AuxiliaryStateObserver
 from quav_fault_detector.threshold import Threshold, upsilon
 from quav_core.errors import ConfigError
-from quav_sim.plant import QuadrotorFleet
+from quav_sim.world.plant import QuadrotorFleet
 
 MASS, G = 1.4, 9.8
 INERTIA = np.array([0.0211, 0.0219, 0.0366])

@@ -14,7 +14,7 @@ from conftest import PAPER_YAML, ROOT
 from quav_core.config import load_scenario as core_load
 from quav_core.errors import ConfigError
 from quav_sim import api
-from quav_sim.engine import InProcessEngine
+from quav_sim.run.engine import InProcessEngine
 
 EXAMPLES = os.path.join(ROOT, 'docs', 'examples')
 
@@ -86,7 +86,7 @@ def test_a_diverged_run_is_a_result_not_an_exception():
 
 def test_run_campaign_compares_a_plugin_with_the_built_ins(tmp_path, monkeypatch):
     """A campaign over controller.type with the example LQR plugin beside the built-ins:
-    every run of each controller batched equals the same run alone (quav_sim.batch)."""
+    every run of each controller batched equals the same run alone (quav_sim.study.batch)."""
     monkeypatch.syspath_prepend(EXAMPLES)
     monkeypatch.setenv('PYTHONPATH', os.pathsep.join([EXAMPLES,
                                                       os.environ.get('PYTHONPATH', '')]))
@@ -106,7 +106,7 @@ def test_run_campaign_compares_a_plugin_with_the_built_ins(tmp_path, monkeypatch
     ctrl = table.column('param.controller.type').to_pylist()
     assert set(ctrl) == {'nussbaum', 'lqr_controller:LqrController'}
     assert 'detected_s' in cols
-    from quav_sim.campaign import load_campaign, plan, scenario_of
+    from quav_sim.study.campaign import load_campaign, plan, scenario_of
     campaign = load_campaign(str(path))
     runs = plan(campaign)
     traces = sorted(os.listdir(tmp_path / 'out' / 'traces'))

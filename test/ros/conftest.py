@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from quav_sim.launcher import DomainLock
+from quav_sim.ros.processes import DomainLock
 
 from conftest import RUN_FORMATION, ROOT
 
@@ -30,7 +30,7 @@ def node_processes(domain_id: int) -> list[int]:
         try:
             with open(f'/proc/{entry}/cmdline', 'rb') as f:
                 cmd = f.read()
-            if b'quav_sim.node_host_node' not in cmd:
+            if b'quav_sim.ros.node_host_node' not in cmd:
                 continue
             with open(f'/proc/{entry}/environ', 'rb') as f:
                 env = f.read().split(b'\0')

@@ -8,9 +8,9 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, 'scripts'))
 
-import quav_sim.launcher as launcher  # noqa: E402
+import quav_sim.ros.launcher as launcher  # noqa: E402
 
-launcher.Launch._check_domain_free = lambda self, env: None
+launcher.Launch._check_domain_free = lambda self, env, should_stop=None: None
 import run_formation  # noqa: E402
 
 if __name__ == '__main__':

@@ -9,7 +9,7 @@ that shows once in five runs fails here.
 import pytest
 
 from conftest import run_cli
-from quav_sim.bag_completeness import bag_completeness, format_completeness
+from quav_sim.record.bag_completeness import bag_completeness, format_completeness
 
 LAYOUTS = ('per-node', 'per-agent', 'single')
 RUNS_PER_LAYOUT = 10

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from quav_sim.bag_reader import read_run
+from quav_sim.record.bag_reader import read_run
 from ros.conftest import free_domain, launcher, node_processes, wait_for_running
 
 REINDEX = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(

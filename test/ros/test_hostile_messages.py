@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from conftest import run_cli
-from quav_sim.bag_reader import read_messages
+from quav_sim.record.bag_reader import read_messages
 from ros.conftest import assert_traces_agree, free_domain, launcher, wait_for_running
 
 HOSTILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'hostile_publisher.py')

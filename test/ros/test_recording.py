@@ -34,7 +34,7 @@ def recorded(tmp_path_factory):
 
 def rosbags_counts(bag):
     from rosbags.highlevel import AnyReader
-    from quav_sim.bag_reader import TYPESTORE
+    from quav_sim.record.bag_reader import TYPESTORE
     counts, types = {}, {}
     with AnyReader([Path(bag)], default_typestore=TYPESTORE) as reader:
         for conn, _t, _raw in reader.messages():
@@ -154,7 +154,7 @@ def test_killed_recorder_bag_is_rebuilt(tmp_path):
     assert fix.returncode == 0, fix.stderr
     counts, _ = rosbags_counts(bag)
     assert counts['/clock'] > 0
-    from quav_sim.bag_reader import read_run
+    from quav_sim.record.bag_reader import read_run
     data = read_run(str(bag))
     # At most the last second (of wall time, < 1 s of sim time here) is lost.
     assert data.clock_s.max() > sim_s_at_kill - 1.0
@@ -162,7 +162,7 @@ def test_killed_recorder_bag_is_rebuilt(tmp_path):
 
 @pytest.mark.parametrize('how', ['sigint', 'diverged'])
 def test_bag_complete_after_ctrl_c_and_after_divergence(tmp_path, how):
-    from quav_sim.bag_reader import read_run
+    from quav_sim.record.bag_reader import read_run
     bag = tmp_path / 'bag'
     if how == 'sigint':
         run_dir = tmp_path / 'run'

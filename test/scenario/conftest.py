@@ -3,8 +3,8 @@
 import pytest
 
 from quav_core.config import load_scenario
-from quav_sim.engine import InProcessEngine
-from quav_sim.run_output import summary_dict
+from quav_sim.run.engine import InProcessEngine
+from quav_sim.run.run_output import summary_dict
 
 from conftest import PAPER_YAML
 

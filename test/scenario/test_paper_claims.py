@@ -7,7 +7,7 @@ paper) and one step late (d = 1, as the distributed system has it).
 import numpy as np
 import pytest
 
-from quav_sim.metrics import attitude_error_rad, position_error_m
+from quav_sim.run.metrics import attitude_error_rad, position_error_m
 
 pytestmark = pytest.mark.scenario
 

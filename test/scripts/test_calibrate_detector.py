@@ -1,4 +1,4 @@
-"""scripts/calibrate_detector.py and quav_sim.detector_calibration: the statistic on synthetic
+"""scripts/calibrate_detector.py and quav_sim.study.detector_calibration: the statistic on synthetic
 numbers, the trace sink against the detector's own alarm, the calibrated floor on held-out
 seeds, --write, bad input and a diverging controller.
 
@@ -20,7 +20,7 @@ import yaml
 
 from conftest import ROOT
 from quav_core.config import load_scenario, read_yaml
-from quav_sim import detector_calibration as dc
+from quav_sim.study import detector_calibration as dc
 
 SCRIPT = os.path.join(ROOT, 'scripts', 'calibrate_detector.py')
 REALISTIC = os.path.join(ROOT, 'config', 'realistic.yaml')
@@ -41,7 +41,7 @@ def error_lines(stderr: str) -> list[str]:
 
 def realistic_run(path: str, seed: int, duration_s: float, overrides=()):
     """(ExcessTracker, RunResult) of a fault-free PID run of the scenario at ``path``."""
-    from quav_sim.engine import InProcessEngine
+    from quav_sim.run.engine import InProcessEngine
     sc = load_scenario(path, FAULT_FREE + [f'seed={seed}'] + list(overrides))
     tracker = dc.ExcessTracker(sc.n_agents, sc.detector.floor)
     result = InProcessEngine(sc).run(duration_s, keep_trace=False, trace_sinks=[tracker])

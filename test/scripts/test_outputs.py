@@ -38,7 +38,7 @@ def test_a_trace_that_cannot_be_written_at_the_end_keeps_the_summary(tmp_path):
         'def broken(directory, path, rows=None):\n'
         '    raise OSError(28, "No space left on device")\n'
         'trace_store.raw_to_npz = broken\n'
-        'import quav_sim.run_output as out\n'
+        'import quav_sim.run.run_output as out\n'
         'out.raw_to_npz = broken\n'
         'sys.argv = ["run_formation.py"] + sys.argv[1:]\n'
         'runpy.run_path("scripts/run_formation.py", run_name="__main__")\n')

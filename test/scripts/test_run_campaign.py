@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from quav_sim.campaign_runner import TIMING_COLUMNS
+from quav_sim.study.campaign_runner import TIMING_COLUMNS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(ROOT, 'scripts', 'run_campaign.py')
@@ -224,8 +224,8 @@ def test_campaign_report_redraws_and_draws_a_roc_for_a_floor_sweep(tmp_path):
 
 
 def test_trace_runs_keep_those_runs_traces_only(tmp_path):
-    from quav_sim.campaign import load_campaign, plan, scenario_of
-    from quav_sim.engine import InProcessEngine
+    from quav_sim.study.campaign import load_campaign, plan, scenario_of
+    from quav_sim.run.engine import InProcessEngine
     path = campaign_file(tmp_path, {**CAMPAIGN, 'runs': 2, 'trace_runs': [1]})
     out = str(tmp_path / 't')
     proc = run([path, '--out', out, '--workers', '1', '--no-report', '--no-progress'])

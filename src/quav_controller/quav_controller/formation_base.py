@@ -47,10 +47,10 @@ class FormationControllerBase:
     law_params : (m, LAW_PARAMS) array
         The constants of the law kernels per agent (POS_NEIGHBOUR_WEIGHT, ..., K22): the same
         row for every agent of a scenario; ``set_gains`` gives agents their own gains (the
-        runs of a batch, quav_sim.batch).
+        runs of a batch, quav_sim.study.batch).
     """
 
-    # A batch of runs (quav_sim.batch) sets a quav_sim.guard.DivergenceCollector here: a run
+    # A batch of runs (quav_sim.study.batch) sets a quav_sim.world.guard.DivergenceCollector here: a run
     # whose command fails (eq 31) stops alone instead of raising.
     divergence = None
 
@@ -105,7 +105,7 @@ class FormationControllerBase:
         self._attitude_ref = self._attitude_filter.value.copy()
         self._nan = np.full((len(idx), 3), np.nan)
         self._zeros = np.zeros((len(idx), 3))
-        # A batch of runs (quav_sim.batch) sets a quav_sim.guard.DivergenceCollector here.
+        # A batch of runs (quav_sim.study.batch) sets a quav_sim.world.guard.DivergenceCollector here.
         self.divergence = None
 
     def set_gains(self, rows, gains) -> None:

@@ -91,7 +91,7 @@ class FaultDetector:
 
     def set_floor(self, rows, floor: float) -> None:
         """Use the floor ``floor`` for the agents ``rows`` (a slice or indices) from the next
-        step on (the runs of a batch, quav_sim.batch)."""
+        step on (the runs of a batch, quav_sim.study.batch)."""
         self._values[AGENT_FLOOR, rows] = float(floor)
 
     @property

@@ -405,7 +405,7 @@ class ModelMismatch:
 
 @dataclass(frozen=True, kw_only=True)
 class Rotors:
-    """The rotor model between (T, M) and the plant (DESIGN 3.3; quav_sim.rotors): layout,
+    """The rotor model between (T, M) and the plant (DESIGN 3.3; quav_sim.world.rotors): layout,
     arm length, yaw drag torque per newton of thrust, per-rotor thrust limit (absent: none)
     and first-order motor lag (0: none). Off in the paper scenario."""
 
@@ -419,7 +419,7 @@ class Rotors:
 
 @dataclass(frozen=True, kw_only=True)
 class RotorFaultSpec:
-    """A fault of one rotor (1-4, PX4 numbering, quav_sim.rotors): ``loss`` scales its thrust
+    """A fault of one rotor (1-4, PX4 numbering, quav_sim.world.rotors): ``loss`` scales its thrust
     by ``factor``, ``stuck`` holds it at ``thrust_n``, ``failed`` makes it 0; ``step`` from
     ``time_s``, ``ramp`` from ``time_s`` to ``end_s`` (incipient), ``intermittent`` on for
     ``on_s`` and off for ``off_s`` from ``time_s`` (to ``end_s`` when given)."""

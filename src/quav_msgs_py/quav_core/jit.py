@@ -166,7 +166,7 @@ def float_array(value, shape: tuple[int, ...], what: str):
     The kernels built ahead of time do not check their arguments (numba.pycc reads any array
     as the dtype and memory layout of its one exported signature: a strided view or an int64
     array gives wrong numbers), so every array from outside a role passes through here once,
-    at the role's entry (quav_sim.simulator_role, quav_controller.controller_role,
+    at the role's entry (quav_sim.world.simulator_role, quav_controller.controller_role,
     quav_fault_detector.detector_role, quav_controller.neighbour_inbox); the arrays a role
     makes itself are C-contiguous float64 by construction.
     """

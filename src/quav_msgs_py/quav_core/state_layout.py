@@ -24,7 +24,7 @@ VX, VY, VZ = VEL0, VEL0 + 1, VEL0 + 2
 ROLL, PITCH, YAW = EULER0, EULER0 + 1, EULER0 + 2
 P, Q, R = OMEGA0, OMEGA0 + 1, OMEGA0 + 2          # body rates about body x, y, z
 
-# Fault factors ``(..., 4)`` (quav_sim.faults, the plant): k1 on the thrust, k2 k3 k4 on the
+# Fault factors ``(..., 4)`` (quav_sim.world.faults, the plant): k1 on the thrust, k2 k3 k4 on the
 # torques about body x, y, z.
 K_THRUST, K_TORQUE_X, K_TORQUE_Y, K_TORQUE_Z = 0, 1, 2, 3
 FACTOR_SIZE = 4
@@ -33,7 +33,6 @@ FACTOR_SIZE = 4
 def initial_states(agents):
     """``(n, 12)`` float64 states of ``agents`` (quav_core.config.Agent) at their initial
     conditions, in this layout."""
-    import numpy as np
     return np.array([np.concatenate((a.initial.position_w_m, a.initial.velocity_w_m_s,
                                      a.initial.euler_rad, a.initial.omega_b_rad_s))
                      for a in agents], dtype=float)

@@ -12,7 +12,7 @@ campaign, from a script or a notebook. The command-line scripts are thin wrapper
 overrides in the ``--set`` language: ``'key=value'`` strings or a mapping ``{key: value}``
 (values as YAML would read them). ``run_distributed`` starts the ROS 2 node processes as
 ``scripts/run_formation.py`` does and returns the same Result; ``run_campaign`` runs a
-campaign file (quav_sim.campaign) and returns its summary and results table.
+campaign file (quav_sim.study.campaign) and returns its summary and results table.
 
 Bad input raises quav_core.errors.ConfigError (its message names the key); a diverged run is
 a Result with ``diverged`` set, not an exception.
@@ -29,9 +29,9 @@ from quav_core import config as _config
 from quav_core import trace_layout
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError, DivergenceError
-from quav_sim import campaign_runner
-from quav_sim.campaign_runner import CampaignResult
-from quav_sim.metrics import DEFAULT_WINDOWS_S, parse_windows
+from quav_sim.study import campaign_runner
+from quav_sim.study.campaign_runner import CampaignResult
+from quav_sim.run.metrics import DEFAULT_WINDOWS_S, parse_windows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))))
@@ -131,7 +131,7 @@ class Result:
 
 
 def _result(run_result) -> Result:
-    from quav_sim.run_output import summary_dict
+    from quav_sim.run.run_output import summary_dict
     return Result(scenario=run_result.scenario, summary=summary_dict(run_result),
                   trace=run_result.trace, diverged=run_result.diverged,
                   extra=run_result.extra)
@@ -159,7 +159,7 @@ def run(scenario: Scenario | str | Mapping | None = None, *, controller: str | N
     quav_core.trace_store.RawTraceWriter streams them to disk); ``windows``: the summary's
     error windows (pairs of seconds or '0-10,5-10'); ``progress(sim_s)`` every 1000 steps.
     """
-    from quav_sim.engine import InProcessEngine
+    from quav_sim.run.engine import InProcessEngine
     scenario = _scenario(scenario, controller)
     engine = InProcessEngine(scenario)
     return _result(engine.run(duration_s=duration_s, progress=progress, keep_trace=keep_trace,
@@ -209,13 +209,14 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
     ``record``: whether it holds every sample). A node that dies or hangs is named in
     ``summary['failure']``. ``nodes``, ``peers``, ``run_id``: a run spread over several hosts
     (scripts/run_formation.py --nodes); this process must host the simulator.
-    ``on_started(launch)``: called once the processes are started (quav_sim.launcher.Launch).
+    ``on_started(launch)``: called once the processes are started (quav_sim.ros.launcher.Launch).
     A launch that cannot start (no free domain, a node that does not start) raises
-    quav_core.errors.QuavError.
+    quav_core.errors.QuavError; a stop requested before the processes start raises
+    quav_sim.ros.launcher.StartInterrupted (one of them).
     """
     import shutil
     import tempfile
-    from quav_sim.launcher import Launch
+    from quav_sim.ros.launcher import Launch
     if layout not in LAYOUTS:
         raise ConfigError('layout', layout, 'one of ' + ', '.join(LAYOUTS))
     scenario = _scenario(scenario, controller)
@@ -228,7 +229,7 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
                     jit=jit, nodes=nodes, peers=list(peers), run_id=run_id,
                     dds_profile=dds_profile)
     try:
-        launch.start()
+        launch.start(should_stop)
     except BaseException:
         if own_dir:
             shutil.rmtree(run_dir, ignore_errors=True)
@@ -248,7 +249,7 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
                                 keep_trace=keep_trace)
     bag_line = None
     if record:
-        from quav_sim.bag_completeness import bag_report
+        from quav_sim.record.bag_completeness import bag_report
         bag_line, run_result.extra['bag'] = bag_report(record)
     result = _result(run_result)
     result.extra = dict(result.extra, bag_line=bag_line, run_dir=run_dir)
@@ -266,7 +267,7 @@ def run_campaign(campaign: str | os.PathLike, *, out: str | None = None,
                  progress: bool = False,
                  log: Callable[[str], None] | None = None,
                  prog: str = 'campaign') -> CampaignResult:
-    """Run the campaign file ``campaign`` (quav_sim.campaign documents the format): batches
+    """Run the campaign file ``campaign`` (quav_sim.study.campaign documents the format): batches
     of runs on ``workers`` local processes (default: one per core) or on the Dask cluster
     ``dask`` (an address or a distributed.Client); every finished batch is kept in
     ``out``/parts (default out/campaigns/<name>) at once, ``resume`` runs only those not yet

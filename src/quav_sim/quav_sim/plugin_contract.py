@@ -196,7 +196,7 @@ def detector_problems(kind: str, scenario: Scenario) -> list[str]:
 def _closed_loop_problems(scenario: Scenario, duration_s: float = 0.2) -> list[str]:
     """A short closed-loop run of ``scenario`` in process: it must neither raise nor give
     non-finite commands (a divergence is the controller's right, not a contract breach)."""
-    from quav_sim.engine import InProcessEngine
+    from quav_sim.run.engine import InProcessEngine
     try:
         result = InProcessEngine(scenario).run(duration_s=duration_s)
     except Exception as exc:

@@ -1,0 +1,176 @@
+"""Metrics of a recorded run, computed from the bag alone (through RunData arrays).
+
+The controller telemetry carries each agent's position and attitude errors (of the measured
+state), Nussbaum variables, attitude reference, thrust and torque; the ground truth the true
+position and attitude (used for the errors when the bag has it: the same numbers when the
+sensors are exact); the residual telemetry its residual,
+threshold and crossing flag; the alarm its exact detection time; the fault truth the onsets.
+At the default telemetry rate (100 Hz) the window errors and false-alarm counts are sampled;
+with ``distributed.telemetry_period_s`` equal to the control period they are exactly the
+run's own.
+"""
+
+import json
+
+import numpy as np
+import yaml
+
+from quav_sim.record.bag_reader import RunData
+from quav_sim.run.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S, summarize
+
+_NS = 1e9
+
+
+def _keys(t_s: np.ndarray) -> np.ndarray:
+    return np.round(t_s * _NS).astype(np.int64)
+
+
+def trace_from_run(data: RunData) -> dict[str, np.ndarray]:
+    """A trace (the in-process layout, at the telemetry samples) from a bag's arrays."""
+    agents = data.agent_names
+    common = None
+    for name in agents:
+        a = data.agents[name]
+        for series in (a.telemetry, a.residual, a.reference):
+            keys = _keys(series.arrays()[0])
+            common = keys if common is None else np.intersect1d(common, keys)
+    if common is None or common.size == 0:
+        raise ValueError('the bag has no common telemetry samples of all agents')
+    t = common / _NS
+    n, T = len(agents), common.size
+    trace = {'t_s': t}
+    shapes = {'pos_w_m': 3, 'pos_ref_w_m': 3, 'euler_rad': 3, 'euler_ref_rad': 3,
+              'thrust_n': 0, 'torque_b_nm': 3, 'residual_norm': 0, 'threshold': 0,
+              'nussbaum_xi': 3, 'nussbaum_zeta': 3}
+    for key, width in shapes.items():
+        trace[key] = np.zeros((T, n, width) if width else (T, n))
+    trace['exceeded'] = np.zeros((T, n), dtype=bool)
+    trace['alarm'] = np.zeros((T, n), dtype=bool)
+    for i, name in enumerate(agents):
+        a = data.agents[name]
+
+        def at(series):
+            ts, vals = series.arrays()
+            idx = np.searchsorted(_keys(ts), common)
+            return vals[idx]
+        tel, res, ref = at(a.telemetry), at(a.residual), at(a.reference)
+        f = a.telemetry.fields.index
+        trace['pos_ref_w_m'][:, i] = ref
+        trace['pos_w_m'][:, i] = ref + tel[:, f('e1_x'):f('e1_z') + 1]
+        trace['euler_ref_rad'][:, i] = tel[:, f('roll_ref'):f('yaw_ref') + 1]
+        trace['euler_rad'][:, i] = (trace['euler_ref_rad'][:, i]
+                                    + tel[:, f('e3_roll'):f('e3_yaw') + 1])
+        truth_t, truth = a.ground_truth.arrays()
+        if truth_t.size and np.isin(common, _keys(truth_t)).all():
+            truth = truth[np.searchsorted(_keys(truth_t), common)]
+            trace['pos_w_m'][:, i] = truth[:, :3]
+            trace['euler_rad'][:, i] = truth[:, 3:]
+        trace['nussbaum_xi'][:, i] = tel[:, f('xi_x'):f('xi_z') + 1]
+        trace['nussbaum_zeta'][:, i] = tel[:, f('zeta_x'):f('zeta_z') + 1]
+        trace['thrust_n'][:, i] = tel[:, f('thrust')]
+        trace['torque_b_nm'][:, i] = tel[:, f('torque_x'):f('torque_z') + 1]
+        g = a.residual.fields.index
+        trace['residual_norm'][:, i] = res[:, g('norm')]
+        trace['threshold'][:, i] = res[:, g('threshold')]
+        trace['exceeded'][:, i] = res[:, g('exceeded')] > 0.5
+        detected = detected_s(data, name)
+        if detected is not None:
+            trace['alarm'][:, i] = t >= detected - 1e-9
+    return trace
+
+
+def detected_s(data: RunData, agent: str) -> float | None:
+    """Detection time from the agent's latched alarm, or None."""
+    alarm = data.agents[agent].alarm
+    return float(alarm['detected_s']) if alarm.get('alarm') == 'True' else None
+
+
+def fault_onset_s(data: RunData, agent: str) -> float | None:
+    """First time the ground truth shows a factor below 1, or None."""
+    t, k = data.agents[agent].fault_truth.arrays()
+    faulty = np.flatnonzero(np.any(k < 1.0, axis=1))
+    return float(t[faulty[0]]) if faulty.size else None
+
+
+def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
+    """The run summary (same layout as run_formation.py --summary) from a bag's arrays."""
+    agents = data.agent_names
+    trace = trace_from_run(data)
+    onsets = [fault_onset_s(data, a) for a in agents]
+    per_agent = summarize(trace, agents, onsets, windows)
+    for name, onset in zip(agents, onsets):
+        detected = detected_s(data, name)
+        per_agent[name]['detected_s'] = detected
+        per_agent[name]['detection_delay_s'] = (
+            detected - onset if detected is not None and onset is not None
+            and detected >= onset - 1e-9 else None)
+    status = data.run_status
+    custom = data.custom
+    scenario = yaml.safe_load(custom['scenario']) if custom.get('scenario') else {}
+    period = float(custom.get('control_period_s', 'nan'))
+    steps = int(status.get('steps_done', 0))
+    wall = float(status['wall_s']) if 'wall_s' in status else None
+    duration = steps * period
+    diverged = None
+    if status.get('message') == 'diverged':
+        diverged = {'agent': status.get('agent'), 't_s': float(status.get('diverged_t_s', 'nan')),
+                    'what': status.get('what')}
+    out = {
+        'controller': custom.get('controller'),
+        'mode': 'distributed',
+        'scenario': scenario.get('name'),
+        'duration_s': duration,
+        'control_period_s': period,
+        'neighbour_delay_steps': int(custom.get('neighbour_delay_steps', -1)),
+        'wall_s': wall,
+        'real_time_factor': duration / wall if wall else None,
+        'completed': status.get('message') == 'complete',
+        'diverged': diverged,
+        'agents': per_agent,
+        'telemetry_period_s': float(np.median(np.diff(trace['t_s']))) if trace['t_s'].size > 1
+        else None,
+    }
+    adjacency = (scenario.get('graph') or {}).get('adjacency')
+    if adjacency is not None:
+        late = trace['t_s'] >= SHAPE_AFTER_S - 1e-9
+        shape = formation_shape_error_m({k: v[late] for k, v in trace.items()
+                                         if k in ('pos_w_m', 'pos_ref_w_m')}, adjacency)
+        out['formation'] = {'shape_after_s': SHAPE_AFTER_S,
+                            'shape_rms_m': float(np.sqrt(np.mean(shape ** 2))) if shape.size
+                            else None,
+                            'shape_max_m': None}
+    edges = network_edges(data)
+    if edges:
+        out['network'] = {'edges': edges}
+    return out
+
+
+def network_edges(data: RunData) -> dict:
+    """Per directed edge ``'sender->receiver'``: samples lost and steps without fresh data so
+    far, from each receiver's last controller telemetry (at the telemetry rate: the counts of
+    the run's last telemetry sample)."""
+    out = {}
+    for agent in data.agent_names:
+        values = data.agents[agent].network
+        for key, value in values.items():
+            kind, _, sender = key.partition('_')
+            entry = out.setdefault(f'{sender}->{agent}', {})
+            if kind == 'missed':
+                entry['missed_samples'] = int(value)
+            elif kind == 'stale':
+                entry['stale_steps'] = int(value)
+    return out
+
+
+def formation_shape_error_m(trace: dict, adjacency: np.ndarray) -> np.ndarray:
+    """Per sample, RMS over graph edges of | (p_i - p_j) - (p_i,ref - p_j,ref) | [m], (T,)."""
+    adj = np.asarray(adjacency)
+    i_idx, j_idx = np.nonzero(np.triu(adj) > 0)
+    rel = trace['pos_w_m'][:, i_idx] - trace['pos_w_m'][:, j_idx]
+    rel_ref = trace['pos_ref_w_m'][:, i_idx] - trace['pos_ref_w_m'][:, j_idx]
+    return np.sqrt(np.mean(np.sum((rel - rel_ref) ** 2, axis=-1), axis=1))
+
+
+def dumps(summary: dict) -> str:
+    """JSON text of a summary."""
+    return json.dumps(summary, indent=2)

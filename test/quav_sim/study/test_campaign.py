@@ -1,0 +1,158 @@
+"""Campaign files: distributions, grids, the plan of runs and the errors of a bad file."""
+
+import glob
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from quav_core.errors import ConfigError
+from quav_sim.study.campaign import _yaml_text, load_campaign, plan, replay_command, scenario_of
+from quav_sim.study.campaign_runner import plan_batches, plan_digest
+
+from conftest import ROOT  # noqa: E402 - the repository root
+PAPER = os.path.join(ROOT, 'config', 'paper.yaml')
+SHIPPED = sorted(glob.glob(os.path.join(ROOT, 'config', 'campaigns', '*.yaml')))
+
+
+def write(tmp_path, body: dict, name='c.yaml') -> str:
+    body = {'name': 'c', 'base': PAPER, 'runs': 3, **body}
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(body))
+    return str(path)
+
+
+def test_the_shipped_campaigns_are_valid():
+    names = {os.path.basename(p) for p in SHIPPED}
+    assert {'paper_faults.yaml', 'controllers.yaml', 'detector_roc.yaml'} <= names
+    sizes = {}
+    for path in SHIPPED:
+        c = load_campaign(path)
+        runs = plan(c, limit=2)
+        for r in runs:
+            scenario_of(c, r)
+        sizes[c.name] = c.total_runs
+    assert sizes['paper_faults'] == 1000
+    assert sizes['controllers'] == 900
+    assert sizes['detector_roc'] == 900
+
+
+def test_draws_follow_their_distributions(tmp_path):
+    c = load_campaign(write(tmp_path, {'runs': 2000, 'sample': {
+        'faults.0.time_s': {'uniform': [5.0, 50.0]},
+        'detector.floor': {'log_uniform': [1e-4, 1e-1]},
+        'seed': {'integers': [10, 20]},
+        'faults.0.agent': {'choice': ['quav1', 'quav2'], 'weights': [3, 1]},
+        'faults.0.factors': {'uniform': [0.2, 0.9], 'size': 4},
+        'controller.formation.omega2': {'normal': [0.001, 0.0001]}}}))
+    runs = plan(c)
+    values = {k: [dict(r.values)[k] for r in runs] for k, _ in c.sample}
+    t = np.array(values['faults.0.time_s'])
+    assert t.min() >= 5.0 and t.max() < 50.0 and abs(t.mean() - 27.5) < 1.0
+    floor = np.log10(values['detector.floor'])
+    assert floor.min() >= -4 and floor.max() < -1 and abs(floor.mean() + 2.5) < 0.05
+    seeds = np.array(values['seed'])
+    assert set(seeds.tolist()) == set(range(10, 20))
+    assert abs(np.mean(np.array(values['faults.0.agent']) == 'quav1') - 0.75) < 0.03
+    factors = np.array(values['faults.0.factors'])
+    assert factors.shape == (2000, 4) and factors.min() >= 0.2 and factors.max() < 0.9
+    omega = np.array(values['controller.formation.omega2'])
+    assert abs(omega.mean() - 0.001) < 1e-5 and abs(omega.std() - 1e-4) < 5e-6
+
+
+def test_a_run_depends_on_the_seed_and_its_sample_only(tmp_path):
+    body = {'seed': 5, 'sample': {'faults.0.time_s': {'uniform': [5.0, 50.0]}},
+            'grid': {'controller.type': ['nussbaum', 'pid'],
+                     'detector.floor': {'geomspace': [0.01, 1.0, 3]}}}
+    c = load_campaign(write(tmp_path, {**body, 'runs': 10}))
+    short = load_campaign(write(tmp_path, {**body, 'runs': 4}, 'short.yaml'))
+    runs = plan(c)
+    assert len(runs) == c.total_runs == 60 and [r.run for r in runs] == list(range(60))
+    assert plan(short) == runs[:24]
+    # Every grid point of a sample shares its draws (paired comparisons).
+    first = [r for r in runs if r.sample == 0]
+    assert len({dict(r.values)['faults.0.time_s'] for r in first}) == 1
+    assert [dict(r.values)['detector.floor'] for r in first[:3]] == pytest.approx(
+        [0.01, 0.1, 1.0])
+    other = load_campaign(write(tmp_path, {**body, 'runs': 10, 'seed': 6}, 'other.yaml'))
+    assert plan(other)[0].values != runs[0].values
+
+
+def test_floats_replay_exactly():
+    for value in (1e-05, 0.1, 1 / 3, 32.026478175881515, 1e22, -2.5e-300):
+        assert yaml.safe_load(_yaml_text(value)) == value
+    assert yaml.safe_load(_yaml_text([1e-05, {'a': 2e-7}])) == [1e-05, {'a': 2e-7}]
+
+
+def test_replay_command_names_the_base_and_every_override(tmp_path):
+    c = load_campaign(write(tmp_path, {'sample': {'detector.floor': {'uniform': [0.01, 0.1]}}}))
+    run = plan(c)[1]
+    cmd = replay_command(c, run, cwd=ROOT)
+    assert cmd.startswith('scripts/run_formation.py --in-process --config config/paper.yaml')
+    assert f"--set detector.floor={dict(run.values)['detector.floor']!r}" in cmd
+
+
+def test_batches_group_runs_that_can_share_a_fleet(tmp_path):
+    c = load_campaign(write(tmp_path, {'runs': 5, 'sample': {
+        'faults.0.time_s': {'uniform': [5.0, 50.0]}},
+        'grid': {'controller.type': ['nussbaum', 'pid']}}))
+    tasks = plan_batches(c, batch_runs=2)
+    # Per controller: runs 0, 2, 4, 6, 8 (nussbaum) and 1, 3, ... (pid), two per batch.
+    assert [tuple(r for r, _ in t.runs) for t in tasks] == [
+        (0, 2), (1, 3), (4, 6), (5, 7), (8,), (9,)]
+    assert all(t.batchable for t in tasks)
+    assert plan_digest(c, tasks) == plan_digest(c, plan_batches(c, batch_runs=2))
+    assert plan_digest(c, tasks) != plan_digest(c, plan_batches(c, batch_runs=3))
+    net = load_campaign(write(tmp_path, {'set': {'network.enabled': True}}, 'net.yaml'))
+    assert [t.batchable for t in plan_batches(net)] == [False, False, False]
+
+
+@pytest.mark.parametrize('body, field', [
+    ({'runz': 3}, 'campaign.runz'),
+    ({'runs': 0}, 'campaign.runs'),
+    ({'base': 'nope.yaml'}, 'campaign.base'),
+    ({'seed': -1}, 'campaign.seed'),
+    ({'sample': {'detector.floor': {'uniform': [0.1, 0.01]}}}, 'campaign.sample.detector.floor'),
+    ({'sample': {'detector.floor': {'log_uniform': [0.0, 0.01]}}},
+     'campaign.sample.detector.floor.log_uniform'),
+    ({'sample': {'detector.floor': {'gaussian': [0.0, 0.01]}}},
+     'campaign.sample.detector.floor.gaussian'),
+    ({'sample': {'detector.floor': {'normal': [0.1, -1]}}}, 'campaign.sample.detector.floor'),
+    ({'sample': {'faults.0.agent': {'choice': []}}}, 'campaign.sample.faults.0.agent.choice'),
+    ({'sample': {'seed': {'integers': [5, 5]}}}, 'campaign.sample.seed.integers'),
+    ({'sample': {'seed': {'integers': [0, 5], 'size': 0}}}, 'campaign.sample.seed.size'),
+    ({'grid': {'detector.floor': []}}, 'campaign.grid.detector.floor'),
+    ({'grid': {'detector.floor': {'linspace': [0.1, 1.0, 0]}}},
+     'campaign.grid.detector.floor.linspace'),
+    ({'sample': {'detector.florr': {'uniform': [0.1, 0.2]}}}, '--set detector.florr'),
+    ({'sample': {'faults.7.time_s': {'uniform': [0.1, 0.2]}}}, '--set faults.7.time_s'),
+    ({'grid': {'controller.type': ['nussbaum', 'lqr']}}, 'controller.type'),
+])
+def test_a_bad_campaign_names_its_field(tmp_path, body, field):
+    with pytest.raises(ConfigError) as err:
+        c = load_campaign(write(tmp_path, body))
+        for run in plan(c):
+            scenario_of(c, run)
+    assert field in err.value.field
+
+
+def test_a_draw_the_scenario_rejects_names_the_run(tmp_path):
+    c = load_campaign(write(tmp_path, {'runs': 200, 'sample': {
+        'detector.floor': {'normal': [0.05, 0.03]}}}))
+    with pytest.raises(ConfigError) as err:
+        plan_batches(c)
+    assert err.value.field.startswith('run ') and err.value.field.endswith('detector.floor')
+
+
+@pytest.mark.parametrize('workers', [1, 2])
+def test_a_failing_batch_is_reported_and_the_others_are_kept(tmp_path, workers):
+    from quav_sim.study.campaign_runner import BatchTask, run_local
+    c = load_campaign(write(tmp_path, {'runs': 2, 'set': {'timing.duration_s': 0.05}}))
+    good = plan_batches(c, batch_runs=1)
+    bad = BatchTask(batch=9, base_raw=c.base_raw, runs=((9, ('detector.floor=-1',)),),
+                    batchable=True)
+    taken = []
+    failed = run_local([good[0], bad, good[1]], workers, lambda t, r: taken.append(t.batch))
+    assert sorted(taken) == [0, 1], failed
+    assert [(t.batch, 'detector.floor' in e) for t, e in failed] == [(9, True)]
