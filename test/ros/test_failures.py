@@ -112,8 +112,14 @@ def test_ctrl_c_at_random_moments(tmp_path):
         time.sleep(rng.uniform(0.3, 5.0))
         sent = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-        assert time.monotonic() - sent < 5.0, attempt
+        try:
+            _, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+            raise AssertionError(f'attempt {attempt}: still running 30 s after SIGINT; its '
+                                 f'stderr:\n{err}') from None
+        assert time.monotonic() - sent < 5.0, (attempt, err)
         assert proc.returncode == 130, (attempt, err)
         assert 'while stopping' not in err and 'was killed' not in err, (attempt, err)
         assert node_processes(domain) == []

@@ -8,7 +8,7 @@ import time
 import pytest
 
 from conftest import ROOT
-from quav_sim.ros.launcher import probe_domain, StartInterrupted
+from quav_sim.ros.domain_probe import probe_domain, StartInterrupted
 
 ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.join(ROOT, 'test', 'plugins'),
                                                    os.environ.get('PYTHONPATH', '')]))

@@ -32,6 +32,7 @@ from quav_core import jit, trace_layout
 from quav_core.trace_store import RawTrace, Sink
 from quav_sim.run.engine import summary_extra, RunResult
 from quav_sim.run.metrics import DEFAULT_WINDOWS_S
+from quav_sim.ros.domain_probe import probe_domain, StartInterrupted  # noqa: F401 (API)
 from quav_sim.ros.part_transfer import SEND_ACK_WAIT_S
 from quav_sim.ros.trace_merge import merge_trace_parts
 from quav_sim.ros.processes import (_child_setup, check_run_id, Child, DomainLock, node_fqns,
@@ -49,62 +50,6 @@ CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
 RECEIVE_PATIENCE_S = 20.0
 # ... and after this long when the run failed (a host may be gone) [s], as a sender does then.
 FAILED_RUN_PATIENCE_S = 5.0
-
-
-class StartInterrupted(QuavError):
-    """A stop was requested (Ctrl-C, SIGTERM) while the run was starting: nothing runs."""
-
-    def __init__(self, request: str):
-        self.request = request
-        super().__init__(f'stopped by {request} before the run started')
-
-
-# The domain probe's answer comes within its watch (2 s, 4 s spread over hosts) plus the
-# start of an interpreter with rclpy; on a loaded host give it this long [s].
-PROBE_PATIENCE_S = 30.0
-
-
-def probe_domain(env: dict, args: list[str],
-                 should_stop: Callable[[], str | None] = lambda: None,
-                 module: str = 'quav_sim.ros.domain_probe') -> list[str]:
-    """The nodes of this system on the domain of ``env`` (the probe ``module``), [] when the
-    probe could not answer; StartInterrupted when ``should_stop()`` says so first."""
-    proc = subprocess.Popen([sys.executable, '-m', module, *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            stdin=subprocess.DEVNULL, env=env, text=True)
-    line = ''
-    try:
-        deadline = time.monotonic() + PROBE_PATIENCE_S
-        os.set_blocking(proc.stdout.fileno(), False)
-        buffer = ''
-        while time.monotonic() < deadline:
-            request = should_stop()
-            if request:
-                raise StartInterrupted(request)
-            chunk = proc.stdout.read()
-            if chunk:
-                buffer += chunk
-            if '\n' in buffer:
-                line = buffer.split('\n', 1)[0]
-                break
-            if proc.poll() is not None:
-                buffer += proc.stdout.read() or ''
-                line = buffer.split('\n', 1)[0]
-                break
-            time.sleep(0.05)
-    finally:
-        if proc.poll() is None:
-            try:
-                proc.wait(timeout=1.0)          # its teardown, briefly
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        proc.stdout.close()
-    try:
-        found = json.loads(line) if line else []
-    except ValueError:
-        found = []          # the check could not run: the run's own checks remain
-    return found if isinstance(found, list) else []
 
 
 @dataclass
