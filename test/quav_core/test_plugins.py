@@ -148,3 +148,14 @@ def test_run_formation_refuses_a_bad_plugin_in_one_line_before_anything_starts(m
     assert proc.stderr.startswith('run_formation.py: error: controller.type: got '
                                   "'broken_plugins:WrongErrorShape', expected a controller whose "
                                   'local_errors returned shape (4, 3)')
+
+
+def test_a_plugin_module_in_the_working_directory_is_found():
+    """run_formation.py is a script (its folder, not the working directory, starts sys.path):
+    a module beside the user still imports, as uvicorn finds ``module:app``."""
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
+    proc = subprocess.run([sys.executable, RUN_FORMATION, '--in-process', '--no-progress',
+                           '--duration', '0.05', '--set',
+                           'controller.type=lqr_controller:LqrController'],
+                          capture_output=True, text=True, timeout=120, cwd=EXAMPLES, env=env)
+    assert proc.returncode == 0, proc.stderr

@@ -10,6 +10,7 @@ anything runs.
 import importlib
 import importlib.metadata
 import re
+import sys
 from typing import Mapping
 
 from quav_core.errors import ConfigError
@@ -59,6 +60,27 @@ def describe_choices(builtins, group: str) -> str:
     return text
 
 
+def _import_module(name: str):
+    """``importlib.import_module``, and when the module is not found on sys.path, once more
+    with the working directory on it (a script's sys.path starts with the script's folder,
+    not the working directory: a plugin module beside the user, as uvicorn and gunicorn find
+    ``module:app``)."""
+    import os
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        top = name.split('.')[0]
+        cwd = os.getcwd()
+        if exc.name != top or cwd in sys.path or '' in sys.path:
+            raise
+        sys.path.append(cwd)
+        try:
+            return importlib.import_module(name)
+        except ModuleNotFoundError:
+            sys.path.remove(cwd)
+            raise exc from None
+
+
 def load_class(key: str, spec: object, builtins: Mapping[str, type], group: str) -> type:
     """The class ``spec`` names for the scenario key ``key`` (e.g. 'controller.type')."""
     if not isinstance(spec, str) or not spec:
@@ -68,7 +90,7 @@ def load_class(key: str, spec: object, builtins: Mapping[str, type], group: str)
     if is_plugin_path(spec):
         module_name, _, attr = spec.partition(':')
         try:
-            module = importlib.import_module(module_name)
+            module = _import_module(module_name)
         except ImportError as exc:
             raise ConfigError(key, spec, f'an importable module ({module_name} does not '
                               f'import: {exc})') from None
