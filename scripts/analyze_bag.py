@@ -29,7 +29,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from quav_core.errors import QuavError
     from quav_sim.record.bag_completeness import bag_completeness, format_completeness
-    from quav_sim.record.bag_analysis import formation_shape_error_m, summary_from_run, trace_from_run
+    from quav_sim.record.bag_analysis import (formation_shape_error_m, summary_from_run,
+                                              trace_from_run)
     from quav_sim.record.bag_reader import read_run
     from quav_sim.run.metrics import DEFAULT_WINDOWS_S, parse_windows, window_stats
     from quav_sim.run.report import format_summary

@@ -18,7 +18,9 @@ CHECK_PLUGIN = os.path.join(ROOT, 'scripts', 'check_plugin.py')
 def pytest_generate_tests(metafunc):
     """``pytest --plugin package.module:Class``: the contract for that plugin as well."""
     if 'given_plugin' in metafunc.fixturenames:
-        metafunc.parametrize('given_plugin', metafunc.config.getoption('--plugin'))
+        given = metafunc.config.getoption('--plugin') or [
+            pytest.param(None, marks=pytest.mark.skip(reason='no --plugin given'))]
+        metafunc.parametrize('given_plugin', given)
 
 
 @pytest.fixture(autouse=True)

@@ -50,8 +50,8 @@ class FormationControllerBase:
         runs of a batch, quav_sim.study.batch).
     """
 
-    # A batch of runs (quav_sim.study.batch) sets a quav_sim.world.guard.DivergenceCollector here: a run
-    # whose command fails (eq 31) stops alone instead of raising.
+    # A batch of runs (quav_sim.study.batch) sets a quav_sim.world.guard.DivergenceCollector
+    # here: a run whose command fails (eq 31) stops alone instead of raising.
     divergence = None
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...]):
@@ -105,8 +105,6 @@ class FormationControllerBase:
         self._attitude_ref = self._attitude_filter.value.copy()
         self._nan = np.full((len(idx), 3), np.nan)
         self._zeros = np.zeros((len(idx), 3))
-        # A batch of runs (quav_sim.study.batch) sets a quav_sim.world.guard.DivergenceCollector here.
-        self.divergence = None
 
     def set_gains(self, rows, gains) -> None:
         """Use ``gains`` (a quav_core.config.ControllerGains) for the agents ``rows`` (a slice

@@ -29,8 +29,6 @@ from quav_core import config as _config
 from quav_core import trace_layout
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError, DivergenceError
-from quav_sim.study import campaign_runner
-from quav_sim.study.campaign_runner import CampaignResult
 from quav_sim.run.metrics import DEFAULT_WINDOWS_S, parse_windows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
@@ -266,14 +264,24 @@ def run_campaign(campaign: str | os.PathLike, *, out: str | None = None,
                  trace_runs: Iterable[int] | None = None, report: bool = True,
                  progress: bool = False,
                  log: Callable[[str], None] | None = None,
-                 prog: str = 'campaign') -> CampaignResult:
+                 prog: str = 'campaign') -> 'CampaignResult':
     """Run the campaign file ``campaign`` (quav_sim.study.campaign documents the format): batches
     of runs on ``workers`` local processes (default: one per core) or on the Dask cluster
     ``dask`` (an address or a distributed.Client); every finished batch is kept in
     ``out``/parts (default out/campaigns/<name>) at once, ``resume`` runs only those not yet
     done. ``samples``: only the first N samples. Bad input raises ConfigError before any run;
     KeyboardInterrupt keeps the finished batches."""
-    return campaign_runner.run_campaign(campaign, out=out, resume=resume, workers=workers, dask=dask,
-                              batch_runs=batch_runs, samples=samples, trace_runs=trace_runs,
-                              report=report, progress=progress, log=log,
-                                        prog=prog)
+    from quav_sim.study import campaign_runner
+    return campaign_runner.run_campaign(
+        campaign, out=out, resume=resume, workers=workers, dask=dask, batch_runs=batch_runs,
+        samples=samples, trace_runs=trace_runs, report=report, progress=progress, log=log,
+        prog=prog)
+
+
+def __getattr__(name: str):
+    # CampaignResult without importing the campaign machinery (and scipy) with this module:
+    # the scripts import the API before they know what they will run.
+    if name == 'CampaignResult':
+        from quav_sim.study.campaign_runner import CampaignResult
+        return CampaignResult
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
