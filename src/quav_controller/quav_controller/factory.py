@@ -16,7 +16,7 @@ from quav_controller.nussbaum_controller import NussbaumController
 from quav_controller.pid_controller import PidController
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError
-from quav_core.plugins import BUILTIN_CONTROLLERS, CONTROLLER_GROUP, load_class, missing_members
+from quav_core.plugins import BUILTIN_CONTROLLERS, CONTROLLER_GROUP, build, load_class, missing_members
 from quav_core.state_layout import initial_states
 
 CONTROLLERS = {'nussbaum': NussbaumController, 'pid': PidController, 'afo': AfoController}
@@ -43,13 +43,7 @@ def make_controller(scenario: Scenario, indices: tuple[int, ...],
     """The controller ``kind`` (default ``scenario.controller.type``) for agents ``indices``."""
     kind = kind or scenario.controller.type
     cls = controller_class(scenario, kind)
-    try:
-        return cls(scenario, tuple(indices))
-    except ConfigError:
-        raise
-    except Exception as exc:
-        raise ConfigError(KEY, kind, f'a class that builds from (scenario, indices) '
-                          f'({type(exc).__name__}: {exc})') from None
+    return build(cls, KEY, kind, scenario, indices)
 
 
 def check_controller_class(cls: type, scenario: Scenario, kind: str) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError
-from quav_core.plugins import BUILTIN_DETECTORS, DETECTOR_GROUP, load_class, missing_members
+from quav_core.plugins import BUILTIN_DETECTORS, DETECTOR_GROUP, build, load_class, missing_members
 from quav_core.state_layout import initial_states
 from quav_fault_detector.detector import DetectorSample, FaultDetector
 from quav_fault_detector.observer import OBS_SIZE
@@ -38,13 +38,7 @@ def make_detector(scenario: Scenario, indices: tuple[int, ...], kind: str | None
     """The detector ``kind`` (default ``scenario.detector.type``) for agents ``indices``."""
     kind = kind or scenario.detector.type
     cls = detector_class(scenario, kind)
-    try:
-        return cls(scenario, tuple(indices))
-    except ConfigError:
-        raise
-    except Exception as exc:
-        raise ConfigError(KEY, kind, f'a class that builds from (scenario, indices) '
-                          f'({type(exc).__name__}: {exc})') from None
+    return build(cls, KEY, kind, scenario, indices)
 
 
 def check_detector_class(cls: type, scenario: Scenario, kind: str) -> None:

@@ -148,6 +148,17 @@ def import_roots(specs) -> list[str]:
     return roots
 
 
+def build(cls: type, key: str, kind: str, scenario, indices) -> object:
+    """``cls(scenario, indices)``; anything but a ConfigError it raises is one naming ``key``."""
+    try:
+        return cls(scenario, tuple(indices))
+    except ConfigError:
+        raise
+    except Exception as exc:
+        raise ConfigError(key, kind, f'a class that builds from (scenario, indices) '
+                          f'({type(exc).__name__}: {exc})') from None
+
+
 def missing_members(cls: type, members: tuple[str, ...]) -> list[str]:
     """The names of ``members`` that ``cls`` lacks (methods, properties or attributes set
     on the class; attributes an instance sets are checked on the instance)."""
