@@ -20,11 +20,13 @@ from quav_core.trace_layout import CONTROLLER, fields_for, role_fields
 
 
 class ControllerRole:
-    """Controllers ``kind`` (default: the scenario's) of the agents ``indices``."""
+    """Controllers ``kind`` (default: the scenario's) of the agents ``indices``; ``streams``:
+    each agent's (seed, index) of its network streams in a batch of runs (NetworkInbox)."""
 
     TRACE_FIELDS = role_fields(CONTROLLER)
 
-    def __init__(self, scenario: Scenario, indices: tuple[int, ...], kind: str | None = None):
+    def __init__(self, scenario: Scenario, indices: tuple[int, ...], kind: str | None = None,
+                 streams: list[tuple[int, int]] | None = None):
         self.indices = tuple(indices)
         self.period_s = scenario.timing.control_period_s
         self.controller = ctrl = make_controller(scenario, self.indices, kind)
@@ -44,7 +46,7 @@ class ControllerRole:
                               'network model sets the weights of the live edges each step '
                               '(FormationControllerBase has them; docs/plugins.md)')
         if self.network:
-            self.inbox = NetworkInbox(scenario, self.indices)
+            self.inbox = NetworkInbox(scenario, self.indices, streams)
             weights = scenario.controller.formation
             self._omegas = (weights.omega1, weights.omega2, weights.omega3, weights.omega4)
             # Errors needed by a neighbour in the same step (an outgoing link of delay 0)
@@ -120,7 +122,7 @@ class ControllerRole:
         rows['torque_b_nm'][r] = torque_b_nm
         rows['nussbaum_xi'][r] = ctrl.nussbaum_xi
         rows['nussbaum_zeta'][r] = ctrl.nussbaum_zeta
-        if self.network:
+        if self.network and 'neighbour_age_steps' in rows:   # a batch keeps its own counts
             inbox = self.inbox
             dest = (inbox.live_rows, inbox.live_senders)
             src = (inbox.live_rows, inbox.live_cols)

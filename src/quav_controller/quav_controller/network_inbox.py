@@ -71,8 +71,24 @@ def network_links(scenario: Scenario, receivers: tuple[int, ...]) -> list[Link]:
     return links
 
 
+def _link_model(link: Link, seed: int, streams: list[tuple[int, int]] | None) -> LinkModel:
+    """The decisions of ``link``: drawn from the scenario's seed and the link's agent indices,
+    or, with ``streams`` (each agent's (seed, index) in its own run: a batch of runs stepped as
+    one fleet, quav_sim.study.batch), from its run's seed and indices."""
+    if streams is None:
+        return LinkModel(link, seed)
+    (seed_i, i), (seed_j, j) = streams[link.receiver], streams[link.sender]
+    if seed_i != seed_j:
+        raise ValueError(f'link {link.sender} -> {link.receiver} joins two runs (seeds '
+                         f'{seed_j} and {seed_i})')
+    return LinkModel(link, seed_i, stream=(i, j))
+
+
 class NetworkInbox:
     """Neighbour errors of ``receivers`` through the network model of ``scenario``.
+
+    ``streams``: each agent's (seed, index) of its random streams when the fleet is a batch of
+    runs (default: the scenario's seed and the fleet's indices).
 
     Attributes
     ----------
@@ -90,7 +106,8 @@ class NetworkInbox:
         k - d_ij; steps without fresh data so far.
     """
 
-    def __init__(self, scenario: Scenario, receivers: tuple[int, ...]):
+    def __init__(self, scenario: Scenario, receivers: tuple[int, ...],
+                 streams: list[tuple[int, int]] | None = None):
         sc, net = scenario, scenario.network
         self.receivers = tuple(int(i) for i in receivers)
         self.period_s = sc.timing.control_period_s
@@ -98,7 +115,7 @@ class NetworkInbox:
         n = sc.n_agents
         links = network_links(sc, self.receivers)
         self.links = links
-        self.models = [LinkModel(link, sc.seed) for link in links]
+        self.models = [_link_model(link, sc.seed, streams) for link in links]
         m = len(self.receivers)
         per = [[e for e, link in enumerate(links) if link.receiver == i] for i in self.receivers]
         width = max((len(v) for v in per), default=0)

@@ -230,6 +230,10 @@ class LinkModel:
     chunk_steps : int, optional
         Steps decided at once (default 1000), >= 1. Only the speed and the memory depend on
         it; the decisions do not.
+    stream : (int, int), optional
+        The (receiver, sender) indices of the spawn key (default: the link's own). A batch of
+        runs stepped as one fleet passes each run's own agent indices, so that a link of a
+        run draws what it draws alone.
 
     Raises
     ------
@@ -242,14 +246,18 @@ class LinkModel:
     same answer) but may not go back or skip one.
     """
 
-    def __init__(self, link: Link, seed: int, chunk_steps: int = 1000):
+    def __init__(self, link: Link, seed: int, chunk_steps: int = 1000,
+                 stream: tuple[int, int] | None = None):
         if not isinstance(link, Link):
             raise ValueError(f'link must be a Link, got {link!r}')
         self.link = link
         self.seed = _check_int('seed', seed, 0)
         self.chunk_steps = _check_int('chunk_steps', chunk_steps, 1)
+        receiver, sender = (link.receiver, link.sender) if stream is None else stream
+        self.stream = (_check_int('stream receiver', receiver, 0),
+                       _check_int('stream sender', sender, 0))
         self._rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(
-            self.seed, spawn_key=(NETWORK_STREAM, link.receiver, link.sender))))
+            self.seed, spawn_key=(NETWORK_STREAM,) + self.stream)))
         # Gilbert-Elliott start: bad with the stationary probability q / (q + r). The uniform
         # is drawn for every kind, so the per-step draws are the same for all kinds.
         u_start = float(self._rng.random())

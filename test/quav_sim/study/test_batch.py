@@ -80,7 +80,8 @@ def test_batch_key_says_what_runs_may_share():
     assert batch_key(base) != batch_key(paper('controller.formation.omega2=0.002'))
     assert batch_key(base) != batch_key(paper('controller.type=pid'))
     assert batch_key(base) != batch_key(base, 'pid')
-    assert batch_key(paper('network.enabled=true')) is None
+    assert batch_key(paper('network.enabled=true')) is not None
+    assert batch_key(paper('network.enabled=true')) != batch_key(base)
     with pytest.raises(ValueError, match='batch_key'):
         merge([base, paper('detector.q1=[30, 30, 30]')])
 
@@ -165,3 +166,35 @@ def test_runs_with_their_own_gains_and_floor_share_a_batch_and_equal_alone(contr
     # The gains acted: the runs' commands differ from the first one's.
     assert not np.allclose(batch[1].trace['torque_b_nm'], batch[0].trace['torque_b_nm'])
     assert batch[2].agents['quav1']['detected_s'] is None      # a floor of 50 misses it
+
+
+def test_network_runs_of_their_own_delay_loss_cuts_and_seed_share_a_batch_and_equal_alone():
+    """Each run's links keyed by its own seed and agent indices: a batch of runs with their
+    own delay, jitter, loss model and cut, one diverging, equals the runs alone (trace, network
+    counts per edge), and the policy is the batch's."""
+    net = ['network.enabled=true', 'network.missing_data=hold']
+    cut = ('network.cuts=[{agents: [quav1, quav2], start_s: 0.3, end_s: 0.6, '
+           'direction: both}]')
+    scenarios = [
+        paper(*net, 'timing.neighbour_delay_steps=5', duration_s=1.0),
+        paper(*net, 'seed=3', 'network.loss={model: independent, probability: 0.3}',
+              'timing.neighbour_delay_steps=1', 'network.jitter_steps=2', cut, duration_s=1.0),
+        paper(*net, 'seed=3', 'network.loss={model: gilbert_elliott, good: 0.05, bad: 0.8, '
+              'good_to_bad: 0.1, bad_to_good: 0.3}', duration_s=1.0),
+        paper(*net, 'agents.quav2.initial.position_w_m=[3, 0.4, 0]', duration_s=1.0),
+    ]
+    keys = {batch_key(sc) for sc in scenarios}
+    assert len(keys) == 1 and None not in keys
+    assert batch_key(paper(*net)) != batch_key(paper('network.enabled=true',
+                                                     'network.missing_data=drop'))
+    batch = scenarios
+    results = run_both(batch)
+    assert 'torque above' in str(results[3].diverged)
+    for sc, b in zip(batch, results):
+        alone = InProcessEngine(sc).run(keep_trace=False)
+        assert b.extra['network'] == alone.extra['network']
+    assert sum(e['missed_samples'] for e in results[1].extra['network']['edges'].values()) > 0
+    # Without the trace too (the counts are the batch's own then).
+    untraced = BatchedEngine(batch).run()
+    for a, b in zip(results, untraced):
+        assert a.extra['network'] == b.extra['network']

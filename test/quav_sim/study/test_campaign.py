@@ -8,7 +8,8 @@ import pytest
 import yaml
 
 from quav_core.errors import ConfigError
-from quav_sim.study.campaign import _yaml_text, load_campaign, plan, replay_command, scenario_of
+from quav_sim.study.campaign import (_yaml_text, load_campaign, plan, replay_command,
+                                     scenario_from_overrides, scenario_of)
 from quav_sim.study.campaign_runner import plan_batches, plan_digest
 
 from conftest import ROOT  # noqa: E402 - the repository root
@@ -104,8 +105,40 @@ def test_batches_group_runs_that_can_share_a_fleet(tmp_path):
     assert all(t.batchable for t in tasks)
     assert plan_digest(c, tasks) == plan_digest(c, plan_batches(c, batch_runs=2))
     assert plan_digest(c, tasks) != plan_digest(c, plan_batches(c, batch_runs=3))
+    # Network-model runs batch too (each run's links keyed by its own seed and indices).
     net = load_campaign(write(tmp_path, {'set': {'network.enabled': True}}, 'net.yaml'))
-    assert [t.batchable for t in plan_batches(net)] == [False, False, False]
+    assert [(t.batchable, len(t.runs)) for t in plan_batches(net)] == [(True, 3)]
+
+
+def test_zipped_axes_and_a_grid_over_the_base_scenario(tmp_path):
+    """A zipped axis sets its keys together; ``base`` picks the scenario file of each run:
+    every run builds from its own base, and its replay names it."""
+    import shutil
+    shutil.copy(PAPER, tmp_path / 'paper.yaml')
+    raw = yaml.safe_load(open(PAPER))
+    raw['seed'] = 11
+    (tmp_path / 'other.yaml').write_text(yaml.safe_dump(raw))
+    c = load_campaign(write(tmp_path, {'base': 'paper.yaml', 'runs': 1, 'grid': {
+        'fleet': {'base': ['paper.yaml', 'other.yaml']},
+        'coupling': {'controller.formation.omega2': [0.001, 0.5],
+                     'controller.formation.omega4': [0.001, 0.5]}}}))
+    runs = plan(c)
+    assert len(runs) == 4
+    # (yaml.safe_dump sorts the axes: coupling, then fleet)
+    assert [dict(r.values)['controller.formation.omega4'] for r in runs] == [0.001, 0.001,
+                                                                             0.5, 0.5]
+    assert [r.base for r in runs] == [0, 1, 0, 1]
+    scenarios = [scenario_of(c, r) for r in runs]
+    assert [s.seed for s in scenarios] == [0, 11, 0, 11]
+    assert [s.controller.formation.omega2 for s in scenarios] == [0.001, 0.001, 0.5, 0.5]
+    assert all(not o.startswith('base=') for r in runs for o in r.overrides)
+    assert '--config other.yaml' in replay_command(c, runs[3], cwd=str(tmp_path))
+    assert '--config paper.yaml' in replay_command(c, runs[2], cwd=str(tmp_path))
+    tasks = plan_batches(c)
+    assert sorted(b for t in tasks for b in t.run_bases) == [0, 0, 1, 1]
+    assert [sc.seed for t in tasks for sc in
+            [scenario_from_overrides(b, o) for b, (_, o) in zip(t.base_raws(), t.runs)]] \
+        == [s.seed for s in scenarios]
 
 
 @pytest.mark.parametrize('body, field', [

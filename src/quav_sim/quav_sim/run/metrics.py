@@ -153,6 +153,13 @@ class StreamingSummary:
 
     __call__ = add
 
+    def set_network(self, missed: np.ndarray, stale: np.ndarray, max_age: np.ndarray) -> None:
+        """The network counts of the run as of its last row, per (receiver, sender) ``(n, n)``
+        (a batch of runs counts them itself instead of recording them in the trace): samples
+        lost, steps without fresh data and the largest age used (-inf: none)."""
+        self._network = {'missed': np.asarray(missed).copy(), 'stale': np.asarray(stale).copy(),
+                         'max_age': np.asarray(max_age, dtype=float).copy()}
+
     def result(self, simulated_s: float | None = None) -> dict:
         """``{name: {fault_onset_s, detected_s, detection_delay_s, false_alarms, windows}}``;
         an onset at or after ``simulated_s`` (a fault the run never reached) is reported as

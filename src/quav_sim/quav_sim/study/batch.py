@@ -30,7 +30,9 @@ import numpy as np
 
 from quav_controller.controller_role import ControllerRole
 from quav_controller.factory import controller_class
-from quav_core.config import resolve_delay, Scenario, scenario_to_dict
+from quav_controller.network_inbox import network_links
+from quav_core.config import (EdgeOverride, LinkLoss, Network, resolve_delay, Scenario,
+                              scenario_to_dict)
 from quav_core import trace_layout
 from quav_core.errors import DivergenceError
 from quav_core.state_layout import EULER0, POS0, STATE_SIZE
@@ -49,17 +51,19 @@ PER_RUN_KEYS = ('name', 'agents', 'graph', 'faults', 'rotor_faults', 'disturbanc
 # Per-run values inside a section of the batch's: each agent gets its run's (set_gains,
 # set_floor of the controller and the detector).
 PER_RUN_FIELDS = (('controller', 'gains'), ('detector', 'floor'))
+# With the network model on: what each run's links take from its network section (merged as
+# explicit per-link edges; its delay timing.neighbour_delay_steps too).
+PER_RUN_NETWORK_KEYS = ('loss', 'jitter_steps', 'edges', 'cuts')
 
 
 def batch_key(scenario: Scenario, controller: str | None = None) -> str | None:
     """What runs must share to be stepped as one fleet (a JSON text), or None for a scenario
-    that runs alone: with the network model on, each link's random stream is keyed by the
-    agents' indices in the fleet; a plugin controller without a ``divergence`` slot (a run of
-    a batch that diverges must stop alone: docs/plugins.md) runs alone too. A plugin without
-    ``set_gains`` (controller) or ``set_floor`` (detector) batches only with runs of the same
-    gains or floor."""
-    if scenario.network.enabled:
-        return None
+    that runs alone: a plugin controller without a ``divergence`` slot (a run of a batch that
+    diverges must stop alone: docs/plugins.md). A plugin without ``set_gains`` (controller) or
+    ``set_floor`` (detector) batches only with runs of the same gains or floor. With the
+    network model on, each run's links (delay, jitter, loss, cuts: ``network_links``) are its
+    own; the batch shares the policy, the age limit, the ordering and the times of the graph
+    switches."""
     ctrl_cls = controller_class(scenario, controller)
     if not hasattr(ctrl_cls, 'divergence'):
         return None
@@ -74,7 +78,46 @@ def batch_key(scenario: Scenario, controller: str | None = None) -> str | None:
         if per_run[(section, key)]:
             raw[section].pop(key)
     raw['controller']['type'] = controller or sc.controller.type
+    if sc.network.enabled:
+        net = raw['network']
+        for key in PER_RUN_NETWORK_KEYS:
+            net.pop(key)
+        net['graphs'] = [g['time_s'] for g in net['graphs']]
+        raw['timing'].pop('neighbour_delay_steps')
     return json.dumps(raw, sort_keys=True)
+
+
+def _merged_network(runs: Sequence[Scenario], firsts: list[int]) -> Network:
+    """The network section of a batch: every link of every run an explicit edge of the merged
+    fleet (its delay, jitter and loss as in its run), the cuts renamed onto the runs' agents,
+    each graph switch the block-diagonal join of the runs' graphs at that time."""
+    base = runs[0].network
+    n = sum(sc.n_agents for sc in runs)
+    edges, cuts = [], []
+    for j, sc in enumerate(runs):
+        names = sc.agent_names
+        for link in network_links(sc, tuple(range(sc.n_agents))):
+            edges.append(EdgeOverride(
+                sender=run_agent_name(j, names[link.sender]),
+                receiver=run_agent_name(j, names[link.receiver]),
+                delay_steps=link.delay_steps, jitter_steps=link.jitter_steps,
+                loss=LinkLoss(model=link.loss, probability=link.loss_probability,
+                              good=link.loss_good, bad=link.loss_bad,
+                              good_to_bad=link.good_to_bad, bad_to_good=link.bad_to_good)))
+        cuts += [dataclasses.replace(c, agents=tuple(run_agent_name(j, a) for a in c.agents))
+                 for c in sc.network.cuts]
+    graphs = []
+    for g, switch in enumerate(base.graphs):
+        adjacency = np.zeros((n, n))
+        for sc, first in zip(runs, firsts):
+            m = sc.n_agents
+            adjacency[first:first + m, first:first + m] = np.asarray(
+                sc.network.graphs[g].adjacency)
+        graphs.append(dataclasses.replace(switch, adjacency=tuple(map(tuple,
+                                                                       adjacency.tolist()))))
+    # Every link explicit: the defaults (loss, jitter) act on none.
+    return dataclasses.replace(base, edges=tuple(edges), cuts=tuple(cuts), graphs=tuple(graphs),
+                               loss=LinkLoss(), jitter_steps=0)
 
 
 def run_agent_name(run: int, name: str) -> str:
@@ -91,13 +134,13 @@ def merge(scenarios: Sequence[Scenario]) -> tuple[Scenario, list[tuple[int, int]
     runs = [resolve_delay(sc, distributed=False) for sc in scenarios]
     keys = {batch_key(sc) for sc in runs}
     if len(keys) != 1 or None in keys:
-        raise ValueError('the scenarios of a batch must share their batch_key (and have the '
-                         'network model off)')
+        raise ValueError('the scenarios of a batch must share their batch_key')
     agents, faults, rotor_faults, disturbances, overrides, streams = [], [], [], [], [], []
     n = sum(sc.n_agents for sc in runs)
     adjacency = np.zeros((n, n), dtype=np.asarray(runs[0].graph.adjacency).dtype)
-    first = 0
+    first, firsts = 0, []
     for j, sc in enumerate(runs):
+        firsts.append(first)
         m = sc.n_agents
         agents += [dataclasses.replace(a, name=run_agent_name(j, a.name)) for a in sc.agents]
         adjacency[first:first + m, first:first + m] = np.asarray(sc.graph.adjacency)
@@ -119,6 +162,8 @@ def merge(scenarios: Sequence[Scenario]) -> tuple[Scenario, list[tuple[int, int]
         faults=tuple(faults), rotor_faults=tuple(rotor_faults),
         disturbances=tuple(disturbances),
         sensors=dataclasses.replace(base.sensors, agents=tuple(overrides)))
+    if base.network.enabled:
+        merged = dataclasses.replace(merged, network=_merged_network(runs, firsts))
     return merged, streams
 
 
@@ -159,7 +204,7 @@ class BatchedEngine:
         sc = self.merged
         indices = tuple(range(sc.n_agents))
         self.simulator = SimulatorRole(sc, streams)
-        self.controllers = ControllerRole(sc, indices, self.controller_kind)
+        self.controllers = ControllerRole(sc, indices, self.controller_kind, streams)
         self.detectors = DetectorRole(sc, indices)
         self.blocks, first = [], 0
         for run in self.runs:
@@ -186,7 +231,10 @@ class BatchedEngine:
         sc = self.merged
         period = sc.timing.control_period_s
         steps = sc.steps
-        fields = trace_layout.fields_for(sc)
+        # The network counts are kept per slot below, not as (n, n) rows of the whole batch.
+        network = sc.network.enabled
+        fields = tuple(f for f in trace_layout.fields_for(sc)
+                       if f.name not in NETWORK_FIELDS)
         summaries = [summary_for(run, windows) for run in self.runs]
         memories = {j: MemorySink(trace_layout.row_shapes(self.runs[j].n_agents, fields))
                     for j in self.trace_runs}
@@ -205,6 +253,9 @@ class BatchedEngine:
                             for model in self.runs for _ in range(model.n_agents)])
         yaw_rad = np.array([a.reference.yaw_rad for a in sc.agents])
 
+        counts = (_NetworkCounts(inbox, self.blocks, sorted(self.trace_runs), steps)
+                  if network else None)
+
         def stop(k: int, x_measured: np.ndarray | None) -> int:
             """Stop the runs that diverged at step k; returns how many still run."""
             nonlocal running
@@ -214,6 +265,8 @@ class BatchedEngine:
                 diverged[j] = DivergenceError(self.runs[j].agent_names[local], error.t_s,
                                               error.what)
                 splitter.stop_step[j] = k
+                if counts is not None and k > 0:
+                    counts.report(j, summaries[j])
                 parked[self.blocks[j]] = True
                 running -= 1
             _park(sim.state, parked, ref, yaw_rad)
@@ -249,6 +302,8 @@ class BatchedEngine:
             sim.record(arrays, r, k)
             ctrl.record(arrays, r, k, thrust, torque)
             det.record(arrays, r, sample)
+            if counts is not None:
+                counts.take(k)
             sim.integrate()
             if progress is not None and (k + 1) % progress_every == 0:
                 progress((k + 1) * period)
@@ -256,6 +311,10 @@ class BatchedEngine:
             k = steps
         wall = time.perf_counter() - start
         rows.flush()
+        if counts is not None and k > 0:
+            for j in range(len(self.runs)):
+                if splitter.stop_step[j] is None:
+                    counts.report(j, summaries[j])
         results = []
         for j, run in enumerate(self.runs):
             done = splitter.stop_step[j]
@@ -263,10 +322,80 @@ class BatchedEngine:
             results.append(RunResult(
                 scenario=run, controller=self.controller_kind, steps_done=done,
                 agents=summaries[j].result(done * period), wall_s=wall,
-                trace=memories[j].arrays() if j in memories else None,
+                trace=self._trace(j, memories, counts, done),
                 diverged=diverged[j], mode='batch',
                 extra={**summary_extra(run, summaries[j]), 'batch_runs': len(self.runs)}))
         return results
+
+    @staticmethod
+    def _trace(j: int, memories: dict, counts, steps: int) -> dict | None:
+        if j not in memories:
+            return None
+        trace = memories[j].arrays()
+        if counts is not None:
+            trace.update(counts.trace(j, steps))
+        return trace
+
+
+NETWORK_FIELDS = tuple(f.name for f in trace_layout.network_fields(1))
+
+
+class _NetworkCounts:
+    """What the network model did in each run of a batch, as of its last recorded row: per slot
+    of the fleet's inbox (receiver, incoming edge) the samples lost, the steps without fresh
+    data and the largest age used, handed to a run's summary as its own (n, n) arrays."""
+
+    def __init__(self, inbox, blocks: list[slice], traced: Sequence[int], steps: int):
+        self.inbox = inbox
+        self.blocks = blocks
+        self.missed = inbox.missed.copy()
+        self.stale = inbox.stale.copy()
+        self.max_age = np.full(inbox.age_steps.shape, -np.inf)
+        self._slots = []
+        for block in blocks:
+            rows, cols = inbox.live_rows, inbox.live_cols
+            mine = (rows >= block.start) & (rows < block.stop)
+            self._slots.append(((rows[mine], cols[mine]),
+                                (rows[mine] - block.start,
+                                 inbox.live_senders[mine] - block.start)))
+        # The traced runs' trace fields, as a run alone records them (quav_core.trace_layout).
+        self.rows = {}
+        for j in traced:
+            m = blocks[j].stop - blocks[j].start
+            self.rows[j] = {f.name: np.zeros((steps, m, m), dtype=f.dtype)
+                            for f in trace_layout.network_fields(m)}
+
+    def take(self, k: int) -> None:
+        """After row ``k`` is recorded: its counts (the age's maximum ignores NaN: none
+        used), and the traced runs' rows."""
+        inbox = self.inbox
+        np.copyto(self.missed, inbox.missed)
+        np.copyto(self.stale, inbox.stale)
+        np.fmax(self.max_age, inbox.age_steps, out=self.max_age)
+        for j, rows in self.rows.items():
+            src, dest = self._slots[j]
+            for q, name, empty in ((inbox.age_steps, 'neighbour_age_steps', np.nan),
+                                   (inbox.missed, 'neighbour_missed', 0),
+                                   (inbox.stale, 'neighbour_stale', 0)):
+                row = rows[name][k]
+                row[...] = empty
+                row[dest] = q[src]
+
+    def trace(self, j: int, steps: int) -> dict:
+        """The traced run ``j``'s network fields of its first ``steps`` rows."""
+        return {name: a[:steps] for name, a in self.rows[j].items()}
+
+    def report(self, j: int, summary) -> None:
+        """Run ``j``'s counts into its summary."""
+        block = self.blocks[j]
+        m = block.stop - block.start
+        src, dest = self._slots[j]
+        out = []
+        for q, empty in ((self.missed, 0), (self.stale, 0), (self.max_age, -np.inf)):
+            local = np.full((m, m), empty, dtype=q.dtype)
+            local[dest] = q[src]
+            out.append(local)
+        summary.set_network(*out)
 
 
 def _park(state: np.ndarray, parked: np.ndarray, pos_ref_w_m: np.ndarray,

@@ -44,7 +44,12 @@ from quav_core.errors import ConfigError, UnknownKeyError
 DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers')
 GRID_FORMS = ('linspace', 'geomspace')
 TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'description',
-            'trace_runs')
+            'trace_runs', 'windows', 'report')
+# A grid key that picks the base scenario (file paths relative to the campaign file).
+BASE_KEY = 'base'
+# The report sections a campaign file may ask for beside the standard ones
+# (quav_sim.study.campaign_report).
+REPORT_SECTIONS = ('network',)
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,7 @@ class RunSpec:
     grid: int
     overrides: tuple[str, ...]
     values: tuple[tuple[str, object], ...]     # (key, value) of the draws and the grid point
+    base: int = 0                              # index into Campaign.bases
 
 
 @dataclass(frozen=True)
@@ -71,17 +77,26 @@ class Campaign:
     seed: int
     fixed: tuple[str, ...]
     sample: tuple[tuple[str, dict], ...]
-    grid: tuple[tuple[str, tuple], ...]
+    grid: tuple[tuple[str, tuple], ...]        # (key, values) of every grid key
     description: str = ''
     trace_runs: tuple[int, ...] = ()
+    # The grid's axes: (keys, rows), a row one value per key (a zipped axis has several keys).
+    axes: tuple[tuple[tuple[str, ...], tuple[tuple, ...]], ...] = ()
+    bases: tuple[tuple[str, dict], ...] = ()   # (path, raw) of the base scenarios (first: base)
+    windows: tuple[tuple[float, float], ...] | None = None   # scoring windows [s] (None: default)
+    report: tuple[str, ...] = ()
 
     @property
     def grid_points(self) -> list[tuple[tuple[str, object], ...]]:
-        """Every combination of the grid's values, in order (one empty point without a
-        grid)."""
-        keys = [k for k, _ in self.grid]
-        return [tuple(zip(keys, combo)) for combo in
-                itertools.product(*[values for _, values in self.grid])]
+        """Every combination of the grid axes' rows, in order (one empty point without a
+        grid); the keys of a zipped axis take their values together."""
+        axes = self.axes or tuple(((k,), tuple((v,) for v in values))
+                                  for k, values in self.grid)
+        points = []
+        for combo in itertools.product(*[rows for _, rows in axes]):
+            points.append(tuple(pair for (keys, _), row in zip(axes, combo)
+                                for pair in zip(keys, row)))
+        return points
 
     @property
     def total_runs(self) -> int:
@@ -197,6 +212,62 @@ def _grid_values(key: str, raw) -> tuple:
     return tuple(_plain(raw))
 
 
+def _grid_axis(name: str, raw) -> tuple[tuple[str, ...], tuple[tuple, ...]]:
+    """One grid axis: a key and its values, or (a mapping of keys to lists of one length) a
+    zipped axis whose keys take their n-th values together."""
+    if isinstance(raw, dict) and not (len(raw) == 1 and next(iter(raw)) in GRID_FORMS):
+        field = _field(f'grid.{name}')
+        if not raw:
+            raise ConfigError(field, raw, 'a list of values, linspace or geomspace, or a '
+                              'mapping of keys to lists of one length (a zipped axis)')
+        columns = {str(k): _grid_values(f'{name}.{k}', v) for k, v in raw.items()}
+        lengths = {k: len(v) for k, v in columns.items()}
+        if len(set(lengths.values())) != 1:
+            key = next(k for k, n in lengths.items() if n != next(iter(lengths.values())))
+            raise ConfigError(f'{field}.{key}', raw[key], f'{next(iter(lengths.values()))} '
+                              'values, as many as the first key of the zipped axis')
+        keys = tuple(columns)
+        return keys, tuple(zip(*[columns[k] for k in keys]))
+    values = _grid_values(name, raw)
+    return (name,), tuple((v,) for v in values)
+
+
+def _windows(raw) -> tuple[tuple[float, float], ...] | None:
+    if raw is None:
+        return None
+    field = _field('windows')
+    if not isinstance(raw, (list, tuple)) or not raw:
+        raise ConfigError(field, raw, 'a list of [start_s, end_s] windows')
+    out = []
+    for k, window in enumerate(raw):
+        lo, hi = _numbers(window, 2, f'{field}.{k}')
+        if not 0.0 <= lo < hi:
+            raise ConfigError(f'{field}.{k}', window, '[start_s, end_s] with 0 <= start < end')
+        out.append((lo, hi))
+    return tuple(out)
+
+
+def _report(raw) -> tuple[str, ...]:
+    if raw is None:
+        return ()
+    field = _field('report')
+    if not isinstance(raw, (list, tuple)):
+        raise ConfigError(field, raw, 'a list of report sections: ' + ', '.join(REPORT_SECTIONS))
+    for k, name in enumerate(raw):
+        if name not in REPORT_SECTIONS:
+            raise ConfigError(f'{field}.{k}', name, 'one of ' + ', '.join(REPORT_SECTIONS))
+    return tuple(raw)
+
+
+def _scenario_file(campaign_path: str, text, field: str) -> str:
+    if not isinstance(text, str):
+        raise ConfigError(field, text, 'the path of a scenario file')
+    path = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(campaign_path)), text))
+    if not os.path.isfile(path):
+        raise ConfigError(field, text, f'a scenario file ({path} does not exist)')
+    return path
+
+
 def draw(spec: dict, rng: np.random.Generator):
     """One value of a checked distribution ``spec`` (a list of ``size`` values when given)."""
     n = spec['size']
@@ -229,12 +300,7 @@ def load_campaign(path: str) -> Campaign:
     name = raw['name']
     if not isinstance(name, str) or not name:
         raise ConfigError(_field('name'), name, 'a non-empty text')
-    base = raw['base']
-    if not isinstance(base, str):
-        raise ConfigError(_field('base'), base, 'the path of a scenario file')
-    base_path = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), base))
-    if not os.path.isfile(base_path):
-        raise ConfigError(_field('base'), base, f'a scenario file ({base_path} does not exist)')
+    base_path = _scenario_file(path, raw['base'], _field('base'))
     runs = raw['runs']
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ConfigError(_field('runs'), runs, 'an integer >= 1')
@@ -254,15 +320,32 @@ def load_campaign(path: str) -> Campaign:
     grid_raw = raw.get('grid') or {}
     if not isinstance(grid_raw, dict):
         raise ConfigError(_field('grid'), grid_raw, 'a mapping of dotted keys to value lists')
-    grid = tuple((str(k), _grid_values(str(k), v)) for k, v in grid_raw.items())
+    axes = tuple(_grid_axis(str(k), v) for k, v in grid_raw.items())
+    grid = tuple((key, tuple(row[c] for row in rows)) for keys, rows in axes
+                 for c, key in enumerate(keys))
+    seen: set = set()
+    for key, _ in grid:
+        if key in seen:
+            raise ConfigError(_field(f'grid.{key}'), None, 'a key on one grid axis only')
+        seen.add(key)
     both = set(k for k, _ in sample) & set(k for k, _ in grid)
     if both:
         key = sorted(both)[0]
-        raise ConfigError(_field(f'grid.{key}'), grid_raw[key], 'a key not also sampled')
+        raise ConfigError(_field(f'grid.{key}'), dict(grid)[key], 'a key not also sampled')
+    if BASE_KEY in dict(sample):
+        raise ConfigError(_field(f'sample.{BASE_KEY}'), None, 'a grid key (the base '
+                          'scenario is not drawn)')
+    bases = [(base_path, base_raw)]
+    for text in dict(grid).get(BASE_KEY, ()):
+        where = _scenario_file(path, text, _field(f'grid.{BASE_KEY}'))
+        if where not in [p for p, _ in bases]:
+            bases.append((where, read_yaml(where)))
     description = raw.get('description', '')
     campaign = Campaign(name=name, path=os.path.abspath(path), base_path=base_path,
                         base_raw=base_raw, runs=runs, seed=seed, fixed=fixed, sample=sample,
-                        grid=grid, description=str(description))
+                        grid=grid, description=str(description), axes=axes,
+                        bases=tuple(bases), windows=_windows(raw.get('windows')),
+                        report=_report(raw.get('report')))
     campaign = dataclasses.replace(campaign, trace_runs=check_trace_runs(
         campaign, raw.get('trace_runs') or [], _field('trace_runs')))
     # Every key must be one of the scenario's: the first run's overrides, checked.
@@ -290,15 +373,30 @@ def plan(campaign: Campaign, limit: int | None = None) -> list[RunSpec]:
         draws = tuple((key, draw(spec, rng)) for key, spec in campaign.sample)
         for g, point in enumerate(points):
             values = draws + point
-            overrides = campaign.fixed + tuple(f'{k}={_yaml_text(v)}' for k, v in values)
+            overrides = campaign.fixed + tuple(f'{k}={_yaml_text(v)}' for k, v in values
+                                               if k != BASE_KEY)
             out.append(RunSpec(run=s * len(points) + g, sample=s, grid=g, overrides=overrides,
-                               values=values))
+                               values=values, base=base_index(campaign, dict(point))))
     return out
+
+
+def base_index(campaign: Campaign, point: dict) -> int:
+    """Index into ``campaign.bases`` of the base scenario of a grid point."""
+    if BASE_KEY not in point:
+        return 0
+    where = _scenario_file(campaign.path, point[BASE_KEY], _field(f'grid.{BASE_KEY}'))
+    return [p for p, _ in campaign.bases].index(where)
+
+
+def base_of(campaign: Campaign, run: RunSpec) -> tuple[str, dict]:
+    """The (path, raw mapping) of ``run``'s base scenario."""
+    return campaign.bases[run.base] if campaign.bases else (campaign.base_path,
+                                                            campaign.base_raw)
 
 
 def scenario_of(campaign: Campaign, run: RunSpec) -> Scenario:
     """The scenario of ``run``: ConfigError naming the run and the field."""
-    return scenario_from_overrides(campaign.base_raw, run.overrides, run.run)
+    return scenario_from_overrides(base_of(campaign, run)[1], run.overrides, run.run)
 
 
 def scenario_from_overrides(base_raw: dict, overrides, run: int | None = None) -> Scenario:
@@ -316,7 +414,7 @@ def scenario_from_overrides(base_raw: dict, overrides, run: int | None = None) -
 
 def replay_command(campaign: Campaign, run: RunSpec, cwd: str | None = None) -> str:
     """The command that runs ``run`` alone in process (its summary equals the campaign's)."""
-    base = os.path.relpath(campaign.base_path, cwd or os.getcwd())
+    base = os.path.relpath(base_of(campaign, run)[0], cwd or os.getcwd())
     parts = ['scripts/run_formation.py', '--in-process', '--config', base]
     for assignment in run.overrides:
         parts += ['--set', assignment]

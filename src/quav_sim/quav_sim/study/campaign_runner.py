@@ -44,6 +44,16 @@ class BatchTask:
     runs: tuple[tuple[int, tuple[str, ...]], ...]      # (run id, overrides)
     batchable: bool
     trace: tuple[int, ...] = ()                         # run ids whose trace is returned
+    # With a grid over the base scenario: the bases and each run's index into them.
+    bases: tuple[dict, ...] = ()
+    run_bases: tuple[int, ...] = ()
+    windows: tuple[tuple[float, float], ...] | None = None   # scoring windows (None: default)
+
+    def base_raws(self) -> list[dict]:
+        """Each run's base scenario mapping."""
+        if not self.run_bases:
+            return [self.base_raw] * len(self.runs)
+        return [self.bases[b] for b in self.run_bases]
 
 
 def plan_batches(campaign: Campaign, runs: list[RunSpec] | None = None,
@@ -73,18 +83,29 @@ def plan_batches(campaign: Campaign, runs: list[RunSpec] | None = None,
         chunks += [(members[i:i + batch_runs], True) for i in range(0, len(members), batch_runs)]
     chunks += [([run], False) for run in alone]
     chunks.sort(key=lambda c: c[0][0].run)
+    several = len(campaign.bases) > 1
     for b, (members, batchable) in enumerate(chunks):
         tasks.append(BatchTask(batch=b, base_raw=campaign.base_raw,
                                runs=tuple((r.run, r.overrides) for r in members),
                                batchable=batchable,
-                               trace=tuple(r.run for r in members if r.run in traced)))
+                               trace=tuple(r.run for r in members if r.run in traced),
+                               bases=tuple(raw for _, raw in campaign.bases) if several else (),
+                               run_bases=tuple(r.base for r in members) if several else (),
+                               windows=campaign.windows))
     return tasks
 
 
 def plan_digest(campaign: Campaign, tasks: list[BatchTask]) -> str:
-    """A hash of what the runs are (base, overrides, batches): equal plans, equal results."""
-    text = json.dumps({'base': campaign.base_raw,
-                       'batches': [[list(r) for r in t.runs] for t in tasks]}, sort_keys=True)
+    """A hash of what the runs are (bases, overrides, batches, windows): equal plans, equal
+    results."""
+    plan_of = {'base': campaign.base_raw,
+               'batches': [[list(r) for r in t.runs] for t in tasks]}
+    if len(campaign.bases) > 1:
+        plan_of['bases'] = [raw for _, raw in campaign.bases]
+        plan_of['run_bases'] = [list(t.run_bases) for t in tasks]
+    if campaign.windows is not None:
+        plan_of['windows'] = [list(w) for w in campaign.windows]
+    text = json.dumps(plan_of, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -96,15 +117,16 @@ def run_batch(task: BatchTask) -> dict:
     """Run one batch: ``{'rows': one per run and agent (without the campaign's parameter
     columns, which the driver adds), 'traces': {run id: trace arrays} of task.trace}``. Runs
     in any process: a pool or a Dask worker."""
-    scenarios = [scenario_from_overrides(task.base_raw, overrides, run)
-                 for run, overrides in task.runs]
+    scenarios = [scenario_from_overrides(base, overrides, run)
+                 for base, (run, overrides) in zip(task.base_raws(), task.runs)]
     ids = [run for run, _ in task.runs]
     traced = [j for j, run in enumerate(ids) if run in task.trace]
+    windows = {} if task.windows is None else {'windows': task.windows}
     start = time.perf_counter()
     if task.batchable:
-        results = BatchedEngine(scenarios, trace_runs=traced).run()
+        results = BatchedEngine(scenarios, trace_runs=traced).run(**windows)
     else:
-        results = [InProcessEngine(sc).run(keep_trace=j in traced)
+        results = [InProcessEngine(sc).run(keep_trace=j in traced, **windows)
                    for j, sc in enumerate(scenarios)]
     wall = time.perf_counter() - start
     rows = []
@@ -122,6 +144,7 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
     simulated = result.steps_done * period
     div = result.diverged
     formation = result.extra.get('formation', {})
+    network = result.extra.get('network', {}).get('edges')
     rows = []
     for i, name in enumerate(sc.agent_names):
         a = result.agents[name]
@@ -148,6 +171,10 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
             'false_alarms': a['false_alarms'],
             'fault_free_s': fault_free,
             'shape_rms_m': formation.get('shape_rms_m'),
+            'shape_max_m': formation.get('shape_max_m'),
+            # With the network model: this agent's incoming edges, summed.
+            'missed_samples': _incoming(network, name, 'missed_samples'),
+            'stale_steps': _incoming(network, name, 'stale_steps'),
             'batch_runs': batch_size, 'batch_wall_s': batch_wall_s,
             'wall_share_s': batch_wall_s / batch_size, 'worker_peak_rss_mb': peak_rss_mb,
         }
@@ -156,6 +183,13 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
                 row[f'{key}.{label}'] = value
         rows.append(row)
     return rows
+
+
+def _incoming(edges: dict | None, agent: str, key: str) -> int | None:
+    """The sum of ``key`` over the edges into ``agent`` (None without the network model)."""
+    if edges is None:
+        return None
+    return int(sum(e[key] for name, e in edges.items() if name.split('->')[1] == agent))
 
 
 def parameter_columns(campaign: Campaign, run: RunSpec) -> dict:
