@@ -101,3 +101,64 @@ def test_switching_graph_changes_the_weights_at_the_switch(paper_raw):
     np.testing.assert_array_equal(engine.controllers.inbox.degree, [1, 2, 2, 1])
     sync = engine.controllers.controller.sync_weights
     np.testing.assert_allclose(sync[:, 1], 1.0 + OMEGA2 * np.array([1, 2, 2, 1]), rtol=0)
+
+
+FLEET_CASES = [
+    dict(jitter_steps=3, reorder=False, loss={'model': 'independent', 'probability': 0.3}),
+    dict(jitter_steps=4, reorder=True, missing_data='hold',
+         loss={'model': 'gilbert_elliott', 'good': 0.05, 'bad': 0.9, 'good_to_bad': 0.1,
+               'bad_to_good': 0.2}),
+    dict(missing_data='drop', edges=[{'sender': 'quav2', 'receiver': 'quav1', 'delay_steps': 7,
+                                      'jitter_steps': 2}],
+         cuts=[{'agents': ['quav3', 'quav4'], 'start_s': 0.01, 'end_s': 0.03}]),
+]
+
+
+def _state(inbox):
+    return (inbox.missed.copy(), inbox.stale.copy(), inbox.age_steps.copy(),
+            inbox.degree.copy())
+
+
+def _assert_same(a, b, step):
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y, err_msg=f'step {step}')
+
+
+@pytest.mark.parametrize('case', range(len(FLEET_CASES)))
+def test_the_fleet_exchange_equals_the_link_by_link_one(paper_raw, case):
+    """put_all from step 0 steps every link at once; it gives what one put per sender (a
+    controller node's path) gives, step by step: the sums, the counts, the ages and degrees;
+    also after handing over to the per-link path mid-run, and with a step skipped."""
+    raw = paper_raw
+    raw['timing']['duration_s'] = 1.0
+    sc = network_scenario(raw, **FLEET_CASES[case])
+    indices = tuple(range(4))
+    fleet = ControllerRole(sc, indices).inbox
+    links = ControllerRole(sc, indices).inbox
+    handed = ControllerRole(sc, indices).inbox
+    skipped = ControllerRole(sc, indices).inbox
+    skipped_links = ControllerRole(sc, indices).inbox
+    for k in range(1400):               # past a chunk of 1000 steps
+        e = errors_of(k)
+        fleet.put_all(k, e)
+        for j in range(4):
+            links.put(j, k, e[j])
+        if k < 600:
+            handed.put_all(k, e)
+        else:
+            for j in range(4):
+                handed.put(j, k, e[j])
+        if k != 250:                    # step 250 never sent: its samples count as lost
+            skipped.put_all(k, e)
+            for j in range(4):
+                skipped_links.put(j, k, e[j])
+        expected = links.sums(k).copy()
+        for inbox in (fleet, handed):
+            np.testing.assert_array_equal(inbox.sums(k), expected, err_msg=f'step {k}')
+            _assert_same(_state(inbox), _state(links), k)
+        np.testing.assert_array_equal(skipped.sums(k), skipped_links.sums(k),
+                                      err_msg=f'step {k}')
+        _assert_same(_state(skipped), _state(skipped_links), k)
+    assert fleet._fleet is not None and handed._fleet is None and skipped._fleet is None
+    assert links.missed.sum() > 0
+    assert skipped.missed.sum() > fleet.missed.sum()     # the samples of step 250

@@ -170,6 +170,7 @@ class NetworkInbox:
         self._weight = np.zeros((m, width))
         self.live_rows, self.live_cols = np.nonzero(self._live)
         self.live_senders = self.index[self.live_rows, self.live_cols]
+        self._fleet: _FleetExchange | None = None
 
     # -- receiving ------------------------------------------------------------------------------
 
@@ -187,6 +188,7 @@ class NetworkInbox:
 
     def put(self, sender: int, step: int, errors: np.ndarray) -> None:
         """The errors ``(5, 3)`` ``sender`` shared for ``step`` (steps of a sender in order)."""
+        self._leave_fleet()
         if sender not in self.last_put or step <= self.last_put[sender]:
             raise ValueError(f'errors of {sender} for step {step}: not a sender here, or not '
                              'after its last step')
@@ -194,13 +196,33 @@ class NetworkInbox:
         self._send(sender, step)
 
     def put_all(self, step: int, errors: np.ndarray) -> None:
-        """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange)."""
+        """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange). From step
+        0 on, one step after the other, every link is stepped at once (``_FleetExchange``);
+        otherwise link by link, with the same decisions."""
         store_errors(self.errors, self.stamp, step, errors)
+        fleet = self._fleet
+        if fleet is None and step == 0 and all(v < 0 for v in self.last_put.values()):
+            fleet = self._fleet = _FleetExchange(self)
+        if fleet is not None:
+            if step == fleet.last_step + 1:
+                fleet.send(step)
+                return
+            self._leave_fleet()
         for j in self.senders:
             self._send(j, step)
 
+    def _leave_fleet(self) -> None:
+        """Hand the state of the vectorised exchange to the per-link one (a put, or a step
+        out of sequence)."""
+        fleet, self._fleet = self._fleet, None
+        if fleet is None:
+            return
+        fleet.hand_over()
+
     def has(self, sender: int, step: int) -> bool:
         """True when ``sender``'s errors of ``step`` were handed to the inbox."""
+        if self._fleet is not None and sender in self.last_put:
+            return 0 <= step <= self._fleet.last_step
         return 0 <= step <= self.last_put.get(sender, -1)
 
     def accepts(self, sender: int, step: int, next_step: int) -> bool:
@@ -209,13 +231,16 @@ class NetworkInbox:
         ``next_step``."""
         if sender not in self.last_put:
             return False
-        return self.last_put[sender] < step < next_step - self._reach + self.depth
+        last = self._fleet.last_step if self._fleet is not None else self.last_put[sender]
+        return last < step < next_step - self._reach + self.depth
 
     def missing(self, step: int) -> list[int]:
         """Senders whose samples up to ``step - d_ij`` (any of which may have arrived by
         ``step``) are not all in."""
-        return [j for j in self.senders
-                if step - self._d_min[j] >= 0 and self.last_put[j] < step - self._d_min[j]]
+        fleet = self._fleet
+        return [j for j in self.senders if step - self._d_min[j] >= 0 and
+                (fleet.last_step if fleet is not None else self.last_put[j])
+                < step - self._d_min[j]]
 
     # -- using --------------------------------------------------------------------------------
 
@@ -228,6 +253,9 @@ class NetworkInbox:
         return adj
 
     def _arrive(self, step: int) -> None:
+        if self._fleet is not None:
+            self._fleet.arrive(step)
+            return
         for e, lost in enumerate(self._lost):
             due = step - self._delay[e]
             while lost and lost[0] <= due:
@@ -286,3 +314,107 @@ class NetworkInbox:
         if np.isnan(self.age_steps[receiver, slots[0]]):
             return None
         return self._current[int(self._edge[receiver, slots[0]])].copy()
+
+
+class _FleetExchange:
+    """Every link of an inbox stepped at once (the in-process exchange, ``put_all`` from step
+    0 on): each link's decisions chunk by chunk from its LinkModel (``decide``), the samples on
+    their way in a ring per link indexed by arrival step (the newest sample of each arrival
+    step: the one the per-link heap would leave current), the lost samples in a ring indexed by
+    send step, counted at ``k' + d_ij`` as the per-link path counts them. The same arithmetic,
+    the same decisions and counts as link by link, without a Python loop over the links at
+    every step."""
+
+    def __init__(self, inbox: 'NetworkInbox'):
+        self.inbox = inbox
+        links = inbox.links
+        count = len(links)
+        self.count = count
+        self.sender = np.array([lk.sender for lk in links], dtype=np.int64)
+        self.delay = inbox._delay
+        self.arrival_depth = inbox._reach + 1           # arrival - send <= delay + jitter
+        self.lost_depth = inbox.max_delay + 1            # a loss is counted d_ij steps later
+        self.tag = np.full((count, self.arrival_depth), LOST_TAG, dtype=np.int64)
+        self.sent_at = np.zeros((count, self.arrival_depth), dtype=np.int64)
+        self.lost = np.zeros((count, self.lost_depth), dtype=bool)
+        self.rows = np.arange(count)
+        slots = [inbox._slot_of[e] for e in range(count)]
+        self.slot = (np.array([r for r, _ in slots], dtype=np.int64),
+                     np.array([c for _, c in slots], dtype=np.int64))
+        self.answers = np.zeros((count, 0), dtype=np.int64)
+        self.chunk_start = 0
+        self.last_step = -1            # the last step sent
+        self.arrived = -1              # the last step whose arrivals are taken
+        self.counted_to = np.zeros(count, dtype=np.int64)   # per link: the next loss to count
+
+    def send(self, step: int) -> None:
+        """Every link's sample of ``step`` (the next step)."""
+        if self.arrived < step - 1:    # the rings hold only what the next step needs
+            self.arrive(step - 1)
+        j = step - self.chunk_start
+        if j >= self.answers.shape[1]:
+            models = self.inbox.models
+            self.answers = (np.stack([m.decide(step) for m in models]) if models
+                            else np.zeros((0, 1), dtype=np.int64))
+            self.chunk_start, j = step, 0
+        arrival = self.answers[:, j]
+        delivered = arrival >= 0
+        late = delivered & (arrival <= self.arrived)   # due at a step already taken: now
+        if late.any():
+            e = self.rows[late]
+            self.inbox._current_step[e] = step
+            self.inbox._current[e] = self.inbox.errors[step % self.inbox.depth, self.sender[e]]
+            delivered &= ~late
+        e = self.rows[delivered]
+        where = arrival[delivered] % self.arrival_depth
+        self.tag[e, where] = arrival[delivered]
+        self.sent_at[e, where] = step
+        self.lost[:, step % self.lost_depth] = ~(delivered | late)
+        self.last_step = step
+
+    def arrive(self, step: int) -> None:
+        """Take the losses due and the arrivals of every step up to ``step``."""
+        inbox = self.inbox
+        for s in range(self.arrived + 1, step + 1):
+            # The losses of the samples sent by s - d_ij (and sent at all).
+            limit = np.minimum(s - self.delay, self.last_step)
+            while True:
+                todo = self.counted_to <= limit
+                if not todo.any():
+                    break
+                e = self.rows[todo]
+                k = self.counted_to[e]
+                inbox.missed[self.slot[0][e], self.slot[1][e]] += self.lost[e, k %
+                                                                            self.lost_depth]
+                self.counted_to[e] += 1
+            where = s % self.arrival_depth
+            hit = self.tag[:, where] == s
+            if hit.any():
+                e = self.rows[hit]
+                k = self.sent_at[e, where]
+                inbox._current_step[e] = k
+                inbox._current[e] = inbox.errors[k % inbox.depth, self.sender[e]]
+        self.arrived = max(self.arrived, step)
+
+    def hand_over(self) -> None:
+        """Put this state into the inbox's per-link structures (heaps of the samples on their
+        way, queues of the losses not yet counted, each model back to ``send``)."""
+        inbox = self.inbox
+        last = self.last_step
+        for e, model in enumerate(inbox.models):
+            if last >= 0:
+                model.resume(last + 1)
+            on_way = sorted((int(self.tag[e, w]), int(self.sent_at[e, w]))
+                            for w in range(self.arrival_depth) if self.tag[e, w] > self.arrived)
+            for arrival, k in on_way:
+                heapq.heappush(inbox._pending[e], (arrival, k, inbox._seq))
+                inbox._seq += 1
+            for k in range(int(self.counted_to[e]), last + 1):
+                if self.lost[e, k % self.lost_depth]:
+                    inbox._lost[e].append(k)
+        for j in inbox.last_put:
+            inbox.last_put[j] = last
+
+
+# A ring slot no sample arrives at.
+LOST_TAG = -1

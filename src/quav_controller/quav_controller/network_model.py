@@ -318,6 +318,28 @@ class LinkModel:
         self._answer = answer
         return answer
 
+    def decide(self, step: int) -> np.ndarray:
+        """The answers of the next ``chunk_steps`` steps from ``step`` at once, int64
+        ``(chunk_steps,)``: what ``send`` answers for each of them (for a caller that steps
+        many links together, quav_controller.network_inbox). ``step`` must be the next step;
+        afterwards ``resume`` hands the chunk back to ``send``."""
+        if step != self._next or self._chunk_start + len(self._arrivals) != step:
+            raise ValueError(f'decide: step {step} is not the start of the next chunk on link '
+                             f'{self.link.sender} -> {self.link.receiver}')
+        answers = self._decide_chunk(step)
+        self._next = step + self.chunk_steps
+        self._chunk_start, self._arrivals = step, answers.tolist()
+        self._answer = self._arrivals[-1]
+        return answers
+
+    def resume(self, next_step: int) -> None:
+        """Go on with ``send`` from ``next_step`` inside the chunk ``decide`` gave last."""
+        index = next_step - self._chunk_start
+        if not 0 <= index <= len(self._arrivals):
+            raise ValueError(f'resume: step {next_step} is outside the last chunk')
+        self._next = next_step
+        self._answer = self._arrivals[index - 1] if index else LOST
+
     def _in_cut(self, steps: np.ndarray) -> np.ndarray:
         """Whether each step ``(s,)`` int64 falls in a cut window: bool ``(s,)``."""
         if self._cut_start is None:

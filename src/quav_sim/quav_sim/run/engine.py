@@ -32,7 +32,7 @@ from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, Sink
 from quav_fault_detector.detector_role import DetectorRole
 from quav_sim.world.conditions import rotor_faults
 from quav_sim.world.faults import FaultSchedule
-from quav_sim.run.metrics import DEFAULT_WINDOWS_S, StreamingSummary
+from quav_sim.run.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S, StreamingSummary
 from quav_sim.world.simulator_role import SimulatorRole
 
 
@@ -63,11 +63,13 @@ def fault_onsets_s(scenario: Scenario) -> list[float | None]:
     return onsets
 
 
-def summary_for(scenario: Scenario, windows=DEFAULT_WINDOWS_S) -> StreamingSummary:
+def summary_for(scenario: Scenario, windows=DEFAULT_WINDOWS_S,
+                shape_after_s: float = SHAPE_AFTER_S) -> StreamingSummary:
     """An online summary of ``scenario``'s agents with their scheduled fault onsets and the
-    shape error over the edges of its (first) graph."""
+    shape error over the edges of its (first) graph from ``shape_after_s`` on."""
     return StreamingSummary(scenario.agent_names, fault_onsets_s(scenario), windows,
-                            adjacency=np.asarray(scenario.graph.adjacency))
+                            adjacency=np.asarray(scenario.graph.adjacency),
+                            shape_after_s=shape_after_s)
 
 
 def summary_extra(scenario: Scenario, summary: StreamingSummary) -> dict:
@@ -122,7 +124,8 @@ class InProcessEngine:
     def run(self, duration_s: float | None = None,
             progress: Callable[[float], None] | None = None,
             progress_every: int = 1000, keep_trace: bool = True, trace_every: int = 1,
-            trace_sinks: list[Sink] = (), windows=DEFAULT_WINDOWS_S) -> RunResult:
+            trace_sinks: list[Sink] = (), windows=DEFAULT_WINDOWS_S,
+            shape_after_s: float = SHAPE_AFTER_S) -> RunResult:
         """Run to ``duration_s`` (default: the scenario's); never raises DivergenceError.
 
         ``keep_trace``: return the trace in memory (every ``trace_every``-th step);
@@ -133,7 +136,7 @@ class InProcessEngine:
         steps = sc.steps if duration_s is None else int(round(duration_s / period))
         shapes = trace_layout.row_shapes(sc.n_agents, trace_layout.fields_for(sc))
         memory = MemorySink(shapes) if keep_trace else None
-        summary = summary_for(sc, windows)
+        summary = summary_for(sc, windows, shape_after_s)
         kept = list(trace_sinks) + ([memory] if memory is not None else [])
         sinks = [summary] + [every_nth(s, trace_every) for s in kept]
         rows = ChunkBuffer(shapes, sinks)

@@ -41,7 +41,7 @@ from quav_fault_detector.detector_role import DetectorRole
 from quav_fault_detector.factory import detector_class
 from quav_sim.run.engine import RunResult, summary_extra, summary_for, warm_up_kernels
 from quav_sim.world.guard import DivergenceCollector
-from quav_sim.run.metrics import DEFAULT_WINDOWS_S
+from quav_sim.run.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S
 from quav_sim.world.simulator_role import SimulatorRole
 
 # The parts of a scenario that may differ between the runs of one batch: per-agent data.
@@ -225,7 +225,8 @@ class BatchedEngine:
         warm_up_kernels(self.runs[0], self.controller_kind)
 
     def run(self, progress: Callable[[float], None] | None = None, progress_every: int = 1000,
-            windows=DEFAULT_WINDOWS_S) -> list[RunResult]:
+            windows=DEFAULT_WINDOWS_S, shape_after_s: float = SHAPE_AFTER_S
+            ) -> list[RunResult]:
         """Run every run to its end or its divergence; one RunResult per run, in order (mode
         'batch', ``wall_s`` the batch's wall time, ``extra['batch_runs']`` its size)."""
         sc = self.merged
@@ -235,7 +236,7 @@ class BatchedEngine:
         network = sc.network.enabled
         fields = tuple(f for f in trace_layout.fields_for(sc)
                        if f.name not in NETWORK_FIELDS)
-        summaries = [summary_for(run, windows) for run in self.runs]
+        summaries = [summary_for(run, windows, shape_after_s) for run in self.runs]
         memories = {j: MemorySink(trace_layout.row_shapes(self.runs[j].n_agents, fields))
                     for j in self.trace_runs}
         splitter = _RunSplitter(self.blocks, [[summaries[j]] + ([memories[j]] if j in memories

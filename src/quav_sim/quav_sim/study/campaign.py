@@ -15,6 +15,14 @@ A campaign file (config/campaigns/*.yaml)::
     grid:                          # every sample runs at every combination (shared draws)
       controller.type: [nussbaum, pid, afo]
 
+More keys: ``windows: [[lo, hi], ...]`` the scoring windows [s] (default
+quav_sim.run.metrics.DEFAULT_WINDOWS_S), ``shape_after_s`` where the formation shape error
+starts (default 10 s), ``report: [network]`` the report's extra sections
+(quav_sim.study.network_report). A grid entry whose value is a mapping of keys to lists of one
+length is a zipped axis: its keys take their n-th values together (``coupling:
+{controller.formation.omega2: [...], controller.formation.omega4: [...]}``); the grid key
+``base`` takes scenario files (relative to the campaign file), each run built from its own.
+
 Distributions: ``uniform: [lo, hi]``, ``normal: [mean, std]``, ``log_uniform: [lo, hi]``
 (0 < lo < hi), ``choice: [values]`` (optional ``weights``), ``integers: [lo, hi]`` (hi
 excluded; noise seeds); ``size: N`` draws a list of N. Grid values: a list, or ``linspace:
@@ -44,7 +52,7 @@ from quav_core.errors import ConfigError, UnknownKeyError
 DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers')
 GRID_FORMS = ('linspace', 'geomspace')
 TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'description',
-            'trace_runs', 'windows', 'report')
+            'trace_runs', 'windows', 'shape_after_s', 'report')
 # A grid key that picks the base scenario (file paths relative to the campaign file).
 BASE_KEY = 'base'
 # The report sections a campaign file may ask for beside the standard ones
@@ -84,6 +92,7 @@ class Campaign:
     axes: tuple[tuple[tuple[str, ...], tuple[tuple, ...]], ...] = ()
     bases: tuple[tuple[str, dict], ...] = ()   # (path, raw) of the base scenarios (first: base)
     windows: tuple[tuple[float, float], ...] | None = None   # scoring windows [s] (None: default)
+    shape_after_s: float | None = None     # start of the shape error [s] (None: the default)
     report: tuple[str, ...] = ()
 
     @property
@@ -247,6 +256,14 @@ def _windows(raw) -> tuple[tuple[float, float], ...] | None:
     return tuple(out)
 
 
+def _shape_after(raw) -> float | None:
+    if raw is None:
+        return None
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not 0.0 <= raw < np.inf:
+        raise ConfigError(_field('shape_after_s'), raw, 'a time >= 0 [s]')
+    return float(raw)
+
+
 def _report(raw) -> tuple[str, ...]:
     if raw is None:
         return ()
@@ -345,6 +362,7 @@ def load_campaign(path: str) -> Campaign:
                         base_raw=base_raw, runs=runs, seed=seed, fixed=fixed, sample=sample,
                         grid=grid, description=str(description), axes=axes,
                         bases=tuple(bases), windows=_windows(raw.get('windows')),
+                        shape_after_s=_shape_after(raw.get('shape_after_s')),
                         report=_report(raw.get('report')))
     campaign = dataclasses.replace(campaign, trace_runs=check_trace_runs(
         campaign, raw.get('trace_runs') or [], _field('trace_runs')))

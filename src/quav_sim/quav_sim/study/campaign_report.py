@@ -22,6 +22,9 @@ import numpy as np
 from quav_sim.study.campaign_runner import PLAN_NAME, RESULTS_NAME
 
 REPORT_NAME = 'report.md'
+# Groups up to which report.md shows the per-group table and figures (statistics.json always
+# has every group): a study of hundreds of grid points has its own section instead.
+MAX_GROUPS_SHOWN = 24
 STATS_NAME = 'statistics.json'
 PERCENTILES = (50, 90, 95, 99)
 FLOOR_KEY = 'param.detector.floor'
@@ -330,18 +333,27 @@ def write_report(out_dir: str, title: str | None = None) -> str:
     report's path."""
     stats = statistics(out_dir)
     cols = read_table(out_dir)
+    with open(os.path.join(out_dir, PLAN_NAME), encoding='utf-8') as stream:
+        plan = json.load(stream)
     index, labels = group_labels(cols, stats['grid_keys'])
     figures = []
-    if plot_delays(cols, index, labels, os.path.join(out_dir, 'detection_delay.png')):
-        figures.append(('Detection delay', 'detection_delay.png'))
-    plot_rates(stats['groups'], os.path.join(out_dir, 'rates.png'))
-    figures.append(('Missed detections, divergences and false alarms', 'rates.png'))
-    if plot_errors(cols, index, labels, stats['windows'],
-                   os.path.join(out_dir, 'errors.png')):
-        figures.append(('Tracking error per window', 'errors.png'))
+    shown = len(stats['groups']) <= MAX_GROUPS_SHOWN
+    if shown:
+        if plot_delays(cols, index, labels, os.path.join(out_dir, 'detection_delay.png')):
+            figures.append(('Detection delay', 'detection_delay.png'))
+        plot_rates(stats['groups'], os.path.join(out_dir, 'rates.png'))
+        figures.append(('Missed detections, divergences and false alarms', 'rates.png'))
+        if plot_errors(cols, index, labels, stats['windows'],
+                       os.path.join(out_dir, 'errors.png')):
+            figures.append(('Tracking error per window', 'errors.png'))
     if FLOOR_KEY[len('param.'):] in stats['grid_keys'] and plot_roc(
             stats['groups'], os.path.join(out_dir, 'roc.png')):
         figures.append(('ROC over the detector floor', 'roc.png'))
+    sections = []
+    if 'network' in plan.get('report', []):
+        from quav_sim.study.network_report import write_network_section
+        sections = write_network_section(out_dir, cols, stats['windows'],
+                                         plan.get('base_coupling'))
     with open(os.path.join(out_dir, STATS_NAME), 'w', encoding='utf-8') as stream:
         json.dump(stats, stream, indent=2)
         stream.write('\n')
@@ -355,7 +367,8 @@ def write_report(out_dir: str, title: str | None = None) -> str:
              ('The controllers side by side (the same sampled faults under each):'
               if compare else 'Statistics per group of runs:'),
              '',
-             summary_table(stats),
+             summary_table(stats) if shown else
+             f'{len(stats["groups"])} groups: each one\'s statistics are in `{STATS_NAME}`.',
              '',
              'Definitions: a detection is the first alarm at or after the fault onset; a missed '
              'detection is a faulty agent (onset reached) without one; false alarms are rising '
@@ -363,6 +376,7 @@ def write_report(out_dir: str, title: str | None = None) -> str:
              'fault-free flight; a diverged run stopped at the guard (its steps before count). '
              'Intervals: Clopper-Pearson (rates), exact Poisson (false alarms per hour).',
              '']
+    lines += sections
     for caption, name in figures:
         lines += [f'## {caption}', '', f'![{caption}]({name})', '']
     lines += ['Each row of `results.parquet` names its run\'s `replay` command: the same run '

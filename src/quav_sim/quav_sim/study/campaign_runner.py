@@ -48,6 +48,7 @@ class BatchTask:
     bases: tuple[dict, ...] = ()
     run_bases: tuple[int, ...] = ()
     windows: tuple[tuple[float, float], ...] | None = None   # scoring windows (None: default)
+    shape_after_s: float | None = None                  # shape error window start (None: 10 s)
 
     def base_raws(self) -> list[dict]:
         """Each run's base scenario mapping."""
@@ -91,7 +92,8 @@ def plan_batches(campaign: Campaign, runs: list[RunSpec] | None = None,
                                trace=tuple(r.run for r in members if r.run in traced),
                                bases=tuple(raw for _, raw in campaign.bases) if several else (),
                                run_bases=tuple(r.base for r in members) if several else (),
-                               windows=campaign.windows))
+                               windows=campaign.windows,
+                               shape_after_s=campaign.shape_after_s))
     return tasks
 
 
@@ -105,6 +107,8 @@ def plan_digest(campaign: Campaign, tasks: list[BatchTask]) -> str:
         plan_of['run_bases'] = [list(t.run_bases) for t in tasks]
     if campaign.windows is not None:
         plan_of['windows'] = [list(w) for w in campaign.windows]
+    if campaign.shape_after_s is not None:
+        plan_of['shape_after_s'] = campaign.shape_after_s
     text = json.dumps(plan_of, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -122,6 +126,8 @@ def run_batch(task: BatchTask) -> dict:
     ids = [run for run, _ in task.runs]
     traced = [j for j, run in enumerate(ids) if run in task.trace]
     windows = {} if task.windows is None else {'windows': task.windows}
+    if task.shape_after_s is not None:
+        windows['shape_after_s'] = task.shape_after_s
     start = time.perf_counter()
     if task.batchable:
         results = BatchedEngine(scenarios, trace_runs=traced).run(**windows)
@@ -172,6 +178,7 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
             'fault_free_s': fault_free,
             'shape_rms_m': formation.get('shape_rms_m'),
             'shape_max_m': formation.get('shape_max_m'),
+            'shape_after_s': formation.get('shape_after_s'),
             # With the network model: this agent's incoming edges, summed.
             'missed_samples': _incoming(network, name, 'missed_samples'),
             'stale_steps': _incoming(network, name, 'stale_steps'),
@@ -247,7 +254,9 @@ class ResultStore:
             'campaign': campaign.path, 'name': campaign.name, 'digest': digest,
             'description': campaign.description, 'runs': total_runs, 'batches': batches,
             'sample_keys': [k for k, _ in campaign.sample],
-            'grid_keys': [k for k, _ in campaign.grid]}, indent=2) + '\n')
+            'grid_keys': [k for k, _ in campaign.grid], 'report': list(campaign.report),
+            'base_coupling': campaign.base_raw['controller']['formation']['omega2'],
+            }, indent=2) + '\n')
 
     def done_batches(self) -> set[int]:
         """The batches with a complete part (a part that does not read is removed)."""
