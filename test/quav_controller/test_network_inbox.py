@@ -138,8 +138,18 @@ def test_the_fleet_exchange_equals_the_link_by_link_one(paper_raw, case):
     handed = ControllerRole(sc, indices).inbox
     skipped = ControllerRole(sc, indices).inbox
     skipped_links = ControllerRole(sc, indices).inbox
+    early = ControllerRole(sc, indices).inbox
+    early_links = ControllerRole(sc, indices).inbox
     for k in range(1400):               # past a chunk of 1000 steps
         e = errors_of(k)
+        if k == 300:                    # sums before the step's errors, then on as before
+            early.sums(k)
+            early_links.sums(k)
+        early.put_all(k, e)
+        for j in range(4):
+            early_links.put(j, k, e[j])
+        np.testing.assert_array_equal(early.sums(k), early_links.sums(k), err_msg=f'step {k}')
+        _assert_same(_state(early), _state(early_links), k)
         fleet.put_all(k, e)
         for j in range(4):
             links.put(j, k, e[j])
@@ -160,5 +170,6 @@ def test_the_fleet_exchange_equals_the_link_by_link_one(paper_raw, case):
                                       err_msg=f'step {k}')
         _assert_same(_state(skipped), _state(skipped_links), k)
     assert fleet._fleet is not None and handed._fleet is None and skipped._fleet is None
+    assert early._fleet is None
     assert links.missed.sum() > 0
     assert skipped.missed.sum() > fleet.missed.sum()     # the samples of step 250

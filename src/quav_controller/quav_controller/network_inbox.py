@@ -204,7 +204,7 @@ class NetworkInbox:
         if fleet is None and step == 0 and all(v < 0 for v in self.last_put.values()):
             fleet = self._fleet = _FleetExchange(self)
         if fleet is not None:
-            if step == fleet.last_step + 1:
+            if fleet.sends(step):
                 fleet.send(step)
                 return
             self._leave_fleet()
@@ -253,9 +253,14 @@ class NetworkInbox:
         return adj
 
     def _arrive(self, step: int) -> None:
-        if self._fleet is not None:
-            self._fleet.arrive(step)
-            return
+        fleet = self._fleet
+        if fleet is not None:
+            if fleet.arrives(step):
+                fleet.arrive(step)
+                return
+            if step == fleet.arrived:
+                return
+            self._leave_fleet()
         for e, lost in enumerate(self._lost):
             due = step - self._delay[e]
             while lost and lost[0] <= due:
@@ -317,40 +322,46 @@ class NetworkInbox:
 
 
 class _FleetExchange:
-    """Every link of an inbox stepped at once (the in-process exchange, ``put_all`` from step
-    0 on): each link's decisions chunk by chunk from its LinkModel (``decide``), the samples on
-    their way in a ring per link indexed by arrival step (the newest sample of each arrival
-    step: the one the per-link heap would leave current), the lost samples in a ring indexed by
-    send step, counted at ``k' + d_ij`` as the per-link path counts them. The same arithmetic,
-    the same decisions and counts as link by link, without a Python loop over the links at
-    every step."""
+    """Every link of an inbox stepped at once: the in-process exchange, ``put_all(k)`` then
+    ``sums(k)`` for k = 0, 1, 2, ... Each link's decisions come chunk by chunk from its
+    LinkModel (``decide``); the samples on their way sit in a ring indexed by arrival step (of
+    each arrival step the newest sample: the one the per-link heap leaves current), the lost
+    samples in a ring indexed by the step they are counted at (``k' + d_ij``, as the per-link
+    path counts them). The same decisions, sums and counts as link by link, without a Python
+    loop over the links at every step. Any other order of calls hands the state over to the
+    per-link path (``hand_over``)."""
 
     def __init__(self, inbox: 'NetworkInbox'):
         self.inbox = inbox
         links = inbox.links
         count = len(links)
-        self.count = count
         self.sender = np.array([lk.sender for lk in links], dtype=np.int64)
         self.delay = inbox._delay
         self.arrival_depth = inbox._reach + 1           # arrival - send <= delay + jitter
         self.lost_depth = inbox.max_delay + 1            # a loss is counted d_ij steps later
-        self.tag = np.full((count, self.arrival_depth), LOST_TAG, dtype=np.int64)
-        self.sent_at = np.zeros((count, self.arrival_depth), dtype=np.int64)
-        self.lost = np.zeros((count, self.lost_depth), dtype=bool)
+        self.tag = np.full((self.arrival_depth, count), LOST_TAG, dtype=np.int64)
+        self.sent_at = np.zeros((self.arrival_depth, count), dtype=np.int64)
+        self.lost = np.zeros((self.lost_depth, count), dtype=bool)
+        self.lost_tag = np.full((self.lost_depth, count), LOST_TAG, dtype=np.int64)
         self.rows = np.arange(count)
         slots = [inbox._slot_of[e] for e in range(count)]
-        self.slot = (np.array([r for r, _ in slots], dtype=np.int64),
-                     np.array([c for _, c in slots], dtype=np.int64))
+        width = inbox.missed.shape[1]
+        self.slot_flat = np.array([r * width + c for r, c in slots], dtype=np.int64)
         self.answers = np.zeros((count, 0), dtype=np.int64)
         self.chunk_start = 0
         self.last_step = -1            # the last step sent
-        self.arrived = -1              # the last step whose arrivals are taken
-        self.counted_to = np.zeros(count, dtype=np.int64)   # per link: the next loss to count
+        self.arrived = -1              # the last step whose arrivals and losses are taken
+
+    def sends(self, step: int) -> bool:
+        """Whether ``put_all(step)`` is the next call of the regular order."""
+        return step == self.last_step + 1 and self.arrived == self.last_step
+
+    def arrives(self, step: int) -> bool:
+        """Whether ``sums(step)`` is the next call of the regular order."""
+        return step == self.last_step and self.arrived == step - 1
 
     def send(self, step: int) -> None:
-        """Every link's sample of ``step`` (the next step)."""
-        if self.arrived < step - 1:    # the rings hold only what the next step needs
-            self.arrive(step - 1)
+        """Every link's sample of ``step`` (``sends(step)`` holds)."""
         j = step - self.chunk_start
         if j >= self.answers.shape[1]:
             models = self.inbox.models
@@ -359,42 +370,30 @@ class _FleetExchange:
             self.chunk_start, j = step, 0
         arrival = self.answers[:, j]
         delivered = arrival >= 0
-        late = delivered & (arrival <= self.arrived)   # due at a step already taken: now
-        if late.any():
-            e = self.rows[late]
-            self.inbox._current_step[e] = step
-            self.inbox._current[e] = self.inbox.errors[step % self.inbox.depth, self.sender[e]]
-            delivered &= ~late
         e = self.rows[delivered]
         where = arrival[delivered] % self.arrival_depth
-        self.tag[e, where] = arrival[delivered]
-        self.sent_at[e, where] = step
-        self.lost[:, step % self.lost_depth] = ~(delivered | late)
+        self.tag[where, e] = arrival[delivered]
+        self.sent_at[where, e] = step
+        due = step + self.delay
+        counted = due % self.lost_depth
+        self.lost[counted, self.rows] = ~delivered
+        self.lost_tag[counted, self.rows] = due
         self.last_step = step
 
     def arrive(self, step: int) -> None:
-        """Take the losses due and the arrivals of every step up to ``step``."""
+        """The losses counted and the samples arriving at ``step`` (``arrives(step)``)."""
         inbox = self.inbox
-        for s in range(self.arrived + 1, step + 1):
-            # The losses of the samples sent by s - d_ij (and sent at all).
-            limit = np.minimum(s - self.delay, self.last_step)
-            while True:
-                todo = self.counted_to <= limit
-                if not todo.any():
-                    break
-                e = self.rows[todo]
-                k = self.counted_to[e]
-                inbox.missed[self.slot[0][e], self.slot[1][e]] += self.lost[e, k %
-                                                                            self.lost_depth]
-                self.counted_to[e] += 1
-            where = s % self.arrival_depth
-            hit = self.tag[:, where] == s
-            if hit.any():
-                e = self.rows[hit]
-                k = self.sent_at[e, where]
-                inbox._current_step[e] = k
-                inbox._current[e] = inbox.errors[k % inbox.depth, self.sender[e]]
-        self.arrived = max(self.arrived, step)
+        w = step % self.lost_depth
+        lost = self.lost[w] & (self.lost_tag[w] == step)
+        if lost.any():
+            inbox.missed.reshape(-1)[self.slot_flat[lost]] += 1
+        w = step % self.arrival_depth
+        hit = np.flatnonzero(self.tag[w] == step)
+        if hit.size:
+            k = self.sent_at[w, hit]
+            inbox._current_step[hit] = k
+            inbox._current[hit] = inbox.errors[k % inbox.depth, self.sender[hit]]
+        self.arrived = step
 
     def hand_over(self) -> None:
         """Put this state into the inbox's per-link structures (heaps of the samples on their
@@ -404,14 +403,14 @@ class _FleetExchange:
         for e, model in enumerate(inbox.models):
             if last >= 0:
                 model.resume(last + 1)
-            on_way = sorted((int(self.tag[e, w]), int(self.sent_at[e, w]))
-                            for w in range(self.arrival_depth) if self.tag[e, w] > self.arrived)
+            on_way = sorted((int(self.tag[w, e]), int(self.sent_at[w, e]))
+                            for w in range(self.arrival_depth) if self.tag[w, e] > self.arrived)
             for arrival, k in on_way:
                 heapq.heappush(inbox._pending[e], (arrival, k, inbox._seq))
                 inbox._seq += 1
-            for k in range(int(self.counted_to[e]), last + 1):
-                if self.lost[e, k % self.lost_depth]:
-                    inbox._lost[e].append(k)
+            due = sorted(int(self.lost_tag[w, e]) for w in range(self.lost_depth)
+                         if self.lost_tag[w, e] > self.arrived and self.lost[w, e])
+            inbox._lost[e].extend(d - int(self.delay[e]) for d in due)
         for j in inbox.last_put:
             inbox.last_put[j] = last
 

@@ -17,11 +17,12 @@ A campaign file (config/campaigns/*.yaml)::
 
 More keys: ``windows: [[lo, hi], ...]`` the scoring windows [s] (default
 quav_sim.run.metrics.DEFAULT_WINDOWS_S), ``shape_after_s`` where the formation shape error
-starts (default 10 s), ``report: [network]`` the report's extra sections
-(quav_sim.study.network_report). A grid entry whose value is a mapping of keys to lists of one
-length is a zipped axis: its keys take their n-th values together (``coupling:
-{controller.formation.omega2: [...], controller.formation.omega4: [...]}``); the grid key
-``base`` takes scenario files (relative to the campaign file), each run built from its own.
+starts (default 10 s), ``report: [network, conditions]`` the report's extra sections
+(quav_sim.study.network_report, quav_sim.study.conditions_report). A grid entry whose value is
+a mapping of keys to lists of one length is a zipped axis: its keys take their n-th values
+together (``coupling: {controller.formation.omega2: [...], controller.formation.omega4:
+[...]}``); the grid key ``base`` takes scenario files (relative to the campaign file), each
+run built from its own.
 
 Distributions: ``uniform: [lo, hi]``, ``normal: [mean, std]``, ``log_uniform: [lo, hi]``
 (0 < lo < hi), ``choice: [values]`` (optional ``weights``), ``integers: [lo, hi]`` (hi
@@ -57,7 +58,7 @@ TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'descriptio
 BASE_KEY = 'base'
 # The report sections a campaign file may ask for beside the standard ones
 # (quav_sim.study.campaign_report).
-REPORT_SECTIONS = ('network',)
+REPORT_SECTIONS = ('network', 'conditions')
 
 
 @dataclass(frozen=True)

@@ -352,8 +352,11 @@ def write_report(out_dir: str, title: str | None = None) -> str:
     sections = []
     if 'network' in plan.get('report', []):
         from quav_sim.study.network_report import write_network_section
-        sections = write_network_section(out_dir, cols, stats['windows'],
-                                         plan.get('base_coupling'))
+        sections += write_network_section(out_dir, cols, stats['windows'],
+                                          plan.get('base_coupling'))
+    if 'conditions' in plan.get('report', []):
+        from quav_sim.study.conditions_report import write_conditions_section
+        sections += write_conditions_section(out_dir, cols, stats['windows'])
     with open(os.path.join(out_dir, STATS_NAME), 'w', encoding='utf-8') as stream:
         json.dump(stats, stream, indent=2)
         stream.write('\n')

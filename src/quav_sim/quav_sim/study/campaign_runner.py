@@ -160,7 +160,7 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
         # Fault-free flight: to the onset (a faulty agent) or to the end of the run.
         fault_free = simulated if onset is None else min(onset, simulated)
         row = {
-            'run': run, 'agent': name, 'agent_index': i, 'batch': batch,
+            'run': run, 'agent': name, 'agent_index': i, 'batch': batch, 'scenario': sc.name,
             'controller': result.controller, 'seed': sc.seed,
             'simulated_s': simulated, 'duration_s': sc.timing.duration_s,
             'completed': div is None,
