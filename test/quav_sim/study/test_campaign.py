@@ -115,7 +115,8 @@ def test_zipped_axes_and_a_grid_over_the_base_scenario(tmp_path):
     every run builds from its own base, and its replay names it."""
     import shutil
     shutil.copy(PAPER, tmp_path / 'paper.yaml')
-    raw = yaml.safe_load(open(PAPER))
+    with open(PAPER, encoding='utf-8') as stream:
+        raw = yaml.safe_load(stream)
     raw['seed'] = 11
     (tmp_path / 'other.yaml').write_text(yaml.safe_dump(raw))
     c = load_campaign(write(tmp_path, {'base': 'paper.yaml', 'runs': 1, 'grid': {

@@ -225,10 +225,11 @@ class BatchedEngine:
         warm_up_kernels(self.runs[0], self.controller_kind)
 
     def run(self, progress: Callable[[float], None] | None = None, progress_every: int = 1000,
-            windows=DEFAULT_WINDOWS_S, shape_after_s: float = SHAPE_AFTER_S
-            ) -> list[RunResult]:
+            windows=DEFAULT_WINDOWS_S, shape_after_s: float = SHAPE_AFTER_S,
+            run_sinks: Sequence[Sequence] | None = None) -> list[RunResult]:
         """Run every run to its end or its divergence; one RunResult per run, in order (mode
-        'batch', ``wall_s`` the batch's wall time, ``extra['batch_runs']`` its size)."""
+        'batch', ``wall_s`` the batch's wall time, ``extra['batch_runs']`` its size).
+        ``run_sinks``: per run, more trace sinks of its own rows (those before its stop)."""
         sc = self.merged
         period = sc.timing.control_period_s
         steps = sc.steps
@@ -239,8 +240,9 @@ class BatchedEngine:
         summaries = [summary_for(run, windows, shape_after_s) for run in self.runs]
         memories = {j: MemorySink(trace_layout.row_shapes(self.runs[j].n_agents, fields))
                     for j in self.trace_runs}
+        more = [list(v) for v in run_sinks] if run_sinks is not None else [[] for _ in self.runs]
         splitter = _RunSplitter(self.blocks, [[summaries[j]] + ([memories[j]] if j in memories
-                                                                 else [])
+                                                                 else []) + more[j]
                                               for j in range(len(self.runs))])
         rows = ChunkBuffer(trace_layout.row_shapes(sc.n_agents, fields), [splitter])
         arrays = rows.arrays

@@ -26,7 +26,8 @@ run built from its own.
 
 Distributions: ``uniform: [lo, hi]``, ``normal: [mean, std]``, ``log_uniform: [lo, hi]``
 (0 < lo < hi), ``choice: [values]`` (optional ``weights``), ``integers: [lo, hi]`` (hi
-excluded; noise seeds); ``size: N`` draws a list of N. Grid values: a list, or ``linspace:
+excluded; noise seeds), ``index: start`` (no draw: sample s takes start + s, e.g. the seeds
+1000, 1001, ...); ``size: N`` draws a list of N. Grid values: a list, or ``linspace:
 [lo, hi, n]`` or ``geomspace: [lo, hi, n]``. A run is one sample at one grid point: run id
 ``sample * grid_points + grid_index``; ``trace_runs: [ids]`` keeps those runs' traces
 (``traces/run-NNNNN.npz``; no other run keeps one). Sample s draws from
@@ -50,7 +51,7 @@ import numpy as np
 from quav_core.config import apply_override, read_yaml, scenario_from_dict, Scenario
 from quav_core.errors import ConfigError, UnknownKeyError
 
-DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers')
+DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers', 'index')
 GRID_FORMS = ('linspace', 'geomspace')
 TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'description',
             'trace_runs', 'windows', 'shape_after_s', 'report')
@@ -58,7 +59,7 @@ TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'descriptio
 BASE_KEY = 'base'
 # The report sections a campaign file may ask for beside the standard ones
 # (quav_sim.study.campaign_report).
-REPORT_SECTIONS = ('network', 'conditions')
+REPORT_SECTIONS = ('network', 'conditions', 'floor')
 
 
 @dataclass(frozen=True)
@@ -178,6 +179,11 @@ def _check_distribution(key: str, raw) -> dict:
         if std <= 0.0:
             raise ConfigError(f'{field}.normal', args, '[mean, std] with std > 0')
         out['args'] = (mean, std)
+    elif kind == 'index':
+        if isinstance(args, bool) or not isinstance(args, int) or args < 0:
+            raise ConfigError(f'{field}.index', args, 'a whole number >= 0 (the value of '
+                              'sample 0; sample s has it + s)')
+        out['args'] = int(args)
     elif kind == 'integers':
         if (not isinstance(args, (list, tuple)) or len(args) != 2
                 or any(isinstance(v, bool) or not isinstance(v, int) for v in args)
@@ -201,6 +207,8 @@ def _check_distribution(key: str, raw) -> dict:
     if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
         raise ConfigError(f'{field}.size', size, 'an integer >= 1')
     out['size'] = size
+    if kind == 'index' and size is not None:
+        raise ConfigError(f'{field}.size', size, 'no size with index (one value per sample)')
     return out
 
 
@@ -389,7 +397,8 @@ def plan(campaign: Campaign, limit: int | None = None) -> list[RunSpec]:
     for s in range(samples):
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(
             campaign.seed, spawn_key=(s,))))
-        draws = tuple((key, draw(spec, rng)) for key, spec in campaign.sample)
+        draws = tuple((key, spec['args'] + s if spec['kind'] == 'index' else draw(spec, rng))
+                      for key, spec in campaign.sample)
         for g, point in enumerate(points):
             values = draws + point
             overrides = campaign.fixed + tuple(f'{k}={_yaml_text(v)}' for k, v in values

@@ -170,7 +170,10 @@ def _finish(plt, fig, ax, path: str, grid: dict | None = None) -> None:
     """Grid, legend, layout; save the figure as a PNG and close it."""
     ax.grid(alpha=0.3, **(grid or {}))
     ax.legend(fontsize=7)
-    fig.tight_layout()
+    import warnings
+    with warnings.catch_warnings():   # many long group labels: the legend keeps its size
+        warnings.filterwarnings('ignore', message='Tight layout not applied')
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

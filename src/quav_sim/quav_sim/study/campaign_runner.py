@@ -25,7 +25,7 @@ from quav_core.errors import ConfigError
 from quav_sim.study.batch import batch_key, BatchedEngine
 from quav_sim.study.campaign import Campaign, plan, replay_command, RunSpec, scenario_of
 from quav_sim.study.campaign import scenario_from_overrides
-from quav_sim.run.engine import InProcessEngine
+from quav_sim.run.engine import fault_onsets_s, InProcessEngine
 
 PLAN_NAME = 'plan.json'
 PARTS_DIR = 'parts'
@@ -49,6 +49,7 @@ class BatchTask:
     run_bases: tuple[int, ...] = ()
     windows: tuple[tuple[float, float], ...] | None = None   # scoring windows (None: default)
     shape_after_s: float | None = None                  # shape error window start (None: 10 s)
+    excess: bool = False              # keep each agent's detector excess (report: [floor])
 
     def base_raws(self) -> list[dict]:
         """Each run's base scenario mapping."""
@@ -93,7 +94,8 @@ def plan_batches(campaign: Campaign, runs: list[RunSpec] | None = None,
                                bases=tuple(raw for _, raw in campaign.bases) if several else (),
                                run_bases=tuple(r.base for r in members) if several else (),
                                windows=campaign.windows,
-                               shape_after_s=campaign.shape_after_s))
+                               shape_after_s=campaign.shape_after_s,
+                               excess='floor' in campaign.report))
     return tasks
 
 
@@ -128,17 +130,23 @@ def run_batch(task: BatchTask) -> dict:
     windows = {} if task.windows is None else {'windows': task.windows}
     if task.shape_after_s is not None:
         windows['shape_after_s'] = task.shape_after_s
+    sinks = [[_excess_sink(sc)] if task.excess else [] for sc in scenarios]
     start = time.perf_counter()
     if task.batchable:
-        results = BatchedEngine(scenarios, trace_runs=traced).run(**windows)
+        results = BatchedEngine(scenarios, trace_runs=traced).run(run_sinks=sinks, **windows)
     else:
-        results = [InProcessEngine(sc).run(keep_trace=j in traced, **windows)
+        results = [InProcessEngine(sc).run(keep_trace=j in traced, trace_sinks=sinks[j],
+                                           **windows)
                    for j, sc in enumerate(scenarios)]
     wall = time.perf_counter() - start
     rows = []
     rss = _peak_rss_mb()
-    for run, result in zip(ids, results):
-        rows += result_rows(run, result, task.batch, wall, len(task.runs), rss)
+    for run, result, more in zip(ids, results, sinks):
+        new = result_rows(run, result, task.batch, wall, len(task.runs), rss)
+        for sink in more:
+            for i, row in enumerate(new):
+                row.update(_excess_columns(sink, i))
+        rows += new
     return {'rows': rows, 'traces': {ids[j]: results[j].trace for j in traced}}
 
 
@@ -190,6 +198,26 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
                 row[f'{key}.{label}'] = value
         rows.append(row)
     return rows
+
+
+def _excess_sink(scenario):
+    """The detector excess of each agent of a run (quav_sim.study.detector_calibration)."""
+    from quav_sim.study.detector_calibration import ExcessRecords
+    period = scenario.timing.control_period_s
+    end_s = scenario.steps * period
+    onsets = [o if o is not None and o < end_s - 1e-9 else None
+              for o in fault_onsets_s(scenario)]
+    return ExcessRecords(scenario.n_agents, scenario.detector.floor, onsets)
+
+
+def _excess_columns(sink, agent: int) -> dict:
+    """Agent ``agent``'s columns of its run's ExcessRecords: the largest excess |r| - chi over
+    the run and before its onset, the records after the onset ([[t_s, excess], ...] as
+    JSON)."""
+    finite = lambda v: float(v) if np.isfinite(v) else None
+    return {'excess_max': finite(sink.max[agent]),
+            'excess_pre_onset_max': finite(sink.pre_onset_max[agent]),
+            'excess_records': json.dumps(sink.records[agent])}
 
 
 def _incoming(edges: dict | None, agent: str, key: str) -> int | None:

@@ -157,6 +157,55 @@ class ExcessTracker:
         self.steps += rows
 
 
+class ExcessRecords:
+    """A trace sink keeping, per agent, what the alarm time of *any* floor needs, without a
+    grid of floors given in advance: the largest excess ``e = |r| - chi`` over the run and
+    before the agent's fault onset, and after the onset the record points of ``e`` (each time
+    its running maximum since the onset rises: ``(t_s, e)``). A floor's first crossing at or
+    after the onset is the first record above it (``first_crossing_s``).
+
+    ``floor``: the run's floor (the trace's ``threshold`` is chi + floor); ``onsets_s``: each
+    agent's onset [s] or None.
+    """
+
+    def __init__(self, n_agents: int, floor: float, onsets_s: Sequence[float | None]):
+        self.floor = float(floor)
+        self.onsets_s = np.array([np.inf if o is None else float(o) for o in onsets_s])
+        self.max = np.full(n_agents, -np.inf)
+        self.pre_onset_max = np.full(n_agents, -np.inf)
+        self.records: list[list[tuple[float, float]]] = [[] for _ in range(n_agents)]
+        self._best = np.full(n_agents, -np.inf)          # running maximum since the onset
+
+    def __call__(self, chunk, first_step, rows) -> None:
+        if rows == 0:
+            return
+        t = chunk['t_s'][:rows]
+        excess = chunk['residual_norm'][:rows] - (chunk['threshold'][:rows] - self.floor)
+        self.max = np.maximum(self.max, excess.max(axis=0))
+        after = t[:, None] >= self.onsets_s[None, :] - TIME_TOLERANCE_S      # (rows, n)
+        self.pre_onset_max = np.maximum(self.pre_onset_max,
+                                        np.where(after, -np.inf, excess).max(axis=0))
+        for a in np.nonzero(after.any(axis=0))[0]:
+            seen, times = excess[after[:, a], a], t[after[:, a]]
+            running = np.maximum.accumulate(np.concatenate(([self._best[a]], seen)))
+            rises = np.nonzero(running[1:] > running[:-1])[0]
+            self.records[a] += [(float(times[i]), float(seen[i])) for i in rises]
+            self._best[a] = running[-1]
+
+    def first_crossing_s(self, agent: int, floor: float) -> float:
+        """The first time at or after the agent's onset with ``e > floor`` (nan: never)."""
+        return first_crossing_s(self.records[agent], floor)
+
+
+def first_crossing_s(records: Sequence[Sequence[float]], floor: float) -> float:
+    """The first time of ``records`` (``ExcessRecords.records`` of one agent) whose excess is
+    above ``floor``; nan when none is."""
+    for t, value in records:
+        if value > floor:
+            return float(t)
+    return math.nan
+
+
 def tradeoff(grid: Sequence[float], free_maxima: np.ndarray,
              faulty_runs: Sequence[ExcessTracker] = ()) -> dict:
     """False alarms and detection delays at each floor of ``grid``.

@@ -313,7 +313,10 @@ def write_png(path: str, rows: list[dict], study: dict, reference_coupling: floa
                  f'hatched: diverged (at the time given); bold tick: the reference coupling; '
                  f'cut: the link down both ways', fontsize=10)
     right = 1.0 - 1.5 / fig.get_figwidth()
-    fig.tight_layout(rect=(0, 0, right, 1.0 - 0.75 / fig.get_figheight()))
+    import warnings
+    with warnings.catch_warnings():       # a grid of one or two cells is too small to fit
+        warnings.filterwarnings('ignore', message='Tight layout not applied')
+        fig.tight_layout(rect=(0, 0, right, 1.0 - 0.75 / fig.get_figheight()))
     cax = fig.add_axes((right + 0.15 / fig.get_figwidth(), 0.12, 0.18 / fig.get_figwidth(), 0.76))
     bar = fig.colorbar(image, cax=cax)
     bar.ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 1.5, 2.0, 3.0, 5.0, 7.0)))
