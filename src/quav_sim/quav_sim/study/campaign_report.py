@@ -166,14 +166,19 @@ def _pyplot():
     return plt
 
 
+def _tight(fig) -> None:
+    """tight_layout, quietly where many long group labels cannot fit (the figure is kept)."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.filterwarnings('ignore', message='Tight layout not applied')
+        fig.tight_layout()
+
+
 def _finish(plt, fig, ax, path: str, grid: dict | None = None) -> None:
     """Grid, legend, layout; save the figure as a PNG and close it."""
     ax.grid(alpha=0.3, **(grid or {}))
     ax.legend(fontsize=7)
-    import warnings
-    with warnings.catch_warnings():   # many long group labels: the legend keeps its size
-        warnings.filterwarnings('ignore', message='Tight layout not applied')
-        fig.tight_layout()
+    _tight(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -217,7 +222,7 @@ def plot_rates(groups: list[dict], path: str) -> None:
         ax.set_xticks(x, [g['label'] for g in groups], rotation=30, ha='right', fontsize=7)
         ax.set_title(title + ' (95 % CI)', fontsize=9)
         ax.grid(axis='y', alpha=0.3)
-    fig.tight_layout()
+    _tight(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
