@@ -17,8 +17,9 @@ A campaign file (config/campaigns/*.yaml)::
 
 More keys: ``windows: [[lo, hi], ...]`` the scoring windows [s] (default
 quav_sim.run.metrics.DEFAULT_WINDOWS_S), ``shape_after_s`` where the formation shape error
-starts (default 10 s), ``report: [network, conditions]`` the report's extra sections
-(quav_sim.study.network_report, quav_sim.study.conditions_report). A grid entry whose value is
+starts (default 10 s), ``report: [network, conditions, floor]`` the report's extra sections
+(quav_sim.study.network_report, conditions_report, floor_report; ``calibration: {fraction,
+margin}`` for the floor). A grid entry whose value is
 a mapping of keys to lists of one length is a zipped axis: its keys take their n-th values
 together (``coupling: {controller.formation.omega2: [...], controller.formation.omega4:
 [...]}``); the grid key ``base`` takes scenario files (relative to the campaign file), each
@@ -54,7 +55,7 @@ from quav_core.errors import ConfigError, UnknownKeyError
 DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers', 'index')
 GRID_FORMS = ('linspace', 'geomspace')
 TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'description',
-            'trace_runs', 'windows', 'shape_after_s', 'report')
+            'trace_runs', 'windows', 'shape_after_s', 'report', 'calibration')
 # A grid key that picks the base scenario (file paths relative to the campaign file).
 BASE_KEY = 'base'
 # The report sections a campaign file may ask for beside the standard ones
@@ -96,6 +97,7 @@ class Campaign:
     windows: tuple[tuple[float, float], ...] | None = None   # scoring windows [s] (None: default)
     shape_after_s: float | None = None     # start of the shape error [s] (None: the default)
     report: tuple[str, ...] = ()
+    calibration: dict | None = None        # the floor section's fraction and margin
 
     @property
     def grid_points(self) -> list[tuple[tuple[str, object], ...]]:
@@ -273,6 +275,26 @@ def _shape_after(raw) -> float | None:
     return float(raw)
 
 
+def _calibration(raw) -> dict | None:
+    if raw is None:
+        return None
+    field = _field('calibration')
+    if not isinstance(raw, dict):
+        raise ConfigError(field, raw, 'a mapping with fraction and margin')
+    unknown = [k for k in raw if k not in ('fraction', 'margin')]
+    if unknown:
+        raise UnknownKeyError(field, unknown[0], ('fraction', 'margin'))
+    out = {}
+    for key, ok, expected in (('fraction', lambda v: 0.0 < v <= 1.0, 'a number in (0, 1]'),
+                              ('margin', lambda v: 0.0 < v < np.inf, 'a number > 0')):
+        if key in raw:
+            value = raw[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not ok(value):
+                raise ConfigError(f'{field}.{key}', value, expected)
+            out[key] = float(value)
+    return out
+
+
 def _report(raw) -> tuple[str, ...]:
     if raw is None:
         return ()
@@ -372,7 +394,8 @@ def load_campaign(path: str) -> Campaign:
                         grid=grid, description=str(description), axes=axes,
                         bases=tuple(bases), windows=_windows(raw.get('windows')),
                         shape_after_s=_shape_after(raw.get('shape_after_s')),
-                        report=_report(raw.get('report')))
+                        report=_report(raw.get('report')),
+                        calibration=_calibration(raw.get('calibration')))
     campaign = dataclasses.replace(campaign, trace_runs=check_trace_runs(
         campaign, raw.get('trace_runs') or [], _field('trace_runs')))
     # Every key must be one of the scenario's: the first run's overrides, checked.

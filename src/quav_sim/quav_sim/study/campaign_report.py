@@ -365,6 +365,9 @@ def write_report(out_dir: str, title: str | None = None) -> str:
     if 'conditions' in plan.get('report', []):
         from quav_sim.study.conditions_report import write_conditions_section
         sections += write_conditions_section(out_dir, cols, stats['windows'])
+    if 'floor' in plan.get('report', []):
+        from quav_sim.study.floor_report import write_floor_section
+        sections += write_floor_section(out_dir, cols, plan.get('calibration'))
     with open(os.path.join(out_dir, STATS_NAME), 'w', encoding='utf-8') as stream:
         json.dump(stats, stream, indent=2)
         stream.write('\n')

@@ -284,6 +284,7 @@ class ResultStore:
             'sample_keys': [k for k, _ in campaign.sample],
             'grid_keys': [k for k, _ in campaign.grid], 'report': list(campaign.report),
             'base_coupling': campaign.base_raw['controller']['formation']['omega2'],
+            'calibration': campaign.calibration,
             }, indent=2) + '\n')
 
     def done_batches(self) -> set[int]:

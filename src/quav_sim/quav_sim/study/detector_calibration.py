@@ -314,3 +314,42 @@ def edit_floor_line(text: str, value: str, note: str) -> str:
     else:                                       # the file's last line, without a line break
         edited = [new + '\n', comment]
     return ''.join(lines[:i] + edited + lines[after:])
+
+
+def write_floor(path: str, floor: float, note: str) -> None:
+    """Put ``floor`` into the ``detector.floor`` line of the scenario file ``path`` with the
+    comment ``CALIBRATION_MARK note`` (``edit_floor_line``), through a temporary file checked
+    to load with that floor first; ValueError naming the problem (the file left as it was)."""
+    import os
+    from quav_core.config import load_scenario
+    from quav_core.errors import ConfigError
+    value = format_floor(floor)
+    try:
+        with open(path, encoding='utf-8', newline='') as stream:
+            text = stream.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f'cannot read {path}: {getattr(exc, "strerror", exc)}') from None
+    new_text = edit_floor_line(text, value, note)
+    directory = os.path.dirname(os.path.abspath(path))
+    tmp = os.path.join(directory, f'.{os.path.basename(path)}.partial')
+    try:
+        with open(tmp, 'w', encoding='utf-8', newline='') as stream:
+            stream.write(new_text)
+        try:
+            loaded = load_scenario(tmp)
+        except ConfigError as exc:
+            raise ValueError(f'{path} would not load with the new floor ({exc}); left as it '
+                             'was') from None
+        if loaded.detector.floor != float(value):
+            raise ValueError(f'{path} would read detector.floor = {loaded.detector.floor!r}, '
+                             f'not {value}; left as it was')
+        try:
+            os.chmod(tmp, os.stat(path).st_mode & 0o7777)
+        except OSError:
+            pass
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise ValueError(f'cannot write {path}: {exc.strerror or exc}') from None
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
