@@ -1,6 +1,7 @@
 """Helpers of the ROS tests: real node processes on isolated domains."""
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -44,9 +45,23 @@ def node_processes(domain_id: int) -> list[int]:
 
 
 def launcher(*args: str) -> subprocess.Popen:
-    """Start scripts/run_formation.py in the background, output captured."""
+    """Start scripts/run_formation.py in the background, output captured. Python's fault
+    handler is on: SIGABRT (``dump_and_kill``) prints every thread's stack first."""
     return subprocess.Popen([sys.executable, RUN_FORMATION, '--no-progress', *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            env=dict(os.environ, PYTHONFAULTHANDLER='1'))
+
+
+def dump_and_kill(proc: subprocess.Popen) -> str:
+    """Stop a launcher that hangs with SIGABRT (its fault handler prints where each thread
+    is), then SIGKILL; its stderr."""
+    proc.send_signal(signal.SIGABRT)
+    try:
+        _, err = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+    return err
 
 
 def wait_for_running(run_dir: str, timeout_s: float = 60.0) -> None:

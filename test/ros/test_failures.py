@@ -11,7 +11,7 @@ import time
 import pytest
 
 from quav_sim.record.bag_reader import read_run
-from ros.conftest import free_domain, launcher, node_processes, wait_for_running
+from ros.conftest import dump_and_kill, free_domain, launcher, node_processes, wait_for_running
 
 REINDEX = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), 'scripts', 'reindex_bag.py')
@@ -115,10 +115,9 @@ def test_ctrl_c_at_random_moments(tmp_path):
         try:
             _, err = proc.communicate(timeout=30)
         except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
+            err = dump_and_kill(proc)
             raise AssertionError(f'attempt {attempt}: still running 30 s after SIGINT; its '
-                                 f'stderr:\n{err}') from None
+                                 f'stderr (with its stacks):\n{err}') from None
         assert time.monotonic() - sent < 5.0, (attempt, err)
         assert proc.returncode == 130, (attempt, err)
         assert 'while stopping' not in err and 'was killed' not in err, (attempt, err)
