@@ -40,6 +40,9 @@ def exercise_kernels() -> None:
             duration_s=3 * scenario.timing.control_period_s)
     realistic = load_scenario(REALISTIC)
     InProcessEngine(realistic).run(duration_s=3 * realistic.timing.control_period_s)
+    # The network model's in-process exchange (quav_controller.fleet_exchange).
+    network = load_scenario(CONFIG, ['network.enabled=true'])
+    InProcessEngine(network).run(duration_s=3 * network.timing.control_period_s)
     odometry_fields(np.zeros((scenario.n_agents, 12)))
 
 

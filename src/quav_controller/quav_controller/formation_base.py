@@ -33,6 +33,9 @@ K11, K12, K21, K22 = 6, 9, 12, 15
 LAW_PARAMS = 18
 
 
+# The acceleration command [m/s^2; world] given to the parked agents of a batch's stopped runs.
+PARKED_ACCEL = np.array([0.0, 0.0, 1.0])
+
 class FormationControllerBase:
     """Shared machinery of the controllers for the agents ``indices`` of ``scenario``.
 
@@ -206,6 +209,11 @@ class FormationControllerBase:
         """Thrust [N] and desired attitude x3d [rad] from R U (eq 31)."""
         m = accel_cmd.shape[0]
         attitude, thrust = np.empty((m, 3)), np.empty(m)
+        if self.divergence is not None and not self.divergence.all_active:
+            # A batch of runs: the agents of the runs that stopped (parked, their outputs
+            # unused) get a harmless command, so that they are not checked again at every
+            # step (their controllers' states run away).
+            accel_cmd = np.where(self.divergence.active[:, None], accel_cmd, PARKED_ACCEL)
         bad = desired_attitude(accel_cmd, self._yaw_rad,
                                self.mass_kg, attitude, thrust)
         while bad >= 0:

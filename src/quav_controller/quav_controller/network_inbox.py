@@ -25,6 +25,7 @@ import heapq
 
 import numpy as np
 
+from quav_controller.fleet_exchange import FleetExchange
 from quav_controller.interface import ERROR_ROWS
 from quav_controller.neighbour_inbox import store_errors
 from quav_controller.network_model import Link, LinkModel
@@ -166,11 +167,12 @@ class NetworkInbox:
         self._live = np.arange(width)[None, :] < self.count[:, None]
         self._rows = np.array(self.receivers, dtype=np.int64)[:, None]
         self._edge_safe = np.where(self._live, self._edge, 0)
+        self._max_age_slot = self.max_age[self._edge_safe]
         self._adj = None
         self._weight = np.zeros((m, width))
         self.live_rows, self.live_cols = np.nonzero(self._live)
         self.live_senders = self.index[self.live_rows, self.live_cols]
-        self._fleet: _FleetExchange | None = None
+        self._fleet: FleetExchange | None = None
 
     # -- receiving ------------------------------------------------------------------------------
 
@@ -197,12 +199,12 @@ class NetworkInbox:
 
     def put_all(self, step: int, errors: np.ndarray) -> None:
         """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange). From step
-        0 on, one step after the other, every link is stepped at once (``_FleetExchange``);
+        0 on, one step after the other, every link is stepped at once (``FleetExchange``);
         otherwise link by link, with the same decisions."""
         store_errors(self.errors, self.stamp, step, errors)
         fleet = self._fleet
         if fleet is None and step == 0 and all(v < 0 for v in self.last_put.values()):
-            fleet = self._fleet = _FleetExchange(self)
+            fleet = self._fleet = FleetExchange(self)
         if fleet is not None:
             if fleet.sends(step):
                 fleet.send(step)
@@ -283,22 +285,25 @@ class NetworkInbox:
         self._arrive(step)
         adj = self.adjacency_at(step)
         if adj is not self._adj:
+            # What depends on the step's graph only: its weights a_ij per slot, the edges
+            # present, the degree over them and -a_ij.
             self._adj = adj
             self._weight = np.where(self._live, adj[self._rows, self.index], 0.0)
+            self._present = self._weight > 0.0
+            self._present_degree = np.sum(self._weight * self._present, axis=1)
+            self._minus_weight = -self._weight
         edge = self._edge_safe
         used_step = self._current_step[edge]
         age = step - used_step
-        present = self._weight > 0.0
-        fresh = (used_step >= 0) & (age <= self.max_age[edge]) & present
+        present = self._present
+        heard = used_step >= 0
+        fresh = heard & (age <= self._max_age_slot) & present
         self.stale += present & ~fresh
-        if self.policy == 'hold':
-            use = present & (used_step >= 0)
-        else:
-            use = fresh
+        use = present & heard if self.policy == 'hold' else fresh
         self.age_steps[...] = np.where(use, age, np.nan)
-        self.degree[...] = np.sum(self._weight * (fresh if self.policy == 'drop' else present),
-                                  axis=1)
-        w = np.where(use, -self._weight, 0.0)
+        self.degree[...] = (np.sum(self._weight * fresh, axis=1) if self.policy == 'drop'
+                            else self._present_degree)
+        w = np.where(use, self._minus_weight, 0.0)
         acc = self._sums
         acc[:] = 0.0
         current = self._current
@@ -319,101 +324,3 @@ class NetworkInbox:
         if np.isnan(self.age_steps[receiver, slots[0]]):
             return None
         return self._current[int(self._edge[receiver, slots[0]])].copy()
-
-
-class _FleetExchange:
-    """Every link of an inbox stepped at once: the in-process exchange, ``put_all(k)`` then
-    ``sums(k)`` for k = 0, 1, 2, ... Each link's decisions come chunk by chunk from its
-    LinkModel (``decide``); the samples on their way sit in a ring indexed by arrival step (of
-    each arrival step the newest sample: the one the per-link heap leaves current), the lost
-    samples in a ring indexed by the step they are counted at (``k' + d_ij``, as the per-link
-    path counts them). The same decisions, sums and counts as link by link, without a Python
-    loop over the links at every step. Any other order of calls hands the state over to the
-    per-link path (``hand_over``)."""
-
-    def __init__(self, inbox: 'NetworkInbox'):
-        self.inbox = inbox
-        links = inbox.links
-        count = len(links)
-        self.sender = np.array([lk.sender for lk in links], dtype=np.int64)
-        self.delay = inbox._delay
-        self.arrival_depth = inbox._reach + 1           # arrival - send <= delay + jitter
-        self.lost_depth = inbox.max_delay + 1            # a loss is counted d_ij steps later
-        self.tag = np.full((self.arrival_depth, count), LOST_TAG, dtype=np.int64)
-        self.sent_at = np.zeros((self.arrival_depth, count), dtype=np.int64)
-        self.lost = np.zeros((self.lost_depth, count), dtype=bool)
-        self.lost_tag = np.full((self.lost_depth, count), LOST_TAG, dtype=np.int64)
-        self.rows = np.arange(count)
-        slots = [inbox._slot_of[e] for e in range(count)]
-        width = inbox.missed.shape[1]
-        self.slot_flat = np.array([r * width + c for r, c in slots], dtype=np.int64)
-        self.answers = np.zeros((count, 0), dtype=np.int64)
-        self.chunk_start = 0
-        self.last_step = -1            # the last step sent
-        self.arrived = -1              # the last step whose arrivals and losses are taken
-
-    def sends(self, step: int) -> bool:
-        """Whether ``put_all(step)`` is the next call of the regular order."""
-        return step == self.last_step + 1 and self.arrived == self.last_step
-
-    def arrives(self, step: int) -> bool:
-        """Whether ``sums(step)`` is the next call of the regular order."""
-        return step == self.last_step and self.arrived == step - 1
-
-    def send(self, step: int) -> None:
-        """Every link's sample of ``step`` (``sends(step)`` holds)."""
-        j = step - self.chunk_start
-        if j >= self.answers.shape[1]:
-            models = self.inbox.models
-            self.answers = (np.stack([m.decide(step) for m in models]) if models
-                            else np.zeros((0, 1), dtype=np.int64))
-            self.chunk_start, j = step, 0
-        arrival = self.answers[:, j]
-        delivered = arrival >= 0
-        e = self.rows[delivered]
-        where = arrival[delivered] % self.arrival_depth
-        self.tag[where, e] = arrival[delivered]
-        self.sent_at[where, e] = step
-        due = step + self.delay
-        counted = due % self.lost_depth
-        self.lost[counted, self.rows] = ~delivered
-        self.lost_tag[counted, self.rows] = due
-        self.last_step = step
-
-    def arrive(self, step: int) -> None:
-        """The losses counted and the samples arriving at ``step`` (``arrives(step)``)."""
-        inbox = self.inbox
-        w = step % self.lost_depth
-        lost = self.lost[w] & (self.lost_tag[w] == step)
-        if lost.any():
-            inbox.missed.reshape(-1)[self.slot_flat[lost]] += 1
-        w = step % self.arrival_depth
-        hit = np.flatnonzero(self.tag[w] == step)
-        if hit.size:
-            k = self.sent_at[w, hit]
-            inbox._current_step[hit] = k
-            inbox._current[hit] = inbox.errors[k % inbox.depth, self.sender[hit]]
-        self.arrived = step
-
-    def hand_over(self) -> None:
-        """Put this state into the inbox's per-link structures (heaps of the samples on their
-        way, queues of the losses not yet counted, each model back to ``send``)."""
-        inbox = self.inbox
-        last = self.last_step
-        for e, model in enumerate(inbox.models):
-            if last >= 0:
-                model.resume(last + 1)
-            on_way = sorted((int(self.tag[w, e]), int(self.sent_at[w, e]))
-                            for w in range(self.arrival_depth) if self.tag[w, e] > self.arrived)
-            for arrival, k in on_way:
-                heapq.heappush(inbox._pending[e], (arrival, k, inbox._seq))
-                inbox._seq += 1
-            due = sorted(int(self.lost_tag[w, e]) for w in range(self.lost_depth)
-                         if self.lost_tag[w, e] > self.arrived and self.lost[w, e])
-            inbox._lost[e].extend(d - int(self.delay[e]) for d in due)
-        for j in inbox.last_put:
-            inbox.last_put[j] = last
-
-
-# A ring slot no sample arrives at.
-LOST_TAG = -1
