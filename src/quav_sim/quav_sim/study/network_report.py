@@ -35,7 +35,7 @@ CSV_FIELDS = ('run', 'agents', 'coupling', 'delay_steps', 'loss', 'policy', 'cut
               'cut_start_s', 'cut_end_s', 'duration_s', 'seed', 'status', 'simulated_s',
               'diverged_t_s', 'diverged_agent', 'diverged_what', 'shape_after_s',
               'shape_rms_m', 'shape_max_m', 'pos_max_m', 'pos_max_after_m', 'missed_samples',
-              'stale_steps', 'wall_share_s', 'replay')
+              'stale_steps', 'replay')
 
 
 def _param(cols: dict, key: str, i: int, default=None):
