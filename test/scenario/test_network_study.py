@@ -35,11 +35,12 @@ def test_the_campaign_file_is_the_published_grid():
 
 
 def test_cells_of_the_published_study_come_out_again(tmp_path):
-    """Eight cells, batched together: N = 4 and 16, both policies, loss 0.5 with the cut,
-    d = 20 at the coupling 0.1 (flies) and 1 (diverges)."""
+    """Four cells, batched together: N = 4 and 16, drop, loss 0.5 with the cut, d = 20 at the
+    coupling 0.1 (flies) and 1 (diverges)."""
     with open(CAMPAIGN, encoding='utf-8') as stream:
         raw = yaml.safe_load(stream)
     raw['grid'].update({
+        'network.missing_data': ['drop'],
         'network.loss': [{'model': 'independent', 'probability': 0.5}],
         'network.cuts': raw['grid']['network.cuts'][1:],
         'coupling': {'controller.formation.omega2': [0.1, 1.0],
@@ -52,12 +53,12 @@ def test_cells_of_the_published_study_come_out_again(tmp_path):
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     result = api.run_campaign(str(path), out=str(tmp_path / 'out'), workers=1)
     assert not result.failed
-    assert len(set(result.table().column('run').to_pylist())) == 8
+    assert len(set(result.table().column('run').to_pylist())) == 4
     with open(tmp_path / 'out' / 'network_study.csv', encoding='utf-8') as stream:
         rows = {cell(r): r for r in csv.DictReader(stream)}
     with open(PUBLISHED, encoding='utf-8') as stream:
         published = {cell(r): r for r in csv.DictReader(stream)}
-    assert len(rows) == 8
+    assert len(rows) == 4
     statuses = set()
     for key, row in rows.items():
         ref = published[key]

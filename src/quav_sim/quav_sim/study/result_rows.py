@@ -1,0 +1,99 @@
+"""The rows of a campaign's results table: one per run and agent, from a RunResult (scores,
+divergence, timing, the network counts of the agent's incoming edges), the run's parameter
+columns (its draws, grid values and replay command) and, for a floor campaign, each agent's
+detector excess (quav_sim.study.detector_calibration.ExcessRecords).
+"""
+
+import json
+
+import numpy as np
+
+from quav_sim.run.engine import fault_onsets_s
+from quav_sim.study.campaign import Campaign, replay_command, RunSpec
+
+
+def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: int,
+                peak_rss_mb: float) -> list[dict]:
+    """One row per agent of a RunResult: scores, divergence and timing."""
+    sc = result.scenario
+    period = sc.timing.control_period_s
+    simulated = result.steps_done * period
+    div = result.diverged
+    formation = result.extra.get('formation', {})
+    network = result.extra.get('network', {}).get('edges')
+    rows = []
+    for i, name in enumerate(sc.agent_names):
+        a = result.agents[name]
+        onset = a['fault_onset_s']
+        detected = a['detected_s']
+        delay = a['detection_delay_s']
+        # Fault-free flight: to the onset (a faulty agent) or to the end of the run.
+        fault_free = simulated if onset is None else min(onset, simulated)
+        row = {
+            'run': run, 'agent': name, 'agent_index': i, 'batch': batch, 'scenario': sc.name,
+            'controller': result.controller, 'seed': sc.seed,
+            'simulated_s': simulated, 'duration_s': sc.timing.duration_s,
+            'completed': div is None,
+            'diverged': div is not None,
+            'diverged_agent': None if div is None else div.agent,
+            'diverged_t_s': None if div is None else div.t_s,
+            'diverged_what': None if div is None else div.what,
+            'faulty': onset is not None,
+            'fault_onset_s': onset, 'detected_s': detected, 'detection_delay_s': delay,
+            'detected': delay is not None,
+            'missed_detection': onset is not None and delay is None,
+            'alarm_before_onset': detected is not None and (onset is None
+                                                            or detected < onset - 1e-9),
+            'false_alarms': a['false_alarms'],
+            'fault_free_s': fault_free,
+            'shape_rms_m': formation.get('shape_rms_m'),
+            'shape_max_m': formation.get('shape_max_m'),
+            'shape_after_s': formation.get('shape_after_s'),
+            # With the network model: this agent's incoming edges, summed.
+            'missed_samples': _incoming(network, name, 'missed_samples'),
+            'stale_steps': _incoming(network, name, 'stale_steps'),
+            'batch_runs': batch_size, 'batch_wall_s': batch_wall_s,
+            'wall_share_s': batch_wall_s / batch_size, 'worker_peak_rss_mb': peak_rss_mb,
+        }
+        for label, w in a['windows'].items():
+            for key, value in w.items():
+                row[f'{key}.{label}'] = value
+        rows.append(row)
+    return rows
+
+
+def excess_sink(scenario):
+    """The detector excess of each agent of a run (quav_sim.study.detector_calibration)."""
+    from quav_sim.study.detector_calibration import ExcessRecords
+    period = scenario.timing.control_period_s
+    end_s = scenario.steps * period
+    onsets = [o if o is not None and o < end_s - 1e-9 else None
+              for o in fault_onsets_s(scenario)]
+    return ExcessRecords(scenario.n_agents, scenario.detector.floor, onsets)
+
+
+def excess_columns(sink, agent: int) -> dict:
+    """Agent ``agent``'s columns of its run's ExcessRecords: the largest excess |r| - chi over
+    the run and before its onset, the records after the onset ([[t_s, excess], ...] as
+    JSON)."""
+    finite = lambda v: float(v) if np.isfinite(v) else None
+    return {'excess_max': finite(sink.max[agent]),
+            'excess_pre_onset_max': finite(sink.pre_onset_max[agent]),
+            'excess_records': json.dumps(sink.records[agent])}
+
+
+def _incoming(edges: dict | None, agent: str, key: str) -> int | None:
+    """The sum of ``key`` over the edges into ``agent`` (None without the network model)."""
+    if edges is None:
+        return None
+    return int(sum(e[key] for name, e in edges.items() if name.split('->')[1] == agent))
+
+
+def parameter_columns(campaign: Campaign, run: RunSpec) -> dict:
+    """The run's sampled and grid values (``param.<key>``; lists as JSON text), its sample
+    and grid indices and its replay command."""
+    out = {'sample': run.sample, 'grid_point': run.grid}
+    for key, value in run.values:
+        out[f'param.{key}'] = json.dumps(value) if isinstance(value, (list, dict)) else value
+    out['replay'] = replay_command(campaign, run)
+    return out
