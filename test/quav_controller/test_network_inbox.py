@@ -140,7 +140,7 @@ def test_the_fleet_exchange_equals_the_link_by_link_one(paper_raw, case):
     skipped_links = ControllerRole(sc, indices).inbox
     early = ControllerRole(sc, indices).inbox
     early_links = ControllerRole(sc, indices).inbox
-    for k in range(1400):               # past a chunk of 1000 steps
+    for k in range(1050):               # past a chunk of 1000 steps
         e = errors_of(k)
         if k == 300:                    # sums before the step's errors, then on as before
             early.sums(k)

@@ -35,12 +35,12 @@ def test_the_campaign_file_is_the_published_grid():
 
 
 def test_cells_of_the_published_study_come_out_again(tmp_path):
-    """Four cells, batched together: N = 4 and 16, drop, loss 0.5 with the cut, d = 20 at the
+    """Four cells, batched together: N = 4 and 16, hold, loss 0.5 with the cut, d = 20 at the
     coupling 0.1 (flies) and 1 (diverges)."""
     with open(CAMPAIGN, encoding='utf-8') as stream:
         raw = yaml.safe_load(stream)
     raw['grid'].update({
-        'network.missing_data': ['drop'],
+        'network.missing_data': ['hold'],
         'network.loss': [{'model': 'independent', 'probability': 0.5}],
         'network.cuts': raw['grid']['network.cuts'][1:],
         'coupling': {'controller.formation.omega2': [0.1, 1.0],

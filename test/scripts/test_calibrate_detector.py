@@ -191,7 +191,9 @@ def flow_style_copy(tmp_path) -> str:
     ({'write': 'FLOW'}, '--write'),
     ({'write': '/nonexistent.yaml'}, '--write'),
 ])
-def test_bad_input_exits_2_with_one_line(tmp_path, change, field):
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, change, field):
+    """In process (main() answers before anything runs; the subprocess cases above and below
+    check the command line itself)."""
     path = floor_campaign(tmp_path, REALISTIC)
     with open(path, encoding='utf-8') as stream:
         body = yaml.safe_load(stream)
@@ -202,12 +204,30 @@ def test_bad_input_exits_2_with_one_line(tmp_path, change, field):
         yaml.safe_dump(body, stream)
     extra = [] if write is None else ['--write', flow_style_copy(tmp_path)
                                       if write == 'FLOW' else write]
-    proc = run_script(path, '--out', str(tmp_path / 'out'), *extra)
+    code = script_main()([path, '--out', str(tmp_path / 'out'), '--no-progress', *extra])
+    out, err = capsys.readouterr()
+    assert code == 2, err
+    lines = error_lines(err)
+    assert len(lines) == 1 and field in lines[0], err
+    assert out == '' and not (tmp_path / 'out').exists()
+
+
+def test_a_bad_campaign_exits_2_from_the_command_line(tmp_path):
+    path = floor_campaign(tmp_path, REALISTIC, fraction=2.0)
+    proc = run_script(path, '--out', str(tmp_path / 'out'))
     assert proc.returncode == 2, proc.stderr
     lines = error_lines(proc.stderr)
-    assert len(lines) == 1 and field in lines[0], proc.stderr
+    assert len(lines) == 1 and 'campaign.calibration.fraction' in lines[0], proc.stderr
     assert 'Traceback' not in proc.stderr and proc.stdout == ''
-    assert not (tmp_path / 'out' / 'results.parquet').exists()
+
+
+def script_main():
+    """scripts/calibrate_detector.py's main(), imported from its file."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('calibrate_detector_script', SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main
 
 
 def test_diverging_controller_exits_1_naming_the_seed(tmp_path):

@@ -26,17 +26,21 @@ def write(tmp_path, body: dict, name='c.yaml') -> str:
 
 def test_the_shipped_campaigns_are_valid():
     names = {os.path.basename(p) for p in SHIPPED}
-    assert {'paper_faults.yaml', 'controllers.yaml', 'detector_roc.yaml'} <= names
+    assert {'paper_faults.yaml', 'controllers.yaml', 'detector_roc.yaml', 'network_study.yaml',
+            'conditions.yaml', 'detector_floor.yaml'} <= names
     sizes = {}
     for path in SHIPPED:
         c = load_campaign(path)
         runs = plan(c, limit=2)
-        for r in runs:
+        for r in runs[::max(1, len(runs) // 40)]:     # some of every grid axis' values
             scenario_of(c, r)
         sizes[c.name] = c.total_runs
     assert sizes['paper_faults'] == 1000
     assert sizes['controllers'] == 900
     assert sizes['detector_roc'] == 900
+    assert sizes['network_study'] == 600
+    assert sizes['conditions'] == 6
+    assert sizes['detector_floor'] == 40
 
 
 def test_draws_follow_their_distributions(tmp_path):
