@@ -24,40 +24,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-figures', action='store_true', help='metrics only')
     args = parser.parse_args(argv)
 
-    import numpy as np
-    import yaml
-
-    from quav_core.errors import QuavError
-    from quav_sim.record.bag_completeness import bag_completeness, format_completeness
-    from quav_sim.record.bag_analysis import (formation_shape_error_m, summary_from_run,
-                                              trace_from_run)
-    from quav_sim.record.bag_reader import read_run
-    from quav_sim.run.metrics import DEFAULT_WINDOWS_S, parse_windows, window_stats
+    from quav_core.errors import ConfigError
+    from quav_sim import api
+    from quav_sim.record.bag_completeness import format_completeness
     from quav_sim.run.report import format_summary
-
     try:
-        windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
-        data = read_run(args.bag)
-        summary = summary_from_run(data, windows)
-        trace = trace_from_run(data)
-        completeness = bag_completeness(args.bag)
-    except (QuavError, ValueError, OSError, KeyError) as exc:
-        sys.stderr.write(f'analyze_bag.py: error: {args.bag}: {exc}\n')
+        result = api.analyze_bag(args.bag, windows=args.windows)
+    except ConfigError as exc:
+        sys.stderr.write(f'analyze_bag.py: error: {exc}\n')
         return 2
-    agents = data.agent_names
-    scenario = yaml.safe_load(data.custom['scenario']) if data.custom.get('scenario') else None
-    adjacency = (np.asarray(scenario['graph']['adjacency']) if scenario
-                 else np.ones((len(agents), len(agents))) - np.eye(len(agents)))
-    shape_err = formation_shape_error_m(trace, adjacency)
-    summary['formation_shape_error'] = {}
-    for window in windows:
-        stats = window_stats(trace['t_s'], shape_err[:, None], window)
-        label = '-'.join(f'{v:g}' for v in window)
-        summary['formation_shape_error'][label] = None if stats is None else {
-            'rms_m': float(stats[0][0]), 'max_m': float(stats[1][0])}
-    summary['bag_completeness'] = {k: v for k, v in completeness.items() if k != 'topics'}
-    summary['bag_completeness']['missing'] = {t: v['missing'] for t, v in
-                                              completeness['topics'].items() if v['missing']}
+    summary, trace = result.summary, result.trace
+    agents = result.agent_names
+    counts, completeness = result.extra['message_counts'], result.extra['completeness']
     out = args.out or os.path.join(args.bag, 'analysis')
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, 'summary.json'), 'w', encoding='utf-8') as stream:
@@ -76,13 +54,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f'  {edge:>16}: {counts.get("missed_samples", 0):7d} samples lost, '
                   f'{counts.get("stale_steps", 0):7d} steps without fresh data')
     print(f'telemetry period {summary["telemetry_period_s"]:.6g} s; messages per topic: '
-          f'{sum(data.counts.values())} in {len(data.counts)} topics')
+          f'{sum(counts.values())} in {len(counts)} topics')
     print(format_completeness(completeness))
     if not args.no_figures:
         from quav_sim.record.figures import paper_figures
         onsets = [summary['agents'][a]['fault_onset_s'] for a in agents]
         detected = [summary['agents'][a]['detected_s'] for a in agents]
-        for path in paper_figures(trace, agents, onsets, detected, adjacency, out):
+        for path in paper_figures(trace, agents, onsets, detected, result.extra['adjacency'],
+                                  out):
             print(f'wrote {path}')
     print(f'wrote {os.path.join(out, "summary.json")}')
     return 0

@@ -213,3 +213,21 @@ def test_bag_reports_the_network_per_edge(tmp_path):
         # sample (every 10 steps), at most 10 samples of loss behind the run's final count.
         assert 500 <= bag_missed <= run_missed <= bag_missed + 10, (bag_missed, run_missed)
     assert 'formation_shape_error' in from_bag
+
+
+def test_the_api_reads_a_bag_back_into_a_result(recorded):
+    """api.analyze_bag: the recorded run as a Result, its trace the run's own (the in-memory
+    trace of the run, at the telemetry rate that is here the control rate)."""
+    import numpy as np
+    from quav_sim import api
+    tmp, bag = recorded
+    result = api.analyze_bag(bag, windows='0-1.5')
+    assert result.agent_names == ('quav1', 'quav2', 'quav3', 'quav4')
+    assert result.scenario is not None and result.scenario.n_agents == 4
+    assert result.summary['bag_completeness']['complete'] is True
+    assert result.summary['formation_shape_error']['0-1.5']['rms_m'] > 0
+    run = np.load(tmp / 'run.npz')
+    np.testing.assert_allclose(result.trace['pos_w_m'], run['pos_w_m'], rtol=0, atol=1e-9)
+    assert result.of_agent('quav2')['pos_w_m'].shape == (1500, 3)
+    with pytest.raises(api.ConfigError, match='bag'):
+        api.analyze_bag(tmp / 'no_such_bag')

@@ -11,8 +11,9 @@ campaign, from a script or a notebook. The command-line scripts are thin wrapper
 ``load_scenario`` takes a YAML path, a mapping (the YAML's content) or a Scenario, and
 overrides in the ``--set`` language: ``'key=value'`` strings or a mapping ``{key: value}``
 (values as YAML would read them). ``run_distributed`` starts the ROS 2 node processes as
-``scripts/run_formation.py`` does and returns the same Result; ``run_campaign`` runs a
-campaign file (quav_sim.study.campaign) and returns its summary and results table.
+``scripts/run_formation.py`` does and returns the same Result; ``analyze_bag`` reads a recorded
+run back into one; ``run_campaign`` runs a campaign file (quav_sim.study.campaign) and returns
+its summary and results table.
 
 Bad input raises quav_core.errors.ConfigError (its message names the key); a diverged run is
 a Result with ``diverged`` set, not an exception.
@@ -98,6 +99,8 @@ class Result:
 
     @property
     def agent_names(self) -> tuple[str, ...]:
+        if self.scenario is None:            # a bag recorded without its scenario
+            return tuple(self.summary['agents'])
         return tuple(self.scenario.agent_names)
 
     @property
@@ -113,7 +116,7 @@ class Result:
         """The trace fields of one agent (by name or index): ``(steps, ...)`` each, and
         ``t_s``."""
         trace = self._trace()
-        i = agent if isinstance(agent, int) else self.scenario.agent_index(agent)
+        i = agent if isinstance(agent, int) else self.agent_names.index(agent)
         return {name: (a if name == trace_layout.TIME_FIELD else a[:, i])
                 for name, a in trace.items()}
 
@@ -142,7 +145,8 @@ def _windows(windows) -> tuple:
         try:
             return parse_windows(windows)
         except ValueError as exc:
-            raise ConfigError('windows', windows, str(exc)) from None
+            raise ConfigError('windows', windows, f'windows LO-HI,LO-HI,... in s ({exc})') \
+                from None
     return tuple(tuple(float(v) for v in w) for w in windows)
 
 
@@ -256,6 +260,47 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
         shutil.rmtree(run_dir, ignore_errors=True)
         result.extra['run_dir'] = None
     return result
+
+
+def analyze_bag(bag: str | os.PathLike, *, windows=None) -> Result:
+    """A recorded run (a bag of ``run_formation.py --record``) as a Result: its summary from the
+    recorded topics (the layout of ``--summary``, with ``formation_shape_error`` per window and
+    ``bag_completeness``: which topic lacks how many samples), its trace from the telemetry, its
+    scenario when the bag has it (``extra['completeness']``: the whole report, per topic).
+    ``windows``: as ``run``. A bag that does not read raises ConfigError naming it."""
+    from quav_core.errors import QuavError
+    from quav_sim.record.bag_analysis import (formation_shape_error_m, summary_from_run,
+                                              trace_from_run)
+    from quav_sim.record.bag_completeness import bag_completeness
+    from quav_sim.record.bag_reader import read_run
+    from quav_sim.run.metrics import window_stats
+    windows = _windows(windows)
+    bag = os.fspath(bag)
+    try:
+        data = read_run(bag)
+        summary = summary_from_run(data, windows)
+        trace = trace_from_run(data)
+        completeness = bag_completeness(bag)
+    except (QuavError, ValueError, OSError, KeyError) as exc:
+        raise ConfigError('bag', bag, f'a bag of a recorded run ({exc})') from None
+    agents = data.agent_names
+    raw = yaml.safe_load(data.custom['scenario']) if data.custom.get('scenario') else None
+    scenario = _config.scenario_from_dict(raw) if raw else None
+    adjacency = (np.asarray(raw['graph']['adjacency']) if raw
+                 else np.ones((len(agents), len(agents))) - np.eye(len(agents)))
+    shape_err = formation_shape_error_m(trace, adjacency)
+    summary['formation_shape_error'] = {}
+    for window in windows:
+        stats = window_stats(trace['t_s'], shape_err[:, None], window)
+        label = '-'.join(f'{v:g}' for v in window)
+        summary['formation_shape_error'][label] = None if stats is None else {
+            'rms_m': float(stats[0][0]), 'max_m': float(stats[1][0])}
+    summary['bag_completeness'] = {k: v for k, v in completeness.items() if k != 'topics'}
+    summary['bag_completeness']['missing'] = {t: v['missing'] for t, v in
+                                              completeness['topics'].items() if v['missing']}
+    return Result(scenario=scenario, summary=summary, trace=trace,
+                  extra={'completeness': completeness, 'adjacency': adjacency,
+                         'message_counts': dict(data.counts)})
 
 
 def run_campaign(campaign: str | os.PathLike, *, out: str | None = None,
