@@ -21,28 +21,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--windows', default='5-10,10-30,50-60')
     args = parser.parse_args(argv)
 
-    from quav_core.errors import QuavError
-    from quav_sim.record.bag_analysis import fault_onset_s, summary_from_run, trace_from_run
-    from quav_sim.record.bag_reader import read_run
+    from quav_core.errors import ConfigError
+    from quav_sim import api
     from quav_sim.record.figures import fig11_comparison
-    from quav_sim.run.metrics import parse_windows, position_error_m
+    from quav_sim.run.metrics import position_error_m
 
-    windows = parse_windows(args.windows)
     curves, rows, onset = [], [], None
     for bag in args.bags:
         try:
-            data = read_run(bag)
-            if args.agent not in data.agents:
-                raise QuavError(f'no agent {args.agent} in the bag')
-            summary = summary_from_run(data, windows)
-            trace = trace_from_run(data)
-        except (QuavError, ValueError, OSError, KeyError) as exc:
-            sys.stderr.write(f'compare_controllers.py: error: {bag}: {exc}\n')
+            result = api.analyze_bag(bag, windows=args.windows)
+            if args.agent not in result.agent_names:
+                raise ConfigError('--agent', args.agent, f'an agent of the bag {bag} '
+                                  f'({", ".join(result.agent_names)})')
+        except ConfigError as exc:
+            sys.stderr.write(f'compare_controllers.py: error: {exc}\n')
             return 2
-        i = data.agent_names.index(args.agent)
+        summary, trace = result.summary, result.trace
+        i = result.agent_names.index(args.agent)
         label = f'{summary["controller"]} ({os.path.basename(os.path.normpath(bag))})'
         curves.append((label, trace['t_s'], position_error_m(trace)[:, i]))
-        onset = onset if onset is not None else fault_onset_s(data, args.agent)
+        if onset is None:
+            onset = summary['agents'][args.agent]['fault_onset_s']
         rows.append((label, summary['agents'][args.agent]['windows']))
     print(f'{args.agent} position error [mm]')
     print(f'{"controller":<36}{"window s":>10}{"RMS":>12}{"max":>12}')

@@ -231,3 +231,17 @@ def test_the_api_reads_a_bag_back_into_a_result(recorded):
     assert result.of_agent('quav2')['pos_w_m'].shape == (1500, 3)
     with pytest.raises(api.ConfigError, match='bag'):
         api.analyze_bag(tmp / 'no_such_bag')
+
+
+def test_compare_controllers_draws_figure_11_from_bags(recorded, tmp_path):
+    tmp, bag = recorded
+    script = os.path.join(ROOT, 'scripts', 'compare_controllers.py')
+    png = tmp_path / 'fig11.png'
+    proc = subprocess.run([sys.executable, script, str(bag), str(bag), '--out', str(png),
+                           '--windows', '0-1.5'], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert proc.stdout.count('nussbaum (bag)') == 2 and '0-1.5' in proc.stdout
+    bad = subprocess.run([sys.executable, script, str(bag), '--agent', 'quav9', '--out',
+                          str(png)], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and '--agent' in bad.stderr and 'Traceback' not in bad.stderr
