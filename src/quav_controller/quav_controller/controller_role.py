@@ -123,12 +123,4 @@ class ControllerRole:
         rows['nussbaum_xi'][r] = ctrl.nussbaum_xi
         rows['nussbaum_zeta'][r] = ctrl.nussbaum_zeta
         if self.network and 'neighbour_age_steps' in rows:   # a batch keeps its own counts
-            inbox = self.inbox
-            dest = (inbox.live_rows, inbox.live_senders)
-            src = (inbox.live_rows, inbox.live_cols)
-            for q, name, empty in ((inbox.age_steps, 'neighbour_age_steps', np.nan),
-                                   (inbox.missed, 'neighbour_missed', 0),
-                                   (inbox.stale, 'neighbour_stale', 0)):
-                row = rows[name][r]
-                row[...] = empty
-                row[dest] = q[src]
+            self.inbox.write_counts(rows, r)

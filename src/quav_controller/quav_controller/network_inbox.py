@@ -311,6 +311,22 @@ class NetworkInbox:
             acc += w[:, slot, None, None] * current[edge[:, slot]]
         return acc
 
+    def write_counts(self, rows: dict, r: int, src=None, dest=None) -> None:
+        """Write the last step's age of the errors used, samples lost and steps without fresh
+        data into row ``r`` of the trace fields ``neighbour_age_steps``, ``neighbour_missed``
+        and ``neighbour_stale`` of ``rows`` (one column per sender; NaN or 0 where no edge):
+        the slots ``src`` (default: every live slot) at ``(receiver, sender)`` ``dest``
+        (default: the fleet's indices)."""
+        if src is None:
+            src = (self.live_rows, self.live_cols)
+            dest = (self.live_rows, self.live_senders)
+        for q, name, empty in ((self.age_steps, 'neighbour_age_steps', np.nan),
+                               (self.missed, 'neighbour_missed', 0),
+                               (self.stale, 'neighbour_stale', 0)):
+            row = rows[name][r]
+            row[...] = empty
+            row[dest] = q[src]
+
     def errors_for(self, receiver: int, sender: int, step: int) -> np.ndarray | None:
         """The errors ``(5, 3)`` of ``sender`` that ``receiver`` (an index into
         ``receivers``) used at ``step`` (the last step ``sums`` was called for), or None."""

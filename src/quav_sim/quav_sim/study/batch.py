@@ -376,13 +376,7 @@ class _NetworkCounts:
         np.copyto(self.stale, inbox.stale)
         np.fmax(self.max_age, inbox.age_steps, out=self.max_age)
         for j, rows in self.rows.items():
-            src, dest = self._slots[j]
-            for q, name, empty in ((inbox.age_steps, 'neighbour_age_steps', np.nan),
-                                   (inbox.missed, 'neighbour_missed', 0),
-                                   (inbox.stale, 'neighbour_stale', 0)):
-                row = rows[name][k]
-                row[...] = empty
-                row[dest] = q[src]
+            inbox.write_counts(rows, k, *self._slots[j])
 
     def trace(self, j: int, steps: int) -> dict:
         """The traced run ``j``'s network fields of its first ``steps`` rows."""

@@ -14,6 +14,8 @@ import os
 
 import numpy as np
 
+from quav_sim.study.result_rows import rows_by_run
+
 JSON_NAME = 'conditions.json'
 
 
@@ -23,11 +25,9 @@ def _ms(value) -> str:
 
 def run_lines(cols: dict, windows: list[str]) -> list[dict]:
     """One dict per run of the results table ``cols``, in run order."""
-    runs = cols['run'].astype(int)
     first, last = windows[0], windows[-1]
     out = []
-    for run in sorted(set(runs.tolist())):
-        rows = np.flatnonzero(runs == run)
+    for run, rows in rows_by_run(cols):
         i = int(rows[0])
         agents = [str(cols['agent'][r]) for r in rows]
         delays = {a: cols['detection_delay_s'][r] for a, r in zip(agents, rows)

@@ -22,6 +22,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from quav_sim.study import detector_calibration as dc
+from quav_sim.study.result_rows import rows_by_run
 
 JSON_NAME, PNG_NAME = 'floor.json', 'floor_tradeoff.png'
 DEFAULT_FRACTION, DEFAULT_MARGIN = 0.95, 1.1
@@ -32,10 +33,8 @@ GRID_FACTORS = tuple(2.0 ** (k / 4) for k in range(-7, 8))
 
 def _runs(cols: dict) -> list[dict]:
     """Per run of the results table: seed, agents, and per agent the excess columns."""
-    runs = cols['run'].astype(int)
     out = []
-    for run in sorted(set(runs.tolist())):
-        rows = np.flatnonzero(runs == run)
+    for run, rows in rows_by_run(cols):
         i = int(rows[0])
         value = lambda c, r: -math.inf if cols[c][r] is None else float(cols[c][r])
         out.append({

@@ -26,6 +26,8 @@ import textwrap
 
 import numpy as np
 
+from quav_sim.study.result_rows import rows_by_run
+
 CSV_NAME, PNG_NAME, JSON_NAME = 'network_study.csv', 'network_study.png', 'network_study.json'
 MATTERS_REL = 0.10         # "the consensus matters": shape error off the reference's by > 10 %
 COUPLING_KEY = 'controller.formation.omega2'
@@ -64,11 +66,9 @@ def _max(values) -> float | None:
 def run_rows(cols: dict, windows: list[str], base_coupling: float | None = None) -> list[dict]:
     """One row per run of the results table ``cols`` (columns of quav_sim.study.
     campaign_report.read_table), in run order."""
-    runs = cols['run'].astype(int)
     first_window, last_window = windows[0], windows[-1]
     out = []
-    for run in sorted(set(runs.tolist())):
-        rows = np.flatnonzero(runs == run)
+    for run, rows in rows_by_run(cols):
         i = int(rows[0])
         cuts = _param(cols, CUTS_KEY, i, []) or []
         coupling = _param(cols, COUPLING_KEY, i, base_coupling)

@@ -97,3 +97,13 @@ def parameter_columns(campaign: Campaign, run: RunSpec) -> dict:
         out[f'param.{key}'] = json.dumps(value) if isinstance(value, (list, dict)) else value
     out['replay'] = replay_command(campaign, run)
     return out
+
+
+def rows_by_run(cols: dict):
+    """``(run id, row indices)`` of each run of a results table read as columns
+    (quav_sim.study.campaign_report.read_table), in run order."""
+    runs = cols['run'].astype(int)
+    order = np.argsort(runs, kind='stable')
+    ids, starts = np.unique(runs[order], return_index=True)
+    for run, rows in zip(ids.tolist(), np.split(order, starts[1:])):
+        yield run, rows
