@@ -35,11 +35,16 @@ def exercise_kernels() -> None:
     from quav_core.rigid_body import odometry_fields
     from quav_sim.run.engine import InProcessEngine
     scenario = load_scenario(CONFIG)
-    for controller in ('nussbaum', 'pid', 'afo'):
+    for controller in ('nussbaum', 'nussbaum_sat', 'pid', 'afo'):
         InProcessEngine(scenario, controller).run(
             duration_s=3 * scenario.timing.control_period_s)
     realistic = load_scenario(REALISTIC)
     InProcessEngine(realistic).run(duration_s=3 * realistic.timing.control_period_s)
+    # Real actuators: the priority allocation, the achieved wrench, the blended reference.
+    actuated = load_scenario(REALISTIC, ['allocation.enabled=true', 'detector.wrench=achieved',
+                                         'controller.reference_shaping.blend_s=1.0'])
+    InProcessEngine(actuated, 'nussbaum_sat').run(
+        duration_s=3 * actuated.timing.control_period_s)
     # The network model's in-process exchange (quav_controller.fleet_exchange).
     network = load_scenario(CONFIG, ['network.enabled=true'])
     InProcessEngine(network).run(duration_s=3 * network.timing.control_period_s)

@@ -10,6 +10,7 @@ from quav_core.config import load_scenario, read_yaml, scenario_from_dict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAPER_YAML = os.path.join(ROOT, 'config', 'paper.yaml')
+REALISTIC_YAML = os.path.join(ROOT, 'config', 'realistic.yaml')
 RUN_FORMATION = os.path.join(ROOT, 'scripts', 'run_formation.py')
 
 

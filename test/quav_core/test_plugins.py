@@ -44,8 +44,8 @@ def test_a_nested_class_path(on_path):
 
 
 @pytest.mark.parametrize('value, expected', [
-    ('lqr', 'expected nussbaum, pid, afo, a package.module:Class path or a name registered'),
-    ('my module:Ctrl', 'expected nussbaum, pid, afo'),
+    ('lqr', 'expected nussbaum, nussbaum_sat, pid, afo, a package.module:Class path or a name registered'),
+    ('my module:Ctrl', 'expected nussbaum, nussbaum_sat, pid, afo'),
     ('', 'a non-empty string'),
 ])
 def test_a_malformed_or_unknown_name_fails_when_the_scenario_loads(value, expected):

@@ -67,13 +67,26 @@ class AfoController(FormationControllerBase):
         ua, _, rate_des = self._attitude_law(state, own_errors, neighbour_sum)
         ang_accel_cmd = ua / self.torque_factor
         cmd = self._command(thrust, ang_accel_cmd)
-        self.observer.propagate(state, cmd.thrust_n, cmd.torque_b_nm,
-                                self.thrust_factor, self.torque_factor)
-        accel_nominal = np.empty_like(u)
-        _nominal_accel(state, thrust, self.mass_kg, accel_nominal)
-        self._regressor = (accel_nominal, ang_accel_cmd)
+        if self.anti_windup:
+            self._state = state        # the observer runs on the achieved wrench (actuation)
+        else:
+            self._observe(state, cmd, ang_accel_cmd)
         self._commit(own_errors, attitude_des, rate_des)
         return cmd
+
+    def _observe(self, state: np.ndarray, cmd: Command, ang_accel: np.ndarray) -> None:
+        """Advance the adaptive observer with the wrench ``cmd`` (``ang_accel`` = J^-1 M)
+        and keep its regressor."""
+        self.observer.propagate(state, cmd.thrust_n, cmd.torque_b_nm,
+                                self.thrust_factor, self.torque_factor)
+        accel_nominal = np.empty((state.shape[0], 3))
+        _nominal_accel(state, cmd.thrust_n, self.mass_kg, accel_nominal)
+        self._regressor = (accel_nominal, ang_accel)
+
+    def actuation(self, demanded: Command, allocated: Command, achieved: Command) -> None:
+        """Anti-windup of the AFO: its observer, and so k_hat, see the wrench the rotors
+        achieve, not the demand they could not meet."""
+        self._observe(self._state, achieved, achieved.torque_b_nm / self.inertia_kg_m2)
 
 
 @kernel

@@ -4,6 +4,14 @@ holds one for its agent and feeds its inbox from its neighbours' messages.
 
 A step k (t = k h) is: ``own = shared_errors(k, state)`` (what the agents share), then, once
 the inbox holds what the step needs (``inbox.missing(k)`` is empty), ``command(k, state, own)``.
+
+With ``allocation.enabled`` the controller's demanded (T, M) goes through the priority
+allocation (quav_core.allocation) and the command is the allocated wrench ``B f``, inside the
+rotors' limits. A controller that asks for it (``uses_actuation``: the saturation-aware ones,
+or any with ``controller.anti_windup``) is told after each step what became of its demand:
+``actuation(demanded, allocated, achieved)``, the allocated wrench (the naive clip of the rotor
+model without the allocation) and the wrench the healthy rotors make of it after the motor lag
+(quav_core.allocation.AchievedWrench), each a Command.
 """
 
 import numpy as np
@@ -12,6 +20,7 @@ from quav_controller.factory import make_controller
 from quav_controller.interface import Command, ERROR_ROWS
 from quav_controller.network_inbox import network_links, NetworkInbox
 from quav_controller.neighbour_inbox import NeighbourInbox
+from quav_core.allocation import AchievedWrench, PriorityAllocator
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError
 from quav_core.jit import float_array
@@ -59,6 +68,18 @@ class ControllerRole:
                                         scenario.timing.neighbour_delay_steps)
             self.errors_before_command = scenario.timing.neighbour_delay_steps == 0
         self._checked: tuple = (None, None)
+        rotors = scenario.rotors
+        geometry = (rotors.layout, rotors.arm_length_m, rotors.drag_torque_m,
+                    rotors.max_thrust_n)
+        self.allocator = (PriorityAllocator(*geometry, airmode=scenario.allocation.airmode)
+                          if scenario.allocation.enabled else None)
+        self._feedback = rotors.enabled and getattr(ctrl, 'uses_actuation', False)
+        if self._feedback:
+            # The allocated wrench without the allocation is the rotor model's clip (no lag).
+            self._clip = (None if self.allocator is not None
+                          else AchievedWrench(m, *geometry, 0.0, self.period_s))
+            self._achieved = AchievedWrench(m, *geometry, rotors.motor_time_constant_s,
+                                            self.period_s)
 
     def shared_errors(self, k: int, state) -> np.ndarray:
         """Errors e1, e1', e1'', e3, e3' ``(m, 5, 3)`` of step k from the states ``(m, 12)``
@@ -95,7 +116,22 @@ class ControllerRole:
             sync = self.controller.sync_weights
             sync[:, 0] = w1 + w2 * self.inbox.degree
             sync[:, 1] = w3 + w4 * self.inbox.degree
-        return self._step(k * self.period_s, state, own, nsum)
+        demanded = self._step(k * self.period_s, state, own, nsum)
+        if self.allocator is None and not self._feedback:
+            return demanded
+        return self._actuate(demanded)
+
+    def _actuate(self, demanded: Command) -> Command:
+        """The allocated command of ``demanded``, and the controller told (module docstring)."""
+        if self.allocator is not None:
+            allocated = Command(*self.allocator.wrench(
+                self.allocator.allocate(demanded.thrust_n, demanded.torque_b_nm)))
+        else:
+            allocated = Command(*self._clip.step(demanded.thrust_n, demanded.torque_b_nm))
+        if self._feedback:
+            achieved = Command(*self._achieved.step(allocated.thrust_n, allocated.torque_b_nm))
+            self.controller.actuation(demanded, allocated, achieved)
+        return allocated if self.allocator is not None else demanded
 
     def _plugin_local_errors(self, t_s: float, state: np.ndarray) -> np.ndarray:
         return float_array(self.controller.local_errors(t_s, state), self._errors_shape,

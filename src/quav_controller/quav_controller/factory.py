@@ -1,6 +1,6 @@
 """Build a controller by name: the built-ins, or a plugin (quav_core.plugins).
 
-``controller.type`` names a built-in (``nussbaum``, ``pid``, ``afo``), a
+``controller.type`` names a built-in (``nussbaum``, ``nussbaum_sat``, ``pid``, ``afo``), a
 ``package.module:Class`` path or a name registered in the entry-point group
 ``quav_ftc.controllers``. A plugin is checked once per process before its first use
 (``check_controller_class``): a class without the protocol's members, or whose calls return
@@ -13,13 +13,15 @@ import numpy as np
 from quav_controller.afo_controller import AfoController
 from quav_controller.interface import ERROR_ROWS, FormationController
 from quav_controller.nussbaum_controller import NussbaumController
+from quav_controller.nussbaum_sat_controller import NussbaumSatController
 from quav_controller.pid_controller import PidController
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError
 from quav_core.plugins import BUILTIN_CONTROLLERS, CONTROLLER_GROUP, build, load_class, missing_members
 from quav_core.state_layout import initial_states
 
-CONTROLLERS = {'nussbaum': NussbaumController, 'pid': PidController, 'afo': AfoController}
+CONTROLLERS = {'nussbaum': NussbaumController, 'nussbaum_sat': NussbaumSatController,
+               'pid': PidController, 'afo': AfoController}
 assert tuple(CONTROLLERS) == BUILTIN_CONTROLLERS
 KEY = 'controller.type'
 # What every controller class has (quav_controller.interface.FormationController).

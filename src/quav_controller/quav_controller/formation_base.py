@@ -12,7 +12,7 @@ import numpy as np
 from quav_controller.attitude_extraction import desired_attitude
 from quav_controller.command_filter import CommandFilter
 from quav_controller.interface import Command, E1, E1_DDOT, E1_DOT, E3, E3_DOT, ERROR_ROWS
-from quav_controller.reference import CircleReference
+from quav_controller.reference import make_reference
 from quav_core.config import model_vehicle, Scenario
 from quav_core.errors import ConfigError, DivergenceError
 from quav_core.graph import laplacian
@@ -88,12 +88,13 @@ class FormationControllerBase:
         self.law_params[:, INERTIA_X:INERTIA_Z + 1] = self.inertia_kg_m2
         for first, gain in ((K11, self.k11), (K12, self.k12), (K21, self.k21), (K22, self.k22)):
             self.law_params[:, first:first + 3] = gain
-        self.reference = CircleReference.from_agents([scenario.agents[i] for i in idx])
-        self._yaw_rad = np.ascontiguousarray(self.reference.yaw_rad, dtype=float)
+        self.reference = make_reference(scenario, idx)
+        self._shaped = scenario.controller.reference_shaping.blend_s > 0.0
+        self._yaw_rad = np.ascontiguousarray(self.reference.initial_yaw_rad, dtype=float)
         filt = scenario.controller.command_filter
         self._filter_args = (filt.natural_freq_rad_s, filt.damping, self.period_s)
         level = np.zeros((len(idx), 3))
-        level[:, 2] = self.reference.yaw_rad
+        level[:, 2] = self.reference.initial_yaw_rad
         self._attitude_filter = CommandFilter(*self._filter_args, initial=level)
         self._rate_filter: CommandFilter | None = None
         self._prev_vel_err: np.ndarray | None = None
@@ -106,8 +107,28 @@ class FormationControllerBase:
         self._ref_t_s: float | None = None
         self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._attitude_ref = self._attitude_filter.value.copy()
+        self.anti_windup = bool(scenario.controller.anti_windup)
         self._nan = np.full((len(idx), 3), np.nan)
         self._zeros = np.zeros((len(idx), 3))
+
+    @property
+    def uses_actuation(self) -> bool:
+        """Whether the controller role should call ``actuation`` after each step (with
+        ``controller.anti_windup``; the saturation-aware controllers always)."""
+        return self.anti_windup
+
+    def actuation(self, demanded: Command, allocated: Command, achieved: Command) -> None:
+        """What became of the last step's demand (quav_controller.controller_role): with
+        anti-windup, the states of the saturated axes (``saturated_axes``) go back to their
+        values before the step (``_hold``)."""
+        thrust_sat, torque_sat = saturated_axes(demanded, allocated)
+        if thrust_sat.any() or torque_sat.any():
+            self._hold(thrust_sat, torque_sat)
+
+    def _hold(self, thrust_saturated: np.ndarray, torque_saturated: np.ndarray) -> None:
+        """Undo the last step's advance of the adaptive or integral states of the position
+        loop of the agents ``thrust_saturated`` ``(m,)`` and of the attitude axes
+        ``torque_saturated`` ``(m, 3)`` (each controller its own)."""
 
     def set_gains(self, rows, gains) -> None:
         """Use ``gains`` (a quav_core.config.ControllerGains) for the agents ``rows`` (a slice
@@ -209,6 +230,8 @@ class FormationControllerBase:
         """Thrust [N] and desired attitude x3d [rad] from R U (eq 31)."""
         m = accel_cmd.shape[0]
         attitude, thrust = np.empty((m, 3)), np.empty(m)
+        if self._shaped:
+            self._yaw_rad = np.ascontiguousarray(self.reference.yaw_at(t_s), dtype=float)
         if self.divergence is not None and not self.divergence.all_active:
             # A batch of runs: the agents of the runs that stopped (parked, their outputs
             # unused) get a harmless command, so that they are not checked again at every
@@ -260,6 +283,22 @@ class FormationControllerBase:
 
     def _command(self, thrust_n: np.ndarray, ang_accel_cmd: np.ndarray) -> Command:
         return Command(thrust_n=thrust_n, torque_b_nm=self.inertia_kg_m2 * ang_accel_cmd)
+
+
+# An allocated input counts as saturated when it differs from the demanded one by more than
+# this fraction of the demand (or of 1 N, 1 N m for small demands): the allocation's rounding
+# is of order 1e-15.
+SATURATION_TOLERANCE = 1e-6
+
+
+def saturated_axes(demanded: Command, allocated: Command) -> tuple[np.ndarray, np.ndarray]:
+    """Which agents' thrust ``(m,)`` and which torque axes ``(m, 3)`` the allocation (or the
+    rotors' clip) did not give as demanded."""
+    thrust = (np.abs(allocated.thrust_n - demanded.thrust_n)
+              > SATURATION_TOLERANCE * np.maximum(1.0, np.abs(demanded.thrust_n)))
+    torque = (np.abs(allocated.torque_b_nm - demanded.torque_b_nm)
+              > SATURATION_TOLERANCE * np.maximum(1.0, np.abs(demanded.torque_b_nm)))
+    return thrust, torque
 
 
 # -- kernels (quav_core.jit): the laws of DESIGN 1.4-1.5 written out per agent and axis. The

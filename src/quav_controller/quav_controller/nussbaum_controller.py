@@ -39,6 +39,7 @@ class NussbaumController(FormationControllerBase):
         m = len(self.agent_names)
         self._xi = np.tile(np.array(nussbaum.xi0, dtype=float), (m, 1))
         self._zeta = np.tile(np.array(nussbaum.zeta0, dtype=float), (m, 1))
+        self._before = (self._xi, self._zeta)     # xi, zeta before the last step (anti-windup)
 
     @property
     def nussbaum_xi(self) -> np.ndarray:
@@ -54,12 +55,21 @@ class NussbaumController(FormationControllerBase):
              neighbour_sum: np.ndarray) -> Command:
         """Thrust and torque of eqs 27, 31 and 40; advances xi, zeta and the filters."""
         u, vel_err = self._position_law(t_s, state, own_errors, neighbour_sum)
+        self._before = (self._xi, self._zeta)
         self._xi, accel_cmd = self._update(self._xi, POSITION_LOOP, vel_err, u)
         thrust, attitude_des = self._thrust_and_attitude(t_s, accel_cmd)
         ua, rate_err, rate_des = self._attitude_law(state, own_errors, neighbour_sum)
         self._zeta, ang_accel_cmd = self._update(self._zeta, ATTITUDE_LOOP, rate_err, ua)
         self._commit(own_errors, attitude_des, rate_des)
         return self._command(thrust, ang_accel_cmd)
+
+    def _hold(self, thrust_saturated: np.ndarray, torque_saturated: np.ndarray) -> None:
+        """Conditional integration: xi of an agent whose thrust saturated, and zeta of each
+        saturated torque axis, keep their values of before the step (the updates made new
+        arrays, so the old ones are intact)."""
+        xi_before, zeta_before = self._before
+        self._xi = np.where(thrust_saturated[:, None], xi_before, self._xi)
+        self._zeta = np.where(torque_saturated, zeta_before, self._zeta)
 
     def _update(self, var: np.ndarray, loop: int, err: np.ndarray, u: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:

@@ -67,6 +67,7 @@ class PidController(FormationControllerBase):
              neighbour_sum: np.ndarray) -> Command:
         """PID thrust and torque; advances the integrators and the filters."""
         _, _, acc_ref = self.reference_at(t_s)
+        self._before = (self._int_pos, self._int_att)
         self._int_pos, accel = self._pid(own_errors, neighbour_sum, POSITION_LOOP,
                                          self._int_pos, acc_ref)
         thrust, attitude_des = self._thrust_and_attitude(t_s, accel)
@@ -74,6 +75,14 @@ class PidController(FormationControllerBase):
                                              self._int_att, self._zeros)
         self._commit(own_errors, attitude_des, None)
         return self._command(thrust, ang_accel)
+
+    def _hold(self, thrust_saturated: np.ndarray, torque_saturated: np.ndarray) -> None:
+        """Conditional integration: the position integrators of an agent whose thrust
+        saturated, and the attitude integrator of each saturated torque axis, keep their
+        values of before the step."""
+        pos_before, att_before = self._before
+        self._int_pos = np.where(thrust_saturated[:, None], pos_before, self._int_pos)
+        self._int_att = np.where(torque_saturated, att_before, self._int_att)
 
     def _pid(self, own, nsum, loop, integral, base):
         new_integral, out = np.empty_like(integral), np.empty_like(integral)

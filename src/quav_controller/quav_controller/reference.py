@@ -1,4 +1,20 @@
-"""Desired trajectories of Table 2 with analytic derivatives, vectorised over agents."""
+"""Desired trajectories of Table 2 with analytic derivatives, vectorised over agents.
+
+``CircleReference`` is the paper's: every agent's reference starts on its circle, so the first
+steps ask a step from the initial state (0.4 m of position and up to 0.3 rad of yaw in the paper
+scenario: with its gains, 13.8 N m of yaw torque, 60 times what the rotors of a 1.4 kg vehicle
+can give). ``BlendedReference`` (``controller.reference_shaping.blend_s`` > 0) starts at each
+agent's initial position and yaw and blends into the circle with the quintic smoothstep
+``s(u) = 10 u^3 - 15 u^4 + 6 u^5``, ``u = t / blend_s`` (zero velocity and acceleration of the
+blend at both ends)::
+
+    p(t) = p0 + s (p_c(t) - p0)
+    p'(t) = s p_c' + s' (p_c - p0)
+    p''(t) = s p_c'' + 2 s' p_c' + s'' (p_c - p0)
+    yaw(t) = yaw0 + s (yaw_c - yaw0)
+
+and equals the circle from ``blend_s`` on.
+"""
 
 from dataclasses import dataclass
 import math
@@ -55,6 +71,75 @@ class CircleReference:
         pos, vel, acc = np.empty((m, 3)), np.empty((m, 3)), np.zeros((m, 3))
         _circle_at(float(t_s), self.params, pos, vel, acc)
         return pos, vel, acc
+
+    def yaw_at(self, t_s: float) -> np.ndarray:
+        """Yaw reference [rad] at ``t_s``, ``(m,)`` (constant: ``yaw_rad``)."""
+        return self.yaw_rad
+
+    @property
+    def initial_yaw_rad(self) -> np.ndarray:
+        """Yaw reference at t = 0, ``(m,)`` [rad]."""
+        return self.yaw_rad
+
+
+def smoothstep5(u: float) -> tuple[float, float, float]:
+    """``s(u) = 10 u^3 - 15 u^4 + 6 u^5`` and its first two derivatives in u, u clipped to
+    [0, 1] (s = 1, s' = s'' = 0 beyond)."""
+    if u >= 1.0:
+        return 1.0, 0.0, 0.0
+    u = max(u, 0.0)
+    return (u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2,
+            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u))
+
+
+class BlendedReference:
+    """The circle ``circle`` entered from the initial positions ``(m, 3)`` [m] and yaws
+    ``(m,)`` [rad] over ``blend_s`` [s] > 0 (module docstring)."""
+
+    def __init__(self, circle: CircleReference, initial_position_w_m: np.ndarray,
+                 initial_yaw_rad: np.ndarray, blend_s: float):
+        if not blend_s > 0.0:
+            raise ValueError(f'blend_s must be > 0, got {blend_s!r}')
+        self.circle = circle
+        self.blend_s = float(blend_s)
+        self.start_w_m = np.array(initial_position_w_m, dtype=float)
+        self.start_yaw_rad = np.array(initial_yaw_rad, dtype=float)
+        self.yaw_rad = circle.yaw_rad
+
+    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position [m], velocity [m/s] and acceleration [m/s^2] at ``t_s``; each ``(m, 3)``."""
+        pos, vel, acc = self.circle.at(t_s)
+        if t_s >= self.blend_s:
+            return pos, vel, acc
+        s, ds, dds = smoothstep5(t_s / self.blend_s)
+        ds, dds = ds / self.blend_s, dds / self.blend_s ** 2
+        gap = pos - self.start_w_m
+        return (self.start_w_m + s * gap, s * vel + ds * gap,
+                s * acc + 2.0 * ds * vel + dds * gap)
+
+    def yaw_at(self, t_s: float) -> np.ndarray:
+        """Yaw reference [rad] at ``t_s``, ``(m,)``."""
+        if t_s >= self.blend_s:
+            return self.yaw_rad
+        s = smoothstep5(t_s / self.blend_s)[0]
+        return self.start_yaw_rad + s * (self.yaw_rad - self.start_yaw_rad)
+
+    @property
+    def initial_yaw_rad(self) -> np.ndarray:
+        """Yaw reference at t = 0, ``(m,)`` [rad]."""
+        return self.start_yaw_rad
+
+
+def make_reference(scenario, indices=None):
+    """The reference of the agents ``indices`` (default all) of ``scenario``: the circles, or
+    blended into from the initial states with ``controller.reference_shaping.blend_s`` > 0."""
+    agents = list(scenario.agents) if indices is None else [scenario.agents[i] for i in indices]
+    circle = CircleReference.from_agents(agents)
+    blend_s = scenario.controller.reference_shaping.blend_s
+    if blend_s <= 0.0:
+        return circle
+    return BlendedReference(circle, np.array([a.initial.position_w_m for a in agents]),
+                            np.array([a.initial.euler_rad[2] for a in agents]), blend_s)
 
 
 @kernel

@@ -1,9 +1,15 @@
 """The detector role: one step of the Theorem 1 fault detectors of a set of agents, without
 any transport (the in-process engine holds one for the fleet, a detector node one for its
-agent): residual of the observer, threshold, latched alarm, then the observer's advance."""
+agent): residual of the observer, threshold, latched alarm, then the observer's advance.
+
+With ``detector.wrench: achieved`` the detector is fed, instead of the commanded wrench, what the
+healthy rotors make of it by the vehicle's known limits and motor lag
+(quav_core.allocation.AchievedWrench, from the commands alone, never the plant's state): a
+saturated rotor is then no fault, a faulty one still is."""
 
 import numpy as np
 
+from quav_core.allocation import AchievedWrench
 from quav_core.config import Scenario
 from quav_core.jit import float_array
 from quav_core.state_layout import STATE_SIZE
@@ -23,6 +29,11 @@ class DetectorRole:
         self._agents = len(self.detector.agent_names)
         # The built-in's entry for checked arrays; a plugin's samples are checked each step.
         self._step = det.step_arrays if hasattr(det, 'step_arrays') else self._plugin_step
+        rotors = scenario.rotors
+        self._achieved = (AchievedWrench(self._agents, rotors.layout, rotors.arm_length_m,
+                                         rotors.drag_torque_m, rotors.max_thrust_n,
+                                         rotors.motor_time_constant_s, self.period_s)
+                          if scenario.detector.wrench == 'achieved' else None)
 
     @property
     def alarm(self) -> np.ndarray:
@@ -41,6 +52,8 @@ class DetectorRole:
                     torque_b_nm: np.ndarray) -> DetectorSample:
         """``step`` for arrays that are C-contiguous float64 of their shapes already (the
         in-process engine's path: a simulator role's states, a controller role's commands)."""
+        if self._achieved is not None:
+            thrust_n, torque_b_nm = self._achieved.step(thrust_n, torque_b_nm)
         return self._step(k * self.period_s, state, thrust_n, torque_b_nm)
 
     def _plugin_step(self, t_s: float, state: np.ndarray, thrust_n: np.ndarray,

@@ -202,10 +202,30 @@ class AfoGains:
 
 
 @dataclass(frozen=True, kw_only=True)
+class AuxiliaryGains:
+    """The saturation-aware Nussbaum controller (``nussbaum_sat``): decay rates of its auxiliary
+    systems (Chen, Ge, Ren 2011), per axis: ``e_d' = -K e_d + du`` in the velocity loop and
+    in the body-rate loop (quav_controller.nussbaum_sat_controller)."""
+
+    position_gain: tuple = spec((2.0, 2.0, 2.0), shape=(3,), check='positive', unit='1/s')
+    attitude_gain: tuple = spec((20.0, 20.0, 20.0), shape=(3,), check='positive', unit='1/s')
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReferenceShaping:
+    """A feasible start: each agent's reference starts at its initial position and yaw and
+    blends into the formation's with the quintic smoothstep over ``blend_s`` (0: off, the
+    paper's step onto the reference; quav_controller.reference)."""
+
+    blend_s: float = spec(0.0, check='nonnegative', unit='s')
+
+
+@dataclass(frozen=True, kw_only=True)
 class Controller:
     """Which controller runs, and every controller's parameters."""
 
-    # A built-in (nussbaum, pid, afo), a package.module:Class path or a name registered in
+    # A built-in (nussbaum, nussbaum_sat, pid, afo), a package.module:Class path or a name
+    # registered in
     # the entry-point group quav_ftc.controllers (quav_controller.factory; docs/plugins.md).
     type: str = spec('nussbaum')
     # A plugin's own parameters (any YAML mapping), given to it as scenario.controller.params.
@@ -216,6 +236,13 @@ class Controller:
     nussbaum: NussbaumGains = spec()
     pid: PidGains = spec(PidGains())
     afo: AfoGains = spec(AfoGains())
+    auxiliary: AuxiliaryGains = spec(AuxiliaryGains())
+    # Anti-windup (conditional integration) of the built-ins: an adaptive or integral state
+    # (Nussbaum xi and zeta, the PID integrators) does not advance on an axis whose allocated
+    # input differs from the demanded one, and the AFO's observer runs on the achieved wrench.
+    # Needs the rotor model. Off in the paper scenario.
+    anti_windup: bool = spec(False)
+    reference_shaping: ReferenceShaping = spec(ReferenceShaping())
     # e1'' is a backward difference of the measured e1', which amplifies sensor noise by
     # 1/h: a first-order low-pass of this cut-off filters it (absent: the raw difference).
     e1_ddot_cutoff_hz: float | None = spec(None, check='positive', unit='Hz')
@@ -254,6 +281,10 @@ class Detector:
     # a start transient the threshold does not cover (rotors saturating at take-off, say)
     # raises no alarm. 0: armed from the first step, as the paper.
     arm_after_s: float = spec(0.0, check='nonnegative', unit='s')
+    # What the observer is fed: the commanded wrench (the paper), or the wrench the healthy
+    # rotors make of it by the vehicle's known limits and motor lag (quav_core.allocation
+    # AchievedWrench; needs the rotor model): then saturation is no fault.
+    wrench: Literal['commanded', 'achieved'] = spec('commanded')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -418,6 +449,18 @@ class Rotors:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Allocation:
+    """Control allocation with priorities between the controllers and the rotors (PX4's
+    sequential desaturation, quav_core.allocation): thrust and roll/pitch kept before yaw.
+    Uses the rotors' geometry and limits. Off in the paper scenario."""
+
+    enabled: bool = spec(False)
+    # false: PX4 MC_AIRMODE 0 (thrust only lowered, then roll/pitch scaled); true: MC_AIRMODE
+    # 1 (thrust raised or lowered to keep roll and pitch).
+    airmode: bool = spec(False)
+
+
+@dataclass(frozen=True, kw_only=True)
 class RotorFaultSpec:
     """A fault of one rotor (1-4, PX4 numbering, quav_sim.world.rotors): ``loss`` scales its thrust
     by ``factor``, ``stuck`` holds it at ``thrust_n``, ``failed`` makes it 0; ``step`` from
@@ -546,6 +589,7 @@ class Scenario:
     disturbances: tuple[Disturbance, ...] = spec(())
     model_mismatch: ModelMismatch = spec(ModelMismatch())
     rotors: Rotors = spec(Rotors())
+    allocation: Allocation = spec(Allocation())
     rotor_faults: tuple[RotorFaultSpec, ...] = spec(())
     network: Network = spec(Network())
 
@@ -871,6 +915,14 @@ def _validate_conditions(s: Scenario) -> None:
     if rotors.max_thrust_n is not None and rotors.max_thrust_n <= hover_n:
         raise ConfigError('rotors.max_thrust_n', rotors.max_thrust_n,
                           f'above the hover thrust per rotor (m g / 4 = {hover_n:.4g} N)')
+    needs_rotors = [('allocation.enabled', s.allocation.enabled, True),
+                    ('detector.wrench', s.detector.wrench, 'achieved'),
+                    ('controller.anti_windup', s.controller.anti_windup, True),
+                    ('controller.type', s.controller.type, 'nussbaum_sat')]
+    for key, value, needing in needs_rotors:
+        if value == needing and not rotors.enabled:
+            raise ConfigError('rotors.enabled', rotors.enabled,
+                              f'true: {key} {value} needs the rotor model')
     for k, fault in enumerate(s.rotor_faults):
         path = f'rotor_faults[{k}]'
         if not rotors.enabled:

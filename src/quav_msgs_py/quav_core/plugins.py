@@ -22,7 +22,7 @@ DETECTOR_GROUP = 'quav_ftc.detectors'
 
 # The built-in names (quav_controller.factory.CONTROLLERS, quav_fault_detector.factory.
 # DETECTORS hold their classes): what a scenario may name without any plugin.
-BUILTIN_CONTROLLERS = ('nussbaum', 'pid', 'afo')
+BUILTIN_CONTROLLERS = ('nussbaum', 'nussbaum_sat', 'pid', 'afo')
 BUILTIN_DETECTORS = ('observer',)
 
 _PATH = re.compile(r'^[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*:[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*$')

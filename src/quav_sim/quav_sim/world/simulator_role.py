@@ -11,7 +11,7 @@ model and the air loads when the scenario has them (quav_sim.world.conditions).
 
 import numpy as np
 
-from quav_controller.reference import CircleReference
+from quav_controller.reference import make_reference
 from quav_core.config import Scenario
 from quav_core.jit import float_array
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
@@ -41,7 +41,7 @@ class SimulatorRole:
         self.air = air_loads(scenario, stream_keys)
         self.rotors = rotor_model(scenario)
         self.rotor_faults = rotor_faults(scenario)
-        self.reference = CircleReference.from_agents(scenario.agents)
+        self.reference = make_reference(scenario)
         self.state = initial_state(scenario.agents)
         self.measured = self.state
         self.factors = self.faults.factors(0.0)

@@ -1,0 +1,211 @@
+r"""Control allocation with priorities: a demanded wrench (T, M) to rotor thrusts in their box.
+
+A flight stack does not hand its rotors ``f = B^-1 [T, M]`` and let them clip: clipping one rotor
+changes every axis at once, yaw and roll alike. It allocates in stages, so that what cannot be
+had is given up in a fixed order. ``PriorityAllocator`` follows PX4's sequential
+desaturation (``ControlAllocationSequentialDesaturation``, PX4-Autopilot
+src/modules/control_allocator; parameter ``MC_AIRMODE``):
+
+0. a demand the rotors can meet (``B^-1 [T, M]`` inside the box) is allocated exactly (a step
+   PX4 does not take: its stages may give up thrust for a roll/pitch mix that saturates
+   before the yaw part brings it back inside);
+1. otherwise mix thrust and roll/pitch only: ``f = B^-1 [T, Mx, My, 0]``;
+2. desaturate along the thrust column of ``B^-1`` (the direction that changes T alone): with
+   ``airmode`` off (PX4's default, ``MC_AIRMODE = 0``) only by lowering the thrust, and then
+   along the roll column and the pitch column (lowering roll and pitch); with ``airmode`` on
+   (``MC_AIRMODE = 1``, roll/pitch) the thrust moves either way and roll and pitch are kept;
+3. add yaw, ``f += B^-1 [0, 0, 0, Mz]``, and desaturate along the yaw column with the upper
+   limits raised by 15 % of the range (PX4 allows "some yaw response at maximum thrust"), then
+   lower the thrust only, to bring that headroom back inside the limits;
+4. clip into ``[0, f_max]``.
+
+Each desaturation along a column ``v`` takes the gain ``k = k_min + k_max`` over the rotors
+outside their limits (``k`` the step along ``v`` that brings rotor ``j`` to the limit it
+exceeds; ``k_min <= 0 <= k_max``), applies it, and applies half the gain computed again (PX4
+does both, against being stuck between two saturated rotors). For the quad layouts the columns
+of ``B^-1`` are orthogonal (the rows of B are), so a step along one axis's column changes that
+axis of ``B f`` alone: the axes given up are exactly the lower-priority ones.
+
+The allocator knows the vehicle's healthy limits only; a rotor fault is unknown to it (the
+detector's and the controller's business). ``AchievedWrench`` is what the rotors make of the
+allocated thrusts as far as the flight controller can know: the same box clip and the first-order
+motor lag of quav_sim.world.rotors, without the (unknown) faults.
+"""
+
+import math
+
+import numpy as np
+
+from quav_core.jit import kernel
+from quav_core.rotor_geometry import allocation_matrix, N_ROTORS
+
+# The headroom PX4's mixYaw gives the yaw axis above the upper limits, as a fraction of the
+# range (then taken back by lowering the thrust).
+YAW_HEADROOM = 0.15
+
+
+class PriorityAllocator:
+    """Demanded (T, M) of ``m`` agents to rotor thrusts inside ``[0, max_thrust_n]``.
+
+    Parameters
+    ----------
+    layout, arm_length_m, drag_torque_m
+        The rotor geometry (quav_core.rotor_geometry.allocation_matrix).
+    max_thrust_n : float or None
+        Per-rotor upper limit [N]; None: none (only the lower limit 0).
+    airmode : bool
+        False: PX4's MC_AIRMODE 0 (the thrust is only lowered, then roll and pitch are
+        scaled); True: MC_AIRMODE 1 (the thrust moves up or down to keep roll and pitch).
+    """
+
+    def __init__(self, layout: str, arm_length_m: float, drag_torque_m: float,
+                 max_thrust_n: float | None, airmode: bool = False):
+        self.allocation = allocation_matrix(layout, arm_length_m, drag_torque_m)
+        self.inverse = np.linalg.inv(self.allocation)
+        self.max_thrust_n = math.inf if max_thrust_n is None else float(max_thrust_n)
+        if not self.max_thrust_n > 0.0:
+            raise ValueError(f'max_thrust_n must be None or > 0, got {max_thrust_n!r}')
+        self.airmode = bool(airmode)
+
+    def allocate(self, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> np.ndarray:
+        """Rotor thrusts ``(m, 4)`` [N] for the demanded thrust ``(m,)`` [N] and torque
+        ``(m, 3)`` [N m; body FLU]."""
+        thrust_n = np.ascontiguousarray(thrust_n, dtype=float)
+        out = np.empty((thrust_n.shape[0], N_ROTORS))
+        _allocate(thrust_n, np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse,
+                  self.max_thrust_n, self.airmode, out)
+        return out
+
+    def wrench(self, rotor_thrust_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``B f``: thrust ``(m,)`` [N] and torque ``(m, 3)`` [N m] of rotor thrusts
+        ``(m, 4)``."""
+        w = np.asarray(rotor_thrust_n, dtype=float) @ self.allocation.T
+        return np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1:])
+
+
+class AchievedWrench:
+    """The wrench the healthy rotors make of a commanded (T, M), as the flight controller knows
+    it: ``f = clip(B^-1 [T, M], 0, f_max)``, the motor lag ``f(k) = f_cmd(k) + (f(k-1) -
+    f_cmd(k)) exp(-h / tau)`` (from the first command on, as quav_sim.world.rotors), then
+    ``B f``. ``step`` is called once per control period, in order.
+
+    Parameters
+    ----------
+    n_agents : int
+    layout, arm_length_m, drag_torque_m, max_thrust_n
+        As PriorityAllocator (None: no upper limit).
+    motor_time_constant_s : float
+        ``tau`` [s], 0: no lag.
+    period_s : float
+        Control period ``h`` [s].
+    """
+
+    def __init__(self, n_agents: int, layout: str, arm_length_m: float, drag_torque_m: float,
+                 max_thrust_n: float | None, motor_time_constant_s: float, period_s: float):
+        self.allocation = allocation_matrix(layout, arm_length_m, drag_torque_m)
+        self.inverse = np.linalg.inv(self.allocation)
+        self.max_thrust_n = math.inf if max_thrust_n is None else float(max_thrust_n)
+        self.decay = (math.exp(-period_s / motor_time_constant_s)
+                      if motor_time_constant_s > 0.0 else 0.0)
+        self._lag = np.zeros((n_agents, N_ROTORS))
+        self._started = False
+
+    def step(self, thrust_n: np.ndarray, torque_b_nm: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """Achieved thrust ``(m,)`` [N] and torque ``(m, 3)`` [N m] of this step's command."""
+        thrust_out, torque_out = np.empty(self._lag.shape[0]), np.empty((self._lag.shape[0], 3))
+        _achieved(np.ascontiguousarray(thrust_n, dtype=float),
+                  np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse, self.allocation,
+                  self.max_thrust_n, self.decay, self._started, self._lag, thrust_out,
+                  torque_out)
+        self._started = True
+        return thrust_out, torque_out
+
+
+@kernel
+def _desaturation_gain(f, column, j_col, f_max):
+    """PX4's computeDesaturationGain: k_min + k_max over the rotors outside [0, f_max] of the
+    step along column ``j_col`` of ``column`` (B^-1) that brings each to its limit."""
+    k_min, k_max = 0.0, 0.0
+    for j in range(4):
+        v = column[j, j_col]
+        if abs(v) < 1e-12:
+            continue
+        if f[j] < 0.0:
+            k = (0.0 - f[j]) / v
+            k_min, k_max = min(k_min, k), max(k_max, k)
+        if f[j] > f_max:
+            k = (f_max - f[j]) / v
+            k_min, k_max = min(k_min, k), max(k_max, k)
+    return k_min + k_max
+
+
+@kernel
+def _desaturate(f, inverse, j_col, f_max, reduce_only):
+    """PX4's desaturateActuators along column ``j_col``: the gain, then half the gain computed
+    again; ``reduce_only`` (the thrust column) applies only gains that lower the thrust."""
+    for factor in (1.0, 0.5):
+        gain = factor * _desaturation_gain(f, inverse, j_col, f_max)
+        if reduce_only and gain > 0.0:
+            return
+        for j in range(4):
+            f[j] += gain * inverse[j, j_col]
+
+
+# The stages of _allocate: the column of B^-1 desaturated along (0 thrust, 1 roll, 2 pitch, 3
+# yaw), whether only a lowering of the thrust is allowed, and the headroom above the upper
+# limits (a fraction of the range). Stages 0-2 are airmode off's, 3 airmode on's; yaw is added
+# before stage 4.
+_STAGE_COLUMN = (0, 1, 2, 0, 3, 0)
+_STAGE_REDUCE_ONLY = (True, False, False, False, False, True)
+_STAGE_HEADROOM = (0.0, 0.0, 0.0, 0.0, YAW_HEADROOM, 0.0)
+
+
+@kernel
+def _allocate(thrust_n, torque_b_nm, inverse, f_max, airmode, out):
+    """PriorityAllocator.allocate for every agent (module docstring)."""
+    f = np.empty(4)
+    for i in range(thrust_n.shape[0]):
+        inside = True
+        for j in range(4):
+            f[j] = (inverse[j, 0] * thrust_n[i] + inverse[j, 1] * torque_b_nm[i, 0]
+                    + inverse[j, 2] * torque_b_nm[i, 1] + inverse[j, 3] * torque_b_nm[i, 2])
+            inside = inside and 0.0 <= f[j] <= f_max
+        if inside:
+            for j in range(4):
+                out[i, j] = f[j]
+            continue
+        for j in range(4):
+            f[j] = (inverse[j, 0] * thrust_n[i] + inverse[j, 1] * torque_b_nm[i, 0]
+                    + inverse[j, 2] * torque_b_nm[i, 1])
+        for stage in range(6):
+            if stage < 3 and airmode or stage == 3 and not airmode:
+                continue
+            if stage == 4:
+                for j in range(4):
+                    f[j] += inverse[j, 3] * torque_b_nm[i, 2]
+            _desaturate(f, inverse, _STAGE_COLUMN[stage],
+                        f_max + _STAGE_HEADROOM[stage] * f_max, _STAGE_REDUCE_ONLY[stage])
+        for j in range(4):
+            out[i, j] = min(max(f[j], 0.0), f_max)
+
+
+@kernel
+def _achieved(thrust_n, torque_b_nm, inverse, allocation, f_max, decay, started, lag,
+              thrust_out, torque_out):
+    """AchievedWrench.step for every agent: clip, lag (state ``lag``), B f."""
+    for i in range(thrust_n.shape[0]):
+        for j in range(4):
+            cmd = inverse[j, 0] * thrust_n[i]
+            for c in range(3):
+                cmd += inverse[j, c + 1] * torque_b_nm[i, c]
+            cmd = min(max(cmd, 0.0), f_max)
+            if decay > 0.0 and started:
+                lag[i, j] = (lag[i, j] - cmd) * decay + cmd
+            else:
+                lag[i, j] = cmd
+        thrust_out[i] = lag[i, 0] + lag[i, 1] + lag[i, 2] + lag[i, 3]
+        for c in range(3):
+            torque_out[i, c] = (allocation[c + 1, 0] * lag[i, 0] + allocation[c + 1, 1] * lag[i, 1]
+                                + allocation[c + 1, 2] * lag[i, 2]
+                                + allocation[c + 1, 3] * lag[i, 3])

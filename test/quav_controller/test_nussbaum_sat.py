@@ -1,0 +1,69 @@
+"""The saturation-aware Nussbaum controller and the anti-windup of the built-ins."""
+
+import numpy as np
+import pytest
+
+from quav_controller.factory import make_controller
+from quav_controller.interface import Command
+from quav_core.config import load_scenario
+from quav_core.state_layout import initial_states
+
+from conftest import REALISTIC_YAML
+
+SETS = ['allocation.enabled=true', 'controller.reference_shaping.blend_s=1.0']
+
+
+def _run(kind, steps, feedback, sets=()):
+    """Commands of ``steps`` steps of controller ``kind`` from the initial state (held), with
+    ``feedback(demanded) -> (allocated, achieved)`` told after each step."""
+    sc = load_scenario(REALISTIC_YAML, SETS + list(sets))
+    ctrl = make_controller(sc, tuple(range(sc.n_agents)), kind)
+    x = initial_states(sc.agents)
+    out = []
+    for k in range(steps):
+        t = k * sc.timing.control_period_s
+        own = ctrl.local_errors(t, x)
+        cmd = ctrl.step(t, x, own, np.zeros_like(own))
+        if ctrl.uses_actuation:
+            ctrl.actuation(cmd, *feedback(cmd))
+        out.append(np.concatenate((cmd.thrust_n, cmd.torque_b_nm.ravel())))
+    return np.array(out), ctrl
+
+
+def test_without_saturation_it_is_the_papers_law():
+    """Every input delivered (achieved = demanded): the auxiliary systems stay 0 and the
+    commands are the Nussbaum controller's, bit for bit."""
+    paper, _ = _run('nussbaum', 200, None)
+    sat, ctrl = _run('nussbaum_sat', 200, lambda cmd: (cmd, cmd))
+    np.testing.assert_array_equal(sat, paper)
+    assert not ctrl.aux_velocity.any() and not ctrl.aux_rate.any()
+
+
+def test_the_auxiliary_system_follows_what_was_not_delivered():
+    """A yaw torque delivered at half its demand: e_da' = -K e_da + J^-1 dM, so e_da moves
+    the way of dM and settles near dM / K (a discrete exact first-order system)."""
+    def half_yaw(cmd):
+        torque = cmd.torque_b_nm.copy()
+        torque[:, 2] *= 0.5
+        got = Command(cmd.thrust_n, torque)
+        return got, got
+    _, ctrl = _run('nussbaum_sat', 50, half_yaw)
+    assert np.all(ctrl.aux_rate[:, :2] == 0.0)
+    assert np.any(ctrl.aux_rate[:, 2] != 0.0)
+
+
+@pytest.mark.parametrize('kind', ['nussbaum', 'pid'])
+def test_anti_windup_holds_the_states_of_saturated_axes(kind):
+    """With the thrust never delivered as demanded, conditional integration keeps xi (or the
+    position integrators) at their initial values; the torque axes, delivered, advance."""
+    def no_thrust(cmd):
+        got = Command(cmd.thrust_n * 0.5, cmd.torque_b_nm)
+        return got, got
+    _, ctrl = _run(kind, 50, no_thrust, ['controller.anti_windup=true'])
+    if kind == 'nussbaum':
+        sc = load_scenario(REALISTIC_YAML)
+        np.testing.assert_array_equal(ctrl.nussbaum_xi,
+                                      np.tile(sc.controller.nussbaum.xi0, (4, 1)))
+        assert np.any(ctrl.nussbaum_zeta != np.tile(sc.controller.nussbaum.zeta0, (4, 1)))
+    else:
+        assert not ctrl._int_pos.any() and ctrl._int_att.any()
