@@ -165,6 +165,9 @@ def main(argv: list[str] | None = None) -> int:
         api.check(scenario)
     except ConfigError as exc:
         return fail(str(exc))
+    from quav_core.attainable import survivability_warnings
+    for line in survivability_warnings(scenario):
+        sys.stderr.write(f'run_formation.py: warning: {line}\n')
     if not args.in_process:
         return run_distributed(scenario, args, windows)
     return run_in_process(scenario, args, windows)
@@ -359,6 +362,11 @@ def run_member(scenario, launch_args: dict, requested: list[str], run_dir: str, 
 
 
 if __name__ == '__main__':
+    import signal
+    # Ctrl-C means the same however early it falls: a process started with SIGINT ignored (a
+    # background job of a shell without job control, a CI runner's child) would otherwise drop
+    # one that comes before the run's own handler is in place, and run on.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from quav_runtime.interrupts import caused_by_interrupt
     try:
         sys.exit(main())

@@ -1,4 +1,4 @@
-# The detector floor of realistic.yaml: 20 fault-free runs of 20 s (seeds 1000-1019, PID: the
+# The detector floor of realistic_unallocated.yaml (and realistic.yaml): 20 fault-free runs of 20 s (seeds 1000-1019, PID: the
 # Nussbaum controller does not fly this scenario) give m_r = max over t and agents of
 # |r| - chi(t) each; the floor is 1.1 x their 0.95-quantile (the 19th smallest), rounded up to
 # 4 digits. The same seeds with the scenario's rotor faults (QUAV1's at 10 s fall within the
@@ -6,8 +6,8 @@
 # scripts/calibrate_detector.py runs this file and, with --write, puts the floor into a
 # scenario file (config/realistic.yaml's floor comes from it).
 name: detector_floor
-description: the detector floor of realistic.yaml from fault-free runs (PID)
-base: ../realistic.yaml
+description: the detector floor of realistic_unallocated.yaml from fault-free runs (PID)
+base: ../realistic_unallocated.yaml
 runs: 20
 seed: 0
 set:

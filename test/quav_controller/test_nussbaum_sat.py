@@ -24,7 +24,7 @@ def _run(kind, steps, feedback, sets=()):
         t = k * sc.timing.control_period_s
         own = ctrl.local_errors(t, x)
         cmd = ctrl.step(t, x, own, np.zeros_like(own))
-        if ctrl.uses_actuation:
+        if feedback is not None:
             ctrl.actuation(cmd, *feedback(cmd))
         out.append(np.concatenate((cmd.thrust_n, cmd.torque_b_nm.ravel())))
     return np.array(out), ctrl
@@ -33,8 +33,9 @@ def _run(kind, steps, feedback, sets=()):
 def test_without_saturation_it_is_the_papers_law():
     """Every input delivered (achieved = demanded): the auxiliary systems stay 0 and the
     commands are the Nussbaum controller's, bit for bit."""
-    paper, _ = _run('nussbaum', 200, None)
-    sat, ctrl = _run('nussbaum_sat', 200, lambda cmd: (cmd, cmd))
+    plain = ['controller.anti_windup=false']
+    paper, _ = _run('nussbaum', 200, None, plain)
+    sat, ctrl = _run('nussbaum_sat', 200, lambda cmd: (cmd, cmd), plain)
     np.testing.assert_array_equal(sat, paper)
     assert not ctrl.aux_velocity.any() and not ctrl.aux_rate.any()
 

@@ -68,10 +68,22 @@ def test_airmode_raises_the_thrust_to_keep_roll():
     assert air[1] == pytest.approx(0.5) and air[0] > 2.0
 
 
-def test_no_upper_limit_keeps_only_the_lower_one():
+def test_ideal_rotors_allocate_every_demand_exactly():
+    """max_thrust_n None: the rotor model's ideal rotors (no limit, not even at 0)."""
     alloc = PriorityAllocator(*GEOMETRY, None)
-    f = alloc.allocate(np.array([400.0]), np.array([[0.0, 0.0, 0.5]]))
-    np.testing.assert_allclose(_wrench(alloc, f)[0], [400.0, 0.0, 0.0, 0.5], atol=1e-9)
+    f = alloc.allocate(np.array([400.0, 13.72]), np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 13.8]]))
+    assert f.min() < 0.0
+    np.testing.assert_allclose(_wrench(alloc, f), [[400.0, 0.0, 0.0, 0.5],
+                                                    [13.72, 0.0, 0.0, 13.8]], atol=1e-9)
+
+
+def test_ideal_achieved_wrench_is_the_ideal_rotor_model():
+    model = AchievedWrench(1, *GEOMETRY, None, 0.0, 0.001)
+    rotors = RotorModel(1, *GEOMETRY, None, 0.0, 0.001)
+    torque = np.array([[0.0, 0.0, 13.8]])
+    np.testing.assert_allclose(np.concatenate(model.step(np.array([13.72]), torque), axis=None),
+                               np.concatenate(rotors.step(0.0, np.array([13.72]), torque),
+                                              axis=None), atol=1e-12)
 
 
 def test_achieved_wrench_equals_the_healthy_rotor_model():

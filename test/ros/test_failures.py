@@ -11,6 +11,7 @@ import time
 import pytest
 
 from quav_sim.record.bag_reader import read_run
+from conftest import ROOT, RUN_FORMATION
 from ros.conftest import dump_and_kill, free_domain, launcher, node_processes, wait_for_running
 
 REINDEX = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
@@ -99,6 +100,27 @@ def test_killed_launcher_leaves_no_node(tmp_path):
     deadline = time.monotonic() + 5.0
     while node_processes(domain) and time.monotonic() < deadline:
         time.sleep(0.1)
+    assert node_processes(domain) == []
+
+
+def test_ctrl_c_before_the_handler_with_sigint_inherited_as_ignored(tmp_path):
+    """Started with SIGINT ignored (as a background job of a shell without job control: the
+    way the busy-core suite runs), a Ctrl-C during the imports, before the run's own handler,
+    still stops the launcher at once (it was lost, and the run went on: the cause of the
+    Ctrl-C test's hang)."""
+    domain = free_domain()
+    proc = subprocess.Popen(
+        [sys.executable, RUN_FORMATION, '--no-progress', '--duration', '30', '--domain-id',
+         str(domain), '--layout', 'single'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, cwd=ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        err = dump_and_kill(proc)
+        raise AssertionError(f'still running 30 s after SIGINT:\n{err}') from None
+    assert proc.returncode == 130, err
     assert node_processes(domain) == []
 
 

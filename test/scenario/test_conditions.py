@@ -1,5 +1,5 @@
 """The conditions table as a campaign (config/campaigns/conditions.yaml): each controller
-under realistic.yaml and rotor_failure.yaml gives the published table
+under realistic_unallocated.yaml, realistic.yaml and rotor_failure.yaml gives the published table
 (docs/campaigns/conditions/conditions.json) again, to 1e-9."""
 
 import json
@@ -35,11 +35,22 @@ def test_the_conditions_campaign_gives_the_published_table(tmp_path):
         lines = json.load(stream)
     with open(PUBLISHED, encoding='utf-8') as stream:
         published = json.load(stream)
+    scenarios = ('realistic_unallocated', 'realistic', 'rotor_failure')
+    controllers = ('nussbaum', 'nussbaum_sat', 'pid', 'afo')
     assert [(r['scenario'], r['controller']) for r in lines] == [
-        (s, c) for s in ('realistic', 'rotor_failure') for c in ('nussbaum', 'pid', 'afo')]
+        (s, c) for s in scenarios for c in controllers]
     for new, old in zip(lines, published):
         _close(new, old, f'{old["scenario"]}/{old["controller"]}')
-    # The finding the table carries: on realistic actuators every controller loses quav1.
-    assert all(r['diverged'] is not None and r['diverged']['agent'] == 'quav1' for r in lines)
+    flown = {(r['scenario'], r['controller']): r['diverged'] for r in lines}
+    # The finding: unallocated, every controller loses quav1 (the paper's law at its start);
+    # a failed rotor loses it under every controller.
+    for s in ('realistic_unallocated', 'rotor_failure'):
+        assert all(flown[(s, c)] is not None and flown[(s, c)]['agent'] == 'quav1'
+                   for c in controllers)
+    # With the allocation, the achieved wrench, the blended start and survivable faults,
+    # every controller flies but the paper's law, which still winds up at the start.
+    assert flown[('realistic', 'nussbaum')] is not None
+    assert all(flown[('realistic', c)] is None for c in ('nussbaum_sat', 'pid', 'afo'))
     report = (tmp_path / 'report.md').read_text()
-    assert '| realistic | nussbaum | diverges at 0.034 s' in report
+    assert '| realistic_unallocated | nussbaum | diverges at 0.034 s' in report
+    assert '| realistic | nussbaum_sat | flies to the end' in report

@@ -1,5 +1,5 @@
 """The detector floor campaign (config/campaigns/detector_floor.yaml): its 20 fault-free runs,
-batched, give config/realistic.yaml's floor again, and the published statistics
+batched, give config/realistic_unallocated.yaml's floor (realistic.yaml's too) again, and the published statistics
 (docs/campaigns/detector_floor/floor.json) to 1e-12."""
 
 import json
@@ -21,7 +21,7 @@ PUBLISHED = os.path.join(ROOT, 'docs', 'campaigns', 'detector_floor', 'floor.jso
 def test_the_fault_free_runs_give_the_published_floor(tmp_path):
     with open(CAMPAIGN, encoding='utf-8') as stream:
         raw = yaml.safe_load(stream)
-    raw['base'] = os.path.join(ROOT, 'config', 'realistic.yaml')
+    raw['base'] = os.path.join(ROOT, 'config', 'realistic_unallocated.yaml')
     raw['grid'] = {'rotor_faults': [[]]}                # the calibration runs only
     path = tmp_path / 'floor.yaml'
     path.write_text(yaml.safe_dump(raw, sort_keys=False))

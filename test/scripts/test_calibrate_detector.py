@@ -21,7 +21,7 @@ from quav_core.config import load_scenario, read_yaml
 from quav_sim.study import detector_calibration as dc
 
 SCRIPT = os.path.join(ROOT, 'scripts', 'calibrate_detector.py')
-REALISTIC = os.path.join(ROOT, 'config', 'realistic.yaml')
+REALISTIC = os.path.join(ROOT, 'config', 'realistic_unallocated.yaml')
 FAULT_FREE = ['controller.type=pid', 'faults=[]', 'rotor_faults=[]']
 HELD_OUT_SEEDS = range(500, 508)
 
@@ -141,7 +141,7 @@ def test_output_names_the_statistics(calibrated):
     out = calibrated['proc'].stdout
     stats = calibrated['stats']
     assert f'floor: {stats["floor"]:.4g}' in out
-    assert '5 fault-free runs of 2 s (realistic, pid), seeds 100-104' in out
+    assert '5 fault-free runs of 2 s (realistic_unallocated, pid), seeds 100-104' in out
     assert f'seed {stats["m_r"]["max_seed"]}' in out and stats['m_r']['max_agent'] in out
     assert 'false alarms at it on these runs: 0 of 5 runs' in out
     assert len(stats['per_run']) == 5 and error_lines(calibrated['proc'].stderr) == []

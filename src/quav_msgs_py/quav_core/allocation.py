@@ -52,7 +52,9 @@ class PriorityAllocator:
     layout, arm_length_m, drag_torque_m
         The rotor geometry (quav_core.rotor_geometry.allocation_matrix).
     max_thrust_n : float or None
-        Per-rotor upper limit [N]; None: none (only the lower limit 0).
+        Per-rotor limit [N]: thrusts stay in ``[0, max_thrust_n]``. None: ideal rotors, no
+        limit at all, not even at 0 (as quav_sim.world.rotors.RotorModel: then every demand is
+        allocated exactly).
     airmode : bool
         False: PX4's MC_AIRMODE 0 (the thrust is only lowered, then roll and pitch are
         scaled); True: MC_AIRMODE 1 (the thrust moves up or down to keep roll and pitch).
@@ -65,6 +67,7 @@ class PriorityAllocator:
         self.max_thrust_n = math.inf if max_thrust_n is None else float(max_thrust_n)
         if not self.max_thrust_n > 0.0:
             raise ValueError(f'max_thrust_n must be None or > 0, got {max_thrust_n!r}')
+        self.min_thrust_n = -math.inf if max_thrust_n is None else 0.0
         self.airmode = bool(airmode)
 
     def allocate(self, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> np.ndarray:
@@ -73,7 +76,7 @@ class PriorityAllocator:
         thrust_n = np.ascontiguousarray(thrust_n, dtype=float)
         out = np.empty((thrust_n.shape[0], N_ROTORS))
         _allocate(thrust_n, np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse,
-                  self.max_thrust_n, self.airmode, out)
+                  self.min_thrust_n, self.max_thrust_n, self.airmode, out)
         return out
 
     def wrench(self, rotor_thrust_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +88,8 @@ class PriorityAllocator:
 
 class AchievedWrench:
     """The wrench the healthy rotors make of a commanded (T, M), as the flight controller knows
-    it: ``f = clip(B^-1 [T, M], 0, f_max)``, the motor lag ``f(k) = f_cmd(k) + (f(k-1) -
+    it: ``f = clip(B^-1 [T, M], 0, f_max)`` (no clip with ``max_thrust_n`` None: ideal rotors, as
+    quav_sim.world.rotors.RotorModel), the motor lag ``f(k) = f_cmd(k) + (f(k-1) -
     f_cmd(k)) exp(-h / tau)`` (from the first command on, as quav_sim.world.rotors), then
     ``B f``. ``step`` is called once per control period, in order.
 
@@ -105,6 +109,7 @@ class AchievedWrench:
         self.allocation = allocation_matrix(layout, arm_length_m, drag_torque_m)
         self.inverse = np.linalg.inv(self.allocation)
         self.max_thrust_n = math.inf if max_thrust_n is None else float(max_thrust_n)
+        self.min_thrust_n = -math.inf if max_thrust_n is None else 0.0
         self.decay = (math.exp(-period_s / motor_time_constant_s)
                       if motor_time_constant_s > 0.0 else 0.0)
         self._lag = np.zeros((n_agents, N_ROTORS))
@@ -116,23 +121,23 @@ class AchievedWrench:
         thrust_out, torque_out = np.empty(self._lag.shape[0]), np.empty((self._lag.shape[0], 3))
         _achieved(np.ascontiguousarray(thrust_n, dtype=float),
                   np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse, self.allocation,
-                  self.max_thrust_n, self.decay, self._started, self._lag, thrust_out,
+                  self.min_thrust_n, self.max_thrust_n, self.decay, self._started, self._lag, thrust_out,
                   torque_out)
         self._started = True
         return thrust_out, torque_out
 
 
 @kernel
-def _desaturation_gain(f, column, j_col, f_max):
-    """PX4's computeDesaturationGain: k_min + k_max over the rotors outside [0, f_max] of the
+def _desaturation_gain(f, column, j_col, f_min, f_max):
+    """PX4's computeDesaturationGain: k_min + k_max over the rotors outside [f_min, f_max] of the
     step along column ``j_col`` of ``column`` (B^-1) that brings each to its limit."""
     k_min, k_max = 0.0, 0.0
     for j in range(4):
         v = column[j, j_col]
         if abs(v) < 1e-12:
             continue
-        if f[j] < 0.0:
-            k = (0.0 - f[j]) / v
+        if f[j] < f_min:
+            k = (f_min - f[j]) / v
             k_min, k_max = min(k_min, k), max(k_max, k)
         if f[j] > f_max:
             k = (f_max - f[j]) / v
@@ -141,11 +146,11 @@ def _desaturation_gain(f, column, j_col, f_max):
 
 
 @kernel
-def _desaturate(f, inverse, j_col, f_max, reduce_only):
+def _desaturate(f, inverse, j_col, f_min, f_max, reduce_only):
     """PX4's desaturateActuators along column ``j_col``: the gain, then half the gain computed
     again; ``reduce_only`` (the thrust column) applies only gains that lower the thrust."""
     for factor in (1.0, 0.5):
-        gain = factor * _desaturation_gain(f, inverse, j_col, f_max)
+        gain = factor * _desaturation_gain(f, inverse, j_col, f_min, f_max)
         if reduce_only and gain > 0.0:
             return
         for j in range(4):
@@ -162,7 +167,7 @@ _STAGE_HEADROOM = (0.0, 0.0, 0.0, 0.0, YAW_HEADROOM, 0.0)
 
 
 @kernel
-def _allocate(thrust_n, torque_b_nm, inverse, f_max, airmode, out):
+def _allocate(thrust_n, torque_b_nm, inverse, f_min, f_max, airmode, out):
     """PriorityAllocator.allocate for every agent (module docstring)."""
     f = np.empty(4)
     for i in range(thrust_n.shape[0]):
@@ -170,7 +175,7 @@ def _allocate(thrust_n, torque_b_nm, inverse, f_max, airmode, out):
         for j in range(4):
             f[j] = (inverse[j, 0] * thrust_n[i] + inverse[j, 1] * torque_b_nm[i, 0]
                     + inverse[j, 2] * torque_b_nm[i, 1] + inverse[j, 3] * torque_b_nm[i, 2])
-            inside = inside and 0.0 <= f[j] <= f_max
+            inside = inside and f_min <= f[j] <= f_max
         if inside:
             for j in range(4):
                 out[i, j] = f[j]
@@ -184,14 +189,15 @@ def _allocate(thrust_n, torque_b_nm, inverse, f_max, airmode, out):
             if stage == 4:
                 for j in range(4):
                     f[j] += inverse[j, 3] * torque_b_nm[i, 2]
-            _desaturate(f, inverse, _STAGE_COLUMN[stage],
-                        f_max + _STAGE_HEADROOM[stage] * f_max, _STAGE_REDUCE_ONLY[stage])
+            _desaturate(f, inverse, _STAGE_COLUMN[stage], f_min,
+                        f_max + _STAGE_HEADROOM[stage] * (f_max - max(f_min, 0.0)),
+                        _STAGE_REDUCE_ONLY[stage])
         for j in range(4):
-            out[i, j] = min(max(f[j], 0.0), f_max)
+            out[i, j] = min(max(f[j], f_min), f_max)
 
 
 @kernel
-def _achieved(thrust_n, torque_b_nm, inverse, allocation, f_max, decay, started, lag,
+def _achieved(thrust_n, torque_b_nm, inverse, allocation, f_min, f_max, decay, started, lag,
               thrust_out, torque_out):
     """AchievedWrench.step for every agent: clip, lag (state ``lag``), B f."""
     for i in range(thrust_n.shape[0]):
@@ -199,7 +205,7 @@ def _achieved(thrust_n, torque_b_nm, inverse, allocation, f_max, decay, started,
             cmd = inverse[j, 0] * thrust_n[i]
             for c in range(3):
                 cmd += inverse[j, c + 1] * torque_b_nm[i, c]
-            cmd = min(max(cmd, 0.0), f_max)
+            cmd = min(max(cmd, f_min), f_max)
             if decay > 0.0 and started:
                 lag[i, j] = (lag[i, j] - cmd) * decay + cmd
             else:

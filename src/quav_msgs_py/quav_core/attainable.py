@@ -30,7 +30,14 @@ YAW_HELD, YAW_GIVEN_UP, UNSURVIVABLE = 'yaw_held', 'yaw_given_up', 'unsurvivable
 
 
 def _bounds(max_thrust_n: float, effectiveness) -> list[tuple[float, float]]:
-    lam = np.broadcast_to(np.asarray(effectiveness, dtype=float), (N_ROTORS,))
+    """The box of the rotor thrusts: ``effectiveness`` is 4 factors in [0, 1] (or one), or
+    4 (low, high) pairs [N] (a stuck rotor: low = high)."""
+    arr = np.asarray(effectiveness, dtype=float)
+    if arr.shape == (N_ROTORS, 2):
+        if np.any(arr[:, 0] < 0.0) or np.any(arr[:, 1] < arr[:, 0]):
+            raise ValueError(f'rotor bounds must be 0 <= low <= high, got {arr.tolist()}')
+        return [(float(lo), float(hi)) for lo, hi in arr]
+    lam = np.broadcast_to(arr, (N_ROTORS,))
     if np.any(lam < 0.0) or np.any(lam > 1.0):
         raise ValueError(f'effectiveness must be in [0, 1], got {lam.tolist()}')
     if not (math.isfinite(max_thrust_n) and max_thrust_n > 0.0):
@@ -98,3 +105,47 @@ def survivability(allocation, max_thrust_n: float, weight_n: float, effectivenes
         if authority is not None and authority >= margin_nm - 1e-12:
             return verdict
     return UNSURVIVABLE
+
+
+def faulty_rotor_bounds(max_thrust_n: float, events) -> np.ndarray:
+    """The box ``(4, 2)`` [N] of one agent's rotors once its rotor faults have fully set in:
+    ``events`` are (rotor index 0-3, kind, value) in time order; a loss scales a rotor's box
+    by its factor, a stuck rotor is held at its thrust, a failed one at 0."""
+    box = np.tile([0.0, float(max_thrust_n)], (N_ROTORS, 1))
+    for rotor, kind, value in events:
+        if kind == 'loss':
+            box[rotor] *= float(value)
+        elif kind == 'stuck':
+            box[rotor] = float(value)
+        else:
+            box[rotor] = 0.0
+    return box
+
+
+def survivability_warnings(scenario, margin_fraction: float = 0.1) -> list[str]:
+    """One line per agent whose scheduled rotor faults, fully set in, leave its vehicle unable
+    to hover with ``margin_fraction`` of the healthy roll/pitch authority (yaw given up if
+    need be); empty for a scenario without rotor faults or thrust limits."""
+    rotors = scenario.rotors
+    if not scenario.rotor_faults or rotors.max_thrust_n is None:
+        return []
+    from quav_core.rotor_geometry import allocation_matrix
+    b = allocation_matrix(rotors.layout, rotors.arm_length_m, rotors.drag_torque_m)
+    veh = scenario.vehicle
+    weight = veh.mass_kg * veh.gravity_m_s2
+    healthy = hover_authority_nm(b, rotors.max_thrust_n, weight)
+    margin = margin_fraction * (healthy or 0.0)
+    out = []
+    for name in scenario.agent_names:
+        events = [(f.rotor - 1, f.kind, f.factor if f.kind == 'loss' else f.thrust_n)
+                  for f in sorted(scenario.rotor_faults, key=lambda f: f.time_s)
+                  if f.agent == name]
+        if not events:
+            continue
+        box = faulty_rotor_bounds(rotors.max_thrust_n, events)
+        verdict = survivability(b, rotors.max_thrust_n, weight, box, margin)
+        if verdict == UNSURVIVABLE:
+            out.append(f'rotor_faults: {name} cannot survive its scheduled rotor faults: '
+                       f'rotor boxes {np.round(box, 3).tolist()} N leave no hover with '
+                       f'{margin:.3g} N m of roll/pitch authority (quav_core.attainable)')
+    return out

@@ -8,9 +8,11 @@ was expected. Vectors are stored as tuples (the dataclasses are frozen); ask for
 core class that owns the model when it is built from the scenario.
 """
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field, fields, is_dataclass, MISSING
 import math
+import os
 import re
 import types
 import typing
@@ -94,8 +96,11 @@ class Timing:
 
 @dataclass(frozen=True, kw_only=True)
 class Vehicle:
-    """Rigid-body parameters, shared by every agent."""
+    """Rigid-body parameters, shared by every agent; ``preset`` names the vehicle preset
+    (config/vehicles/<name>.yaml, or a path) whose values filled what the scenario did not
+    give (``resolve_vehicle_preset``)."""
 
+    preset: str | None = spec(None)
     mass_kg: float = spec(check='positive', unit='kg')
     gravity_m_s2: float = spec(check='positive', unit='m/s^2')
     inertia_kg_m2: tuple = spec(shape=(3,), check='positive', unit='kg m^2')
@@ -1084,8 +1089,63 @@ def resolve_delay(scenario: Scenario, distributed: bool) -> Scenario:
     return dataclasses.replace(scenario, timing=timing)
 
 
+VEHICLES_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__))))), 'config', 'vehicles')
+# What a vehicle preset may give: these sections, filled into the scenario where it is silent.
+PRESET_SECTIONS = ('vehicle', 'rotors', 'wind', 'sensors', 'controller')
+
+
+def vehicle_preset_path(name: str) -> str:
+    """The file of the vehicle preset ``name``: config/vehicles/<name>.yaml, or ``name``
+    itself when it is a path to a YAML file (ConfigError ``vehicle.preset`` when neither
+    exists)."""
+    if not isinstance(name, str) or not name:
+        raise ConfigError('vehicle.preset', name, 'the name of a vehicle preset')
+    if name.endswith(('.yaml', '.yml')) or os.sep in name:
+        path = name
+    else:
+        path = os.path.join(VEHICLES_DIR, f'{name}.yaml')
+    if not os.path.isfile(path):
+        known = sorted(f[:-5] for f in os.listdir(VEHICLES_DIR) if f.endswith('.yaml'))
+        raise ConfigError('vehicle.preset', name,
+                          'a preset of config/vehicles (' + ', '.join(known) + ') or a YAML path')
+    return path
+
+
+def _fill(preset: Any, given: Any) -> Any:
+    """``given`` with what it does not say taken from ``preset`` (mappings merged by key;
+    anything else: ``given`` wins)."""
+    if isinstance(preset, dict) and isinstance(given, dict):
+        out = {k: copy.deepcopy(v) for k, v in preset.items()}
+        for k, v in given.items():
+            out[k] = _fill(preset.get(k), v) if k in preset else v
+        return out
+    return given
+
+
+def resolve_vehicle_preset(raw: dict) -> dict:
+    """``raw`` with its vehicle preset's sections filled in where it is silent (a copy; ``raw``
+    itself when it names no preset). Idempotent: a resolved mapping resolves to itself."""
+    vehicle = raw.get('vehicle')
+    if not isinstance(vehicle, dict) or vehicle.get('preset') is None:
+        return raw
+    path = vehicle_preset_path(vehicle['preset'])
+    preset = read_yaml(path)
+    unknown = sorted(set(preset) - set(PRESET_SECTIONS) - {'name'})
+    if unknown:
+        raise UnknownKeyError(f'vehicle.preset {vehicle["preset"]} ', unknown[0],
+                              list(PRESET_SECTIONS) + ['name'])
+    out = dict(raw)
+    for section in PRESET_SECTIONS:
+        if section in preset:
+            out[section] = (_fill(preset[section], raw[section]) if section in raw
+                            else copy.deepcopy(preset[section]))
+    return out
+
+
 def scenario_from_dict(raw: dict) -> Scenario:
-    """Build and validate a Scenario from a mapping."""
+    """Build and validate a Scenario from a mapping (its vehicle preset resolved first)."""
+    raw = resolve_vehicle_preset(raw)
     scenario = _build(Scenario, raw, '')
     _validate(scenario)
     return scenario

@@ -13,7 +13,7 @@ from quav_sim.world.guard import DivergenceCollector
 
 from conftest import ROOT  # noqa: E402 - the repository root
 PAPER = os.path.join(ROOT, 'config', 'paper.yaml')
-REALISTIC = os.path.join(ROOT, 'config', 'realistic.yaml')
+REALISTIC = os.path.join(ROOT, 'config', 'realistic_unallocated.yaml')
 
 
 def paper(*overrides, duration_s=2.0):

@@ -39,7 +39,7 @@ def test_the_shipped_campaigns_are_valid():
     assert sizes['controllers'] == 900
     assert sizes['detector_roc'] == 900
     assert sizes['network_study'] == 600
-    assert sizes['conditions'] == 6
+    assert sizes['conditions'] == 12
     assert sizes['detector_floor'] == 40
 
 

@@ -17,7 +17,7 @@ from conftest import ROOT
 from quav_core.config import load_scenario
 from quav_sim.study import detector_calibration as dc
 
-REALISTIC = os.path.join(ROOT, 'config', 'realistic.yaml')
+REALISTIC = os.path.join(ROOT, 'config', 'realistic_unallocated.yaml')
 FAULT_FREE = ['controller.type=pid', 'faults=[]', 'rotor_faults=[]']
 
 

@@ -137,9 +137,12 @@ class DomainLock:
 
 
 def _child_setup(batch: bool = False) -> None:
-    """In the child before exec: own session, die when the launcher dies, and (``batch``)
-    the SCHED_BATCH policy (distributed.cpu_scheduling)."""
+    """In the child before exec: own session, die when the launcher dies, SIGINT at its
+    default (the launcher stops its children with it: inherited as ignored, one that came
+    before the node's own handler would be lost), and (``batch``) the SCHED_BATCH policy
+    (distributed.cpu_scheduling)."""
     os.setsid()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     if os.getppid() == 1:          # the launcher died before prctl took effect

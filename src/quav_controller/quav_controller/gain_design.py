@@ -1,0 +1,106 @@
+"""Gains that fit a vehicle: pole placement against what its rotors can give at hover.
+
+Each loop of the backstepping laws (DESIGN 1.4-1.5) has, at the Nussbaum controller's nominal
+point Y = 1, the closed loop ``s^2 + (Ka + Kb) s + (Ka Kb + 1)`` per axis (the PID baseline
+is given the same poles, quav_controller.pid_controller). Critically damped at the natural
+frequency ``wn`` (> 1 rad/s) that is ``Ka = wn - 1``, ``Kb = wn + 1`` (the paper's attitude gains
+10 and 15 are ``wn = 12.3``, damping 1.02).
+
+The frequency of a loop is the largest at which an error of the design size ``e`` asks no more
+than ``fraction`` of the vehicle's authority: ``wn^2 e <= fraction * a_max``, with
+
+- attitude, per axis: ``a_max = M_max / J``, ``M_max`` the smallest torque of either sign the
+  rotors give about that axis at hover with the other torques 0 (quav_core.attainable: the
+  roll/pitch authority, and the yaw torque, the smallest by far);
+- position: ``a_max`` the smallest of the vertical acceleration margin ``(T_max - m g) / m``
+  (``T_max`` the largest level thrust) and, horizontally, ``g tan(tilt)`` at the tilt a design
+  attitude error allows;
+
+and two caps: the attitude loop no faster than ``1 / (2 tau_m)`` (the motor lag), the position
+loop at least ``separation`` times slower than roll and pitch (time-scale
+separation of the cascade). The auxiliary systems of ``nussbaum_sat`` decay at the loop's
+frequency.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from quav_core.attainable import hover_authority_nm, max_hover_torque_nm, max_level_thrust_n
+from quav_core.rotor_geometry import allocation_matrix
+
+# A loop's natural frequency must exceed this [rad/s] for Ka = wn - 1 > 0.
+MIN_NATURAL_FREQ_RAD_S = 1.2
+
+
+@dataclass(frozen=True)
+class GainDesign:
+    """The gains and what they came from (per axis x, y, z or roll, pitch, yaw)."""
+
+    k11: tuple
+    k12: tuple
+    k21: tuple
+    k22: tuple
+    position_gain: tuple          # nussbaum_sat auxiliary decay rates [1/s]
+    attitude_gain: tuple
+    position_natural_freq_rad_s: float
+    attitude_natural_freq_rad_s: tuple
+    torque_authority_nm: tuple    # at hover, per axis
+    accel_margin_m_s2: float
+
+    def controller_section(self) -> dict:
+        """The ``controller`` mapping of a scenario or a vehicle preset."""
+        return {'gains': {'k11': list(self.k11), 'k12': list(self.k12), 'k21': list(self.k21),
+                          'k22': list(self.k22)},
+                'auxiliary': {'position_gain': list(self.position_gain),
+                              'attitude_gain': list(self.attitude_gain)}}
+
+
+def _pair(wn: float) -> tuple[float, float]:
+    return round(wn - 1.0, 3), round(wn + 1.0, 3)
+
+
+def design_gains(scenario, fraction: float = 0.5, attitude_error_rad: float = 0.1,
+                 position_error_m: float = 0.5, separation: float = 5.0) -> GainDesign:
+    """Gains for the vehicle and rotors of ``scenario`` (module docstring). ValueError when
+    the rotors have no thrust limit (then nothing bounds the gains) or cannot hover."""
+    rotors, veh = scenario.rotors, scenario.vehicle
+    if rotors.max_thrust_n is None:
+        raise ValueError('rotors.max_thrust_n: a thrust limit is needed to fit gains to it')
+    if not (0.0 < fraction <= 1.0):
+        raise ValueError(f'fraction must be in (0, 1], got {fraction!r}')
+    b = allocation_matrix(rotors.layout, rotors.arm_length_m, rotors.drag_torque_m)
+    weight = veh.mass_kg * veh.gravity_m_s2
+    roll_pitch = hover_authority_nm(b, rotors.max_thrust_n, weight)
+    yaw = min(max_hover_torque_nm(b, rotors.max_thrust_n, weight, 2, sign=s) or 0.0
+              for s in (1.0, -1.0))
+    if roll_pitch is None or yaw <= 0.0:
+        raise ValueError('the rotors cannot hover this vehicle with torque to spare')
+    authority = (roll_pitch, roll_pitch, yaw)
+    lag_cap = (1.0 / (2.0 * rotors.motor_time_constant_s)
+               if rotors.motor_time_constant_s > 0.0 else math.inf)
+    att_wn = []
+    for m_max, j in zip(authority, veh.inertia_kg_m2):
+        wn = min(math.sqrt(fraction * m_max / j / attitude_error_rad), lag_cap)
+        att_wn.append(max(wn, MIN_NATURAL_FREQ_RAD_S))
+    level = max_level_thrust_n(b, rotors.max_thrust_n)
+    vertical = (level - weight) / veh.mass_kg
+    tilt = min(attitude_error_rad * 5.0, math.radians(30.0))
+    accel = min(vertical, veh.gravity_m_s2 * math.tan(tilt))
+    pos_wn = min(math.sqrt(fraction * accel / position_error_m), min(att_wn[:2]) / separation)
+    pos_wn = max(pos_wn, MIN_NATURAL_FREQ_RAD_S)
+    k11, k12 = _pair(pos_wn)
+    pairs = [_pair(wn) for wn in att_wn]
+    return GainDesign(
+        k11=(k11,) * 3, k12=(k12,) * 3,
+        k21=tuple(p[0] for p in pairs), k22=tuple(p[1] for p in pairs),
+        position_gain=(round(pos_wn, 3),) * 3,
+        attitude_gain=tuple(round(wn, 3) for wn in att_wn),
+        position_natural_freq_rad_s=pos_wn, attitude_natural_freq_rad_s=tuple(att_wn),
+        torque_authority_nm=tuple(authority), accel_margin_m_s2=accel)
+
+
+def nominal_poles(ka, kb) -> np.ndarray:
+    """Roots of ``s^2 + (Ka + Kb) s + (Ka Kb + 1)`` for one axis."""
+    return np.roots([1.0, ka + kb, ka * kb + 1.0])
