@@ -1,6 +1,7 @@
 """The distributed system computes what the in-process engine computes, to 1e-9."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -56,18 +57,22 @@ def test_d0_distributed_equals_in_process(tmp_path):
 
 def test_realistic_conditions_distributed_equals_in_process(tmp_path):
     """Sensor noise, turbulence, drag, model mismatch and the rotor model are computed once, by
-    the simulator role with the run's seed: the distributed system (per-agent layout) and the
-    in-process engine agree to 1e-9 over 5 s of config/realistic.yaml (PID: the Nussbaum
-    controller diverges there at 0.03 s, see the README), the measured and the true state
-    included."""
-    files = run_both(tmp_path, 5.0, '--config', 'config/realistic.yaml', '--controller', 'pid',
-                     '--layout', 'per-agent')
-    (t_in, _), (t_ds, s_ds) = files['in-process'], files['distributed']
-    for name in ('state_measured', 'wind_w_m_s', 'rotor_thrust_n'):
-        assert name in t_ds.files and name in t_in.files, name
-    assert not np.array_equal(t_in['state_measured'][:, :, :3], t_in['pos_w_m'])
-    assert_traces_agree(t_in, t_ds)
-    assert s_ds['completed'] and s_ds['duration_s'] == pytest.approx(5.0)
+    the simulator role with the run's seed, and the allocation, the achieved wrench and the
+    saturation-aware controller's auxiliary systems by the same roles in the nodes: the
+    distributed system (per-agent layout) and the in-process engine agree to 1e-9 over 5 s of
+    config/realistic.yaml (its nussbaum_sat), the measured and the true state included; and
+    so does the unallocated scenario under PID (the paper's law diverges there at 0.03 s)."""
+    for config, controller in (('config/realistic.yaml', []),
+                               ('config/realistic_unallocated.yaml', ['--controller', 'pid'])):
+        out = tmp_path / os.path.basename(config)
+        out.mkdir()
+        files = run_both(out, 5.0, '--config', config, *controller, '--layout', 'per-agent')
+        (t_in, _), (t_ds, s_ds) = files['in-process'], files['distributed']
+        for name in ('state_measured', 'wind_w_m_s', 'rotor_thrust_n'):
+            assert name in t_ds.files and name in t_in.files, name
+        assert not np.array_equal(t_in['state_measured'][:, :, :3], t_in['pos_w_m'])
+        assert_traces_agree(t_in, t_ds)
+        assert s_ds['completed'] and s_ds['duration_s'] == pytest.approx(5.0)
 
 
 def test_lossy_network_distributed_equals_in_process(tmp_path):
