@@ -10,7 +10,8 @@ closed loop of each axis at a critically damped pair whose frequency asks no mor
 --fraction of the rotors' authority at hover for an error of the design size
 (quav_controller.gain_design documents the rule); the PID and AFO baselines take the same
 gains (quav_controller.pid_controller) and the saturation-aware Nussbaum controller's auxiliary
-systems decay at the loops' frequencies. The table shows the gains, the frequencies and the
+systems decay at the loops' frequencies; the Nussbaum adaptation gains keep its own loop
+within the motor's bandwidth. The table shows the gains, the frequencies and the
 authority behind them; --write puts ``controller: {gains, auxiliary}`` into each preset file
 (a scenario that names the preset and gives no gains of its own then flies with them).
 
@@ -78,13 +79,13 @@ def main(argv=None) -> int:
         sys.stderr.write(f'{PROG}: error: {name}: {exc}\n')
         return EXIT_BAD_INPUT
     print('| vehicle | torque at hover roll/pitch, yaw [N m] | accel margin [m/s^2] | '
-          'wn position [rad/s] | wn roll, pitch, yaw [rad/s] | K11, K12 | K21 | K22 |')
-    print('|---|---|---:|---:|---|---|---|---|')
+          'wn position [rad/s] | wn roll, pitch, yaw [rad/s] | K11, K12 | K21 | K22 | gamma |')
+    print('|---|---|---:|---:|---|---|---|---|---:|')
     for name, _, d in designs:
         wn = ', '.join(f'{w:.2f}' for w in d.attitude_natural_freq_rad_s)
         print(f'| {name} | {d.torque_authority_nm[0]:.4g}, {d.torque_authority_nm[2]:.4g} | '
               f'{d.accel_margin_m_s2:.3g} | {d.position_natural_freq_rad_s:.2f} | {wn} | '
-              f'{d.k11[0]}, {d.k12[0]} | {list(d.k21)} | {list(d.k22)} |')
+              f'{d.k11[0]}, {d.k12[0]} | {list(d.k21)} | {list(d.k22)} | {d.gamma} |')
     if args.write:
         for name, path, d in designs:
             write_gains(path, d.controller_section())

@@ -32,3 +32,13 @@ sensors:                                # motion capture position, onboard estim
     noise_density: [2.44e-4, 2.44e-4, 2.44e-4]
     bias: [0.002, -0.001, 0.0015]
     bias_walk: [3.88e-5, 3.88e-5, 3.88e-5]
+controller:                             # scripts/tune_gains.py (pole placement against the rotors)
+  gains:
+    k11: [0.389, 0.389, 0.389]
+    k12: [2.389, 2.389, 2.389]
+    k21: [5.944, 5.944, 5.944]
+    k22: [7.944, 7.944, 7.944]
+  auxiliary:
+    position_gain: [1.389, 1.389, 1.389]
+    attitude_gain: [6.944, 6.944, 6.944]
+  nussbaum: {gamma_xi: 0.087, gamma_zeta: 0.087}

@@ -31,3 +31,13 @@ sensors:                                # RotorS's ADIS16448 IMU, motion capture
     noise_density: [3.39e-4, 3.39e-4, 3.39e-4]
     bias: [0.002, -0.001, 0.0015]
     bias_walk: [3.88e-5, 3.88e-5, 3.88e-5]
+controller:                             # scripts/tune_gains.py (pole placement against the rotors)
+  gains:
+    k11: [1.315, 1.315, 1.315]
+    k12: [3.315, 3.315, 3.315]
+    k21: [19.0, 19.0, 5.843]
+    k22: [21.0, 21.0, 7.843]
+  auxiliary:
+    position_gain: [2.315, 2.315, 2.315]
+    attitude_gain: [20.0, 20.0, 6.843]
+  nussbaum: {gamma_xi: 0.722, gamma_zeta: 0.722}

@@ -28,3 +28,13 @@ sensors:                                # motion capture position, an estimator 
     noise_density: [3.39e-4, 3.39e-4, 3.39e-4]
     bias: [0.002, -0.001, 0.0015]
     bias_walk: [3.88e-5, 3.88e-5, 3.88e-5]
+controller:                             # scripts/tune_gains.py (pole placement against the rotors)
+  gains:
+    k11: [1.314, 1.314, 1.314]
+    k12: [3.314, 3.314, 3.314]
+    k21: [21.743, 21.324, 4.476]
+    k22: [23.743, 23.324, 6.476]
+  auxiliary:
+    position_gain: [2.314, 2.314, 2.314]
+    attitude_gain: [22.743, 22.324, 5.476]
+  nussbaum: {gamma_xi: 1.0, gamma_zeta: 1.0}

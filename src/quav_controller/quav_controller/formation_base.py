@@ -294,11 +294,22 @@ SATURATION_TOLERANCE = 1e-6
 def saturated_axes(demanded: Command, allocated: Command) -> tuple[np.ndarray, np.ndarray]:
     """Which agents' thrust ``(m,)`` and which torque axes ``(m, 3)`` the allocation (or the
     rotors' clip) did not give as demanded."""
-    thrust = (np.abs(allocated.thrust_n - demanded.thrust_n)
-              > SATURATION_TOLERANCE * np.maximum(1.0, np.abs(demanded.thrust_n)))
-    torque = (np.abs(allocated.torque_b_nm - demanded.torque_b_nm)
-              > SATURATION_TOLERANCE * np.maximum(1.0, np.abs(demanded.torque_b_nm)))
+    m = demanded.thrust_n.shape[0]
+    thrust, torque = np.empty(m, dtype=np.bool_), np.empty((m, 3), dtype=np.bool_)
+    _saturated(demanded.thrust_n, allocated.thrust_n, demanded.torque_b_nm,
+               allocated.torque_b_nm, SATURATION_TOLERANCE, thrust, torque)
     return thrust, torque
+
+
+@kernel
+def _saturated(demanded_thrust, allocated_thrust, demanded_torque, allocated_torque, tolerance,
+               thrust, torque):
+    for i in range(demanded_thrust.shape[0]):
+        d = demanded_thrust[i]
+        thrust[i] = abs(allocated_thrust[i] - d) > tolerance * max(1.0, abs(d))
+        for c in range(3):
+            d = demanded_torque[i, c]
+            torque[i, c] = abs(allocated_torque[i, c] - d) > tolerance * max(1.0, abs(d))
 
 
 # -- kernels (quav_core.jit): the laws of DESIGN 1.4-1.5 written out per agent and axis. The

@@ -20,6 +20,13 @@ and two caps: the attitude loop no faster than ``1 / (2 tau_m)`` (the motor lag)
 loop at least ``separation`` times slower than roll and pitch (time-scale
 separation of the cascade). The auxiliary systems of ``nussbaum_sat`` decay at the loop's
 frequency.
+
+The Nussbaum adaptation makes a loop of its own: around hover, with ``u = g`` and the slope
+``Y'`` of ``Y(xi) = xi^2 cos(xi)`` at the start ``xi0`` (-23 at -4.7566), ``xi`` and the
+vertical velocity error oscillate at ``w_N = g sqrt(gamma |Y'(xi0)|)`` (47 rad/s for the paper's
+gamma = 1, DESIGN 1.6). The adaptation gains are the largest (at most the paper's 1) that keep
+``w_N`` within the motor's bandwidth ``1 / tau_m``: 1 for the 1.4 kg vehicle's 20 ms lag, 0.085
+for the Crazyflie's 72 ms.
 """
 
 from dataclasses import dataclass
@@ -44,6 +51,7 @@ class GainDesign:
     k22: tuple
     position_gain: tuple          # nussbaum_sat auxiliary decay rates [1/s]
     attitude_gain: tuple
+    gamma: float                  # Nussbaum adaptation gains gamma_xi = gamma_zeta
     position_natural_freq_rad_s: float
     attitude_natural_freq_rad_s: tuple
     torque_authority_nm: tuple    # at hover, per axis
@@ -54,7 +62,8 @@ class GainDesign:
         return {'gains': {'k11': list(self.k11), 'k12': list(self.k12), 'k21': list(self.k21),
                           'k22': list(self.k22)},
                 'auxiliary': {'position_gain': list(self.position_gain),
-                              'attitude_gain': list(self.attitude_gain)}}
+                              'attitude_gain': list(self.attitude_gain)},
+                'nussbaum': {'gamma_xi': self.gamma, 'gamma_zeta': self.gamma}}
 
 
 def _pair(wn: float) -> tuple[float, float]:
@@ -91,12 +100,17 @@ def design_gains(scenario, fraction: float = 0.5, attitude_error_rad: float = 0.
     pos_wn = min(math.sqrt(fraction * accel / position_error_m), min(att_wn[:2]) / separation)
     pos_wn = max(pos_wn, MIN_NATURAL_FREQ_RAD_S)
     k11, k12 = _pair(pos_wn)
+    xi0 = float(scenario.controller.nussbaum.xi0[2])
+    slope = abs(2.0 * xi0 * math.cos(xi0) - xi0 * xi0 * math.sin(xi0))
+    nussbaum_wn = veh.gravity_m_s2 * math.sqrt(slope)       # at gamma = 1
+    gamma = (1.0 if rotors.motor_time_constant_s <= 0.0 else
+             min(1.0, (1.0 / rotors.motor_time_constant_s / nussbaum_wn) ** 2))
     pairs = [_pair(wn) for wn in att_wn]
     return GainDesign(
         k11=(k11,) * 3, k12=(k12,) * 3,
         k21=tuple(p[0] for p in pairs), k22=tuple(p[1] for p in pairs),
         position_gain=(round(pos_wn, 3),) * 3,
-        attitude_gain=tuple(round(wn, 3) for wn in att_wn),
+        attitude_gain=tuple(round(wn, 3) for wn in att_wn), gamma=round(gamma, 3),
         position_natural_freq_rad_s=pos_wn, attitude_natural_freq_rad_s=tuple(att_wn),
         torque_authority_nm=tuple(authority), accel_margin_m_s2=accel)
 

@@ -33,6 +33,7 @@ from quav_controller.formation_base import ATTITUDE_LOOP, K12, K22, POSITION_LOO
 from quav_controller.interface import Command
 from quav_controller.nussbaum_controller import NussbaumController
 from quav_core.config import Scenario
+from quav_core.jit import kernel
 
 
 class NussbaumSatController(NussbaumController):
@@ -77,14 +78,25 @@ class NussbaumSatController(NussbaumController):
     def actuation(self, demanded: Command, allocated: Command, achieved: Command) -> None:
         """Advance the auxiliary systems with what the rotors did not deliver; with
         ``controller.anti_windup`` also hold the saturated axes' Nussbaum variables."""
-        with np.errstate(divide='ignore', invalid='ignore'):
-            ratio = np.where(demanded.thrust_n != 0.0,
-                             achieved.thrust_n / demanded.thrust_n - 1.0, 0.0)
-        du_velocity = ratio[:, None] * self._accel_cmd
-        du_rate = (achieved.torque_b_nm - demanded.torque_b_nm) / self.inertia_kg_m2
-        self.aux_velocity = (self._aux_decay[POSITION_LOOP] * self.aux_velocity
-                             + self._aux_input[POSITION_LOOP] * du_velocity)
-        self.aux_rate = (self._aux_decay[ATTITUDE_LOOP] * self.aux_rate
-                         + self._aux_input[ATTITUDE_LOOP] * du_rate)
+        _advance_auxiliary(demanded.thrust_n, achieved.thrust_n, demanded.torque_b_nm,
+                           achieved.torque_b_nm, self._accel_cmd, self.inertia_kg_m2,
+                           self._aux_decay, self._aux_input, self.aux_velocity, self.aux_rate)
         if self.anti_windup:
             super().actuation(demanded, allocated, achieved)
+
+
+@kernel
+def _advance_auxiliary(demanded_thrust, achieved_thrust, demanded_torque, achieved_torque,
+                       accel_cmd, inertia, decay, gain_in, aux_velocity, aux_rate):
+    """e_d(k+1) = a e_d(k) + (1 - a) / K du(k) of both loops, in place (module docstring):
+    du = (T_a / T_d - 1) R U in the velocity loop, J^-1 (M_a - M_d) in the body-rate loop;
+    ``decay`` and ``gain_in`` are (2, 3): rows POSITION_LOOP, ATTITUDE_LOOP."""
+    for i in range(accel_cmd.shape[0]):
+        ratio = (achieved_thrust[i] / demanded_thrust[i] - 1.0
+                 if demanded_thrust[i] != 0.0 else 0.0)
+        for c in range(3):
+            aux_velocity[i, c] = (decay[POSITION_LOOP, c] * aux_velocity[i, c]
+                                  + gain_in[POSITION_LOOP, c] * ratio * accel_cmd[i, c])
+            du = (achieved_torque[i, c] - demanded_torque[i, c]) / inertia[c]
+            aux_rate[i, c] = (decay[ATTITUDE_LOOP, c] * aux_rate[i, c]
+                              + gain_in[ATTITUDE_LOOP, c] * du)

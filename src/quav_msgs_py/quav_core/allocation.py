@@ -82,8 +82,10 @@ class PriorityAllocator:
     def wrench(self, rotor_thrust_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``B f``: thrust ``(m,)`` [N] and torque ``(m, 3)`` [N m] of rotor thrusts
         ``(m, 4)``."""
-        w = np.asarray(rotor_thrust_n, dtype=float) @ self.allocation.T
-        return np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1:])
+        f = np.ascontiguousarray(rotor_thrust_n, dtype=float)
+        thrust, torque = np.empty(f.shape[0]), np.empty((f.shape[0], 3))
+        _wrench(f, self.allocation, thrust, torque)
+        return thrust, torque
 
 
 class AchievedWrench:
@@ -215,3 +217,13 @@ def _achieved(thrust_n, torque_b_nm, inverse, allocation, f_min, f_max, decay, s
             torque_out[i, c] = (allocation[c + 1, 0] * lag[i, 0] + allocation[c + 1, 1] * lag[i, 1]
                                 + allocation[c + 1, 2] * lag[i, 2]
                                 + allocation[c + 1, 3] * lag[i, 3])
+
+
+@kernel
+def _wrench(f, allocation, thrust_out, torque_out):
+    """B f of every agent into thrust ``(m,)`` and torque ``(m, 3)``."""
+    for i in range(f.shape[0]):
+        thrust_out[i] = f[i, 0] + f[i, 1] + f[i, 2] + f[i, 3]
+        for c in range(3):
+            torque_out[i, c] = (allocation[c + 1, 0] * f[i, 0] + allocation[c + 1, 1] * f[i, 1]
+                                + allocation[c + 1, 2] * f[i, 2] + allocation[c + 1, 3] * f[i, 3])

@@ -11,6 +11,12 @@ DEFAULT_WINDOWS_S: tuple[tuple[float, float], ...] = (
     (0.0, 10.0), (5.0, 10.0), (10.0, 30.0), (30.0, 40.0), (40.0, 60.0), (50.0, 60.0))
 
 
+# A faulty agent has recovered when its position error stays below RECOVERY_BOUND_M from
+# RECOVERY_AFTER_S after its fault onset to the end of the run (quav_sim.study.survival_report).
+RECOVERY_AFTER_S = 3.0
+RECOVERY_BOUND_M = 0.2
+
+
 def position_error_m(trace: dict) -> np.ndarray:
     """|x1 - x1d| per step and agent, ``(T, n)`` [m]."""
     return np.linalg.norm(trace['pos_w_m'] - trace['pos_ref_w_m'], axis=-1)
@@ -99,6 +105,10 @@ class StreamingSummary:
         self._false_alarms = np.zeros(n, dtype=np.int64)
         self._last_exceeded = np.zeros(n, dtype=bool)
         self._onset_t = np.array([np.inf if o is None else o - 1e-9 for o in self.onsets_s])
+        # After each agent's onset: the squared position error summed and counted, and its
+        # largest value from RECOVERY_AFTER_S after the onset on (post_fault).
+        self._post_sq, self._post_count = np.zeros(n), np.zeros(n, dtype=np.int64)
+        self._post_max = np.full(n, -np.inf)
         self.last_t_s: float | None = None
 
     def add(self, chunk: dict, first_step: int = 0, rows: int | None = None) -> None:
@@ -120,6 +130,13 @@ class StreamingSummary:
             self._att_sq[w] += np.sum(sel_att ** 2, axis=0)
             self._pos_max[w] = np.maximum(self._pos_max[w], sel_pos.max(axis=0))
             self._att_max[w] = np.maximum(self._att_max[w], sel_att.max(axis=0))
+        if np.isfinite(self._onset_t).any():
+            post = t[:, None] >= self._onset_t[None, :]
+            self._post_sq += np.sum(np.where(post, pos_err ** 2, 0.0), axis=0)
+            self._post_count += np.count_nonzero(post, axis=0)
+            after = t[:, None] >= self._onset_t[None, :] + RECOVERY_AFTER_S
+            self._post_max = np.maximum(self._post_max,
+                                        np.max(np.where(after, pos_err, -np.inf), axis=0))
         alarm = chunk['alarm'][:rows]
         exceeded = chunk['exceeded'][:rows]
         for i in range(len(self.agent_names)):
@@ -192,6 +209,19 @@ class StreamingSummary:
             }
         return agents
 
+
+    def post_fault(self) -> list[dict]:
+        """Per agent, after its fault onset: the RMS position error [m] from the onset on
+        (``post_fault_rms_m``) and the largest from RECOVERY_AFTER_S after it on
+        (``post_fault_max_m``); None where the run has no such rows."""
+        out = []
+        for i in range(len(self.agent_names)):
+            count = int(self._post_count[i])
+            out.append({'post_fault_rms_m': float(np.sqrt(self._post_sq[i] / count))
+                        if count else None,
+                        'post_fault_max_m': float(self._post_max[i])
+                        if np.isfinite(self._post_max[i]) else None})
+        return out
 
     def formation(self) -> dict:
         """The formation shape error: RMS and max over the graph's edges (i, j) of

@@ -327,7 +327,8 @@ class BatchedEngine:
                 agents=summaries[j].result(done * period), wall_s=wall,
                 trace=self._trace(j, memories, counts, done),
                 diverged=diverged[j], mode='batch',
-                extra={**summary_extra(run, summaries[j]), 'batch_runs': len(self.runs)}))
+                extra={**summary_extra(run, summaries[j]), 'batch_runs': len(self.runs),
+                       'post_fault': summaries[j].post_fault()}))
         return results
 
     @staticmethod

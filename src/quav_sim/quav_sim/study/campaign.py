@@ -17,8 +17,8 @@ A campaign file (config/campaigns/*.yaml)::
 
 More keys: ``windows: [[lo, hi], ...]`` the scoring windows [s] (default
 quav_sim.run.metrics.DEFAULT_WINDOWS_S), ``shape_after_s`` where the formation shape error
-starts (default 10 s), ``report: [network, conditions, floor]`` the report's extra sections
-(quav_sim.study.network_report, conditions_report, floor_report; ``calibration: {fraction,
+starts (default 10 s), ``report: [network, conditions, floor, survival]`` the report's extra
+sections (quav_sim.study.network_report, conditions_report, floor_report, survival_report; ``calibration: {fraction,
 margin}`` for the floor). A grid entry whose value is
 a mapping of keys to lists of one length is a zipped axis: its keys take their n-th values
 together (``coupling: {controller.formation.omega2: [...], controller.formation.omega4:
@@ -60,7 +60,7 @@ TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'descriptio
 BASE_KEY = 'base'
 # The report sections a campaign file may ask for beside the standard ones
 # (quav_sim.study.campaign_report).
-REPORT_SECTIONS = ('network', 'conditions', 'floor')
+REPORT_SECTIONS = ('network', 'conditions', 'floor', 'survival')
 
 
 @dataclass(frozen=True)

@@ -368,6 +368,9 @@ def write_report(out_dir: str, title: str | None = None) -> str:
     if 'floor' in plan.get('report', []):
         from quav_sim.study.floor_report import write_floor_section
         sections += write_floor_section(out_dir, cols, plan.get('calibration'))
+    if 'survival' in plan.get('report', []):
+        from quav_sim.study.survival_report import write_survival_section
+        sections += write_survival_section(out_dir, cols, stats['grid_keys'])
     with open(os.path.join(out_dir, STATS_NAME), 'w', encoding='utf-8') as stream:
         json.dump(stats, stream, indent=2)
         stream.write('\n')

@@ -9,6 +9,7 @@ import json
 import numpy as np
 
 from quav_sim.run.engine import fault_onsets_s
+from quav_sim.run.metrics import RECOVERY_BOUND_M
 from quav_sim.study.campaign import Campaign, replay_command, RunSpec
 
 
@@ -21,6 +22,7 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
     div = result.diverged
     formation = result.extra.get('formation', {})
     network = result.extra.get('network', {}).get('edges')
+    post_fault = result.extra.get('post_fault')
     rows = []
     for i, name in enumerate(sc.agent_names):
         a = result.agents[name]
@@ -52,6 +54,13 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
             # With the network model: this agent's incoming edges, summed.
             'missed_samples': _incoming(network, name, 'missed_samples'),
             'stale_steps': _incoming(network, name, 'stale_steps'),
+            # After the fault (batched runs): RMS from the onset, max from 3 s after it; the
+            # agent recovered when the run completed and that max is within 0.2 m.
+            'post_fault_rms_m': None if post_fault is None else post_fault[i]['post_fault_rms_m'],
+            'post_fault_max_m': None if post_fault is None else post_fault[i]['post_fault_max_m'],
+            'recovered': (onset is not None and div is None and post_fault is not None
+                          and post_fault[i]['post_fault_max_m'] is not None
+                          and post_fault[i]['post_fault_max_m'] <= RECOVERY_BOUND_M),
             'batch_runs': batch_size, 'batch_wall_s': batch_wall_s,
             'wall_share_s': batch_wall_s / batch_size, 'worker_peak_rss_mb': peak_rss_mb,
         }
