@@ -10,8 +10,8 @@ way a user starts it (``run_formation.py``):
 - in-process engine, paper scenario (60 s at 1 ms), each controller: wall time, real-time
   factor (RTF = simulated / wall time of the stepping);
 - in-process engine, config/realistic.yaml (sensor noise, turbulence, drag, model mismatch,
-  rotor model), 10 s before the first rotor fault, PID and AFO (the Nussbaum controller
-  diverges there at 0.03 s);
+  rotor model, allocation, achieved wrench), 10 s before the first rotor fault, the
+  saturation-aware Nussbaum controller, PID and AFO (the paper's law diverges there at 0.3 s);
 - in-process engine, ring fleets of 4 to 256 agents (``quav_sim.study.fleet_scaling``);
 - the bare lockstep ceiling (``quav_sim.ros.bare_lockstep``): the same exchange with no maths;
 - distributed paper scenario in each layout with recording on: RTF, per-step wall latency
@@ -301,7 +301,7 @@ def _collect(res: dict, parts: tuple[str, ...], sizes: dict, runs: int, work: st
             _save_partial(res, work)
     if 'realistic' in parts:
         res['realistic'] = {}
-        for ctrl in ('pid', 'afo'):
+        for ctrl in ('nussbaum_sat', 'pid', 'afo'):
             d_r = sizes['realistic_s']
             log(f'in-process realistic scenario, {ctrl}, {runs} x {d_r:g} s')
             res['realistic'][ctrl] = in_process(REALISTIC, d_r, runs, work, f'real-{ctrl}',
@@ -417,8 +417,9 @@ def markdown(res: dict, plot_name: str | None) -> str:
         d_r = res['sizes'].get('realistic_s', 10.0)
         paper_rtf = res.get('inprocess', {}).get('pid', {}).get('rtf')
         lines += [f'## In-process engine, config/realistic.yaml ({d_r:g} s, 1 ms)', '',
-                  'Sensor noise, Dryden turbulence with drag, 5 % model mismatch and the rotor '
-                  'model with limits and lag (the target is 8x real time).', '',
+                  'Sensor noise, Dryden turbulence with drag, 5 % model mismatch, the rotor '
+                  'model with limits and lag, the priority allocation and the achieved wrench '
+                  '(the target is 8x real time).', '',
                   '| controller | wall [s] | RTF | RTF / paper PID RTF (same run) |',
                   '|---|---:|---:|---:|']
         for ctrl, r in res['realistic'].items():

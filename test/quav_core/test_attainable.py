@@ -55,3 +55,27 @@ def test_bad_arguments():
         max_hover_torque_nm(B, F_MAX_N, WEIGHT_N, axis=3)
     with pytest.raises(ValueError):
         survivability(B, F_MAX_N, WEIGHT_N, (1, 1, 1, 1), -1.0)
+
+
+def test_unsurvivable_scheduled_faults_are_named():
+    import os
+    from quav_core.attainable import agent_survivability, survivability_warnings
+    from quav_core.config import load_scenario
+    from conftest import REALISTIC_YAML, ROOT
+    old = load_scenario(os.path.join(ROOT, 'config', 'realistic_unallocated.yaml'))
+    lines = survivability_warnings(old)
+    assert [line.split()[1] for line in lines] == ['quav1', 'quav2', 'quav3']
+    new = load_scenario(REALISTIC_YAML)
+    assert survivability_warnings(new) == []
+    assert {k: v[0] for k, v in agent_survivability(new).items()} == {
+        'quav1': YAW_HELD, 'quav2': YAW_HELD, 'quav3': YAW_HELD}
+
+
+def test_run_formation_warns_of_an_unsurvivable_fault():
+    import os
+    from conftest import run_cli, ROOT
+    done = run_cli('--in-process', '--config',
+                   os.path.join(ROOT, 'config', 'realistic_unallocated.yaml'), '--duration',
+                   '0.01', '--controller', 'pid')
+    assert done.returncode == 0, done.stderr
+    assert 'run_formation.py: warning: rotor_faults: quav1 cannot survive' in done.stderr

@@ -60,18 +60,14 @@ class NussbaumSatController(NussbaumController):
                     neighbour_sum: np.ndarray) -> Command:
         """Thrust and torque of the compensated laws (module docstring)."""
         u, vel_err = self._position_law(t_s, state, own_errors, neighbour_sum)
-        k12 = self.law_params[:, K12:K12 + 3]
-        u = u + k12 * self.aux_velocity
+        _compensate(u, vel_err, self.law_params, K12, self.aux_velocity)
         self._before = (self._xi, self._zeta)
-        self._xi, accel_cmd = self._update(self._xi, POSITION_LOOP,
-                                           vel_err - self.aux_velocity, u)
+        self._xi, accel_cmd = self._update(self._xi, POSITION_LOOP, vel_err, u)
         self._accel_cmd = accel_cmd
         thrust, attitude_des = self._thrust_and_attitude(t_s, accel_cmd)
         ua, rate_err, rate_des = self._attitude_law(state, own_errors, neighbour_sum)
-        k22 = self.law_params[:, K22:K22 + 3]
-        ua = ua + k22 * self.aux_rate
-        self._zeta, ang_accel_cmd = self._update(self._zeta, ATTITUDE_LOOP,
-                                                 rate_err - self.aux_rate, ua)
+        _compensate(ua, rate_err, self.law_params, K22, self.aux_rate)
+        self._zeta, ang_accel_cmd = self._update(self._zeta, ATTITUDE_LOOP, rate_err, ua)
         self._commit(own_errors, attitude_des, rate_des)
         return self._command(thrust, ang_accel_cmd)
 
@@ -83,6 +79,17 @@ class NussbaumSatController(NussbaumController):
                            self._aux_decay, self._aux_input, self.aux_velocity, self.aux_rate)
         if self.anti_windup:
             super().actuation(demanded, allocated, achieved)
+
+
+@kernel
+def _compensate(u, err, params, first_gain, aux):
+    """In place: ``u += K aux`` (K the three gains from column ``first_gain`` of
+    ``params``) and ``err -= aux``: the law's input and error with the compensated error
+    ``z = e - e_d`` in place of ``e`` (module docstring)."""
+    for i in range(u.shape[0]):
+        for c in range(3):
+            u[i, c] += params[i, first_gain + c] * aux[i, c]
+            err[i, c] -= aux[i, c]
 
 
 @kernel

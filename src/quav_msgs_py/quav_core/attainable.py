@@ -122,30 +122,39 @@ def faulty_rotor_bounds(max_thrust_n: float, events) -> np.ndarray:
     return box
 
 
-def survivability_warnings(scenario, margin_fraction: float = 0.1) -> list[str]:
-    """One line per agent whose scheduled rotor faults, fully set in, leave its vehicle unable
-    to hover with ``margin_fraction`` of the healthy roll/pitch authority (yaw given up if
-    need be); empty for a scenario without rotor faults or thrust limits."""
+def agent_survivability(scenario, margin_fraction: float = 0.1) -> dict:
+    """``{agent: (verdict, box)}`` for every agent with scheduled rotor faults: the
+    ``survivability`` of its rotors once the faults have fully set in (``box``, (4, 2) [N]),
+    with ``margin_fraction`` of the healthy roll/pitch authority as the margin; empty without
+    rotor faults or thrust limits."""
     rotors = scenario.rotors
     if not scenario.rotor_faults or rotors.max_thrust_n is None:
-        return []
+        return {}
     from quav_core.rotor_geometry import allocation_matrix
     b = allocation_matrix(rotors.layout, rotors.arm_length_m, rotors.drag_torque_m)
     veh = scenario.vehicle
     weight = veh.mass_kg * veh.gravity_m_s2
     healthy = hover_authority_nm(b, rotors.max_thrust_n, weight)
     margin = margin_fraction * (healthy or 0.0)
-    out = []
+    out = {}
     for name in scenario.agent_names:
         events = [(f.rotor - 1, f.kind, f.factor if f.kind == 'loss' else f.thrust_n)
                   for f in sorted(scenario.rotor_faults, key=lambda f: f.time_s)
                   if f.agent == name]
-        if not events:
-            continue
-        box = faulty_rotor_bounds(rotors.max_thrust_n, events)
-        verdict = survivability(b, rotors.max_thrust_n, weight, box, margin)
+        if events:
+            box = faulty_rotor_bounds(rotors.max_thrust_n, events)
+            out[name] = (survivability(b, rotors.max_thrust_n, weight, box, margin), box)
+    return out
+
+
+def survivability_warnings(scenario, margin_fraction: float = 0.1) -> list[str]:
+    """One line per agent whose scheduled rotor faults, fully set in, leave its vehicle unable
+    to hover with ``margin_fraction`` of the healthy roll/pitch authority (yaw given up if
+    need be); empty for a scenario without rotor faults or thrust limits."""
+    out = []
+    for name, (verdict, box) in agent_survivability(scenario, margin_fraction).items():
         if verdict == UNSURVIVABLE:
             out.append(f'rotor_faults: {name} cannot survive its scheduled rotor faults: '
                        f'rotor boxes {np.round(box, 3).tolist()} N leave no hover with '
-                       f'{margin:.3g} N m of roll/pitch authority (quav_core.attainable)')
+                       f'{margin_fraction:g} of its roll/pitch authority (quav_core.attainable)')
     return out

@@ -123,6 +123,22 @@ def test_noise_turbulence_rotors_with_a_seed_per_run_equal_alone():
     assert all(b.diverged is not None for b in batch)
 
 
+@pytest.mark.parametrize('controller', ['nussbaum_sat', 'pid', 'afo'])
+def test_allocation_achieved_wrench_and_anti_windup_batched_equal_alone(controller):
+    """realistic.yaml's actuators: the priority allocation, the achieved wrench for the
+    detector and the controllers, anti-windup, the blended start and the auxiliary systems of
+    nussbaum_sat; each run its own seed and rotor fault, and one run with a rotor stuck high
+    enough to saturate the others."""
+    real = os.path.join(ROOT, 'config', 'realistic.yaml')
+    fault = "rotor_faults=[{{agent: quav{}, rotor: {}, kind: loss, factor: 0.6, time_s: 0.2}}]"
+    scenarios = [load_scenario(real, ['timing.duration_s=0.5', f'seed={s}', fault.format(a, r)])
+                 for s, a, r in ((1, 1, 2), (2, 3, 4), (7, 4, 1))]
+    scenarios.append(load_scenario(real, ['timing.duration_s=0.5', 'rotor_faults=[{agent: '
+                                          'quav2, rotor: 3, kind: stuck, thrust_n: 8.5, '
+                                          'time_s: 0.1}]']))
+    run_both(scenarios, controller)
+
+
 def test_a_batch_whose_runs_all_diverge_stops_early():
     scenarios = [paper('agents.quav2.initial.position_w_m=[3, 0.4, 0]'),
                  paper('agents.quav1.initial.position_w_m=[-3, 0.4, 0]')]

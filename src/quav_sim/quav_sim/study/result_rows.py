@@ -23,6 +23,8 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
     formation = result.extra.get('formation', {})
     network = result.extra.get('network', {}).get('edges')
     post_fault = result.extra.get('post_fault')
+    from quav_core.attainable import agent_survivability
+    survivable = agent_survivability(sc)
     rows = []
     for i, name in enumerate(sc.agent_names):
         a = result.agents[name]
@@ -61,6 +63,9 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
             'recovered': (onset is not None and div is None and post_fault is not None
                           and post_fault[i]['post_fault_max_m'] is not None
                           and post_fault[i]['post_fault_max_m'] <= RECOVERY_BOUND_M),
+            # The agent's scheduled rotor faults fully set in (quav_core.attainable):
+            # yaw_held, yaw_given_up or unsurvivable; None without rotor faults.
+            'rotor_faults_survivable': survivable[name][0] if name in survivable else None,
             'batch_runs': batch_size, 'batch_wall_s': batch_wall_s,
             'wall_share_s': batch_wall_s / batch_size, 'worker_peak_rss_mb': peak_rss_mb,
         }

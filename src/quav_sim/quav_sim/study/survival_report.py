@@ -120,7 +120,8 @@ def plot(groups: list[dict], path: str) -> bool:
     hi = np.array([100 * g['survival_ci95'][1] for g in shown])
     ax.bar(x, rate, color='tab:blue')
     ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt='none', ecolor='k', capsize=4)
-    ax.set_xticks(x, [g['group'].replace(', ', '\n') for g in shown], fontsize=7)
+    ax.set_xticks(x, [g['controller'] + '\n' + g['group'].replace(', ', '\n') for g in shown],
+                  fontsize=7)
     ax.set_ylabel('survived runs [%]')
     ax.set_ylim(0, 105)
     ax.set_title(f'survival: no divergence, error < {RECOVERY_BOUND_M:g} m from '
