@@ -214,6 +214,8 @@ CONFIG_CASES = [
          {'controller.auxiliary': Add({'position_gain': [2.0, 0.0, 2.0]})}),
     Case('negative_blend_time', 'controller.reference_shaping.blend_s',
          {'controller.reference_shaping': Add({'blend_s': -1.0})}),
+    Case('unknown_vehicle_preset', 'vehicle.preset', {'vehicle.preset': Add('crazyflie9')}),
+    Case('vehicle_preset_not_a_name', 'vehicle.preset', {'vehicle.preset': Add(42)}),
     Case('rotor_step_with_on_time', 'rotor_faults[0].on_s',
          {'rotors': Add({'enabled': True}),
           'rotor_faults': Add([{'agent': 'quav1', 'rotor': 1, 'kind': 'failed', 'time_s': 10.0,
