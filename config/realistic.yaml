@@ -96,8 +96,8 @@ detector:
   q1: [40.0, 40.0, 40.0]        # [1/s] observer gain, translational
   q2: [50.0, 50.0, 50.0]        # [1/s] observer gain, rotational
   p: 0.01                       # P = p I6
-  floor: 0.06958                # epsilon: the floor of these sensors (config/campaigns/
-                                #   detector_floor.yaml, fault-free runs)
+  floor: 0.07545                # epsilon [mixed m/s, rad/s]
+  # floor calibrated by scripts/calibrate_detector.py on 2026-12-18: 1.1 x the 1-quantile of max(|r| - chi) over 100 fault-free runs of 30 s, seeds 3000-3099, controller nussbaum_sat (config/campaigns/realistic_floor.yaml)
   wrench: achieved              # the observer sees what the rotors make of the command
   arm_after_s: 0.0              # armed from step 0: saturation is no fault any more
   initial_estimate_error: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -8,16 +8,17 @@
 # every controller, each profile. The survival section gives, per controller, the share of runs
 # that fly to the end with the faulty agent within 0.2 m of its reference from 3 s after the
 # fault on (with its Clopper-Pearson interval), the detection delays, the false alarms per
-# fault-free agent-hour and the post-fault position error.
+# fault-free agent-hour and the post-fault position error. Runs of 60 s: the 1,000 runs of a
+# controller fly about 50 fault-free agent-hours.
 name: rotor_faults
 description: one random survivable rotor loss per run, every controller on the same draws
 base: ../realistic.yaml
 runs: 500
 seed: 2025
-windows: [[0.0, 5.0], [5.0, 30.0]]
+windows: [[0.0, 5.0], [5.0, 60.0]]
 report: [survival]
 set:
-  timing.duration_s: 30.0
+  timing.duration_s: 60.0
   rotor_faults: [{agent: quav1, rotor: 1, kind: loss, factor: 0.7, time_s: 10.0}]
 sample:
   seed: {integers: [0, 1000000]}
