@@ -26,7 +26,7 @@ vehicle:
   preset: quav_1p4kg            # config/vehicles/quav_1p4kg.yaml
 
 # Table 2 (references) and Table 3 (initial states). Table 2 prints sin(0.5 t + .) in y for
-# QUAV2 and QUAV4; 0.2 everywhere gives the square formation of Figure 7 (DESIGN 1.6). Run the
+# QUAV2 and QUAV4; 0.2 everywhere gives the square formation of Figure 7 (docs/choices.md). Run the
 # printed variant with --set agents.quav2.reference.rate_y_rad_s=0.5 (and quav4).
 agents:
   - name: quav1
@@ -53,7 +53,7 @@ agents:
                 rate_y_rad_s: 0.2, phase_rad: 4.71238898038469, climb_rate_m_s: 0.1,
                 yaw_rad: 0.3}
 
-# Figure 4 is not in the text: the ring 1-2-3-4-1 with unit weights (DESIGN 1.3).
+# Figure 4 is not in the text: the ring 1-2-3-4-1 with unit weights (docs/choices.md).
 graph:
   adjacency:
     - [0, 1, 0, 1]

@@ -46,7 +46,7 @@ def test_yaw_is_given_up_first_and_gets_what_fits():
     best = max_hover_torque_nm(alloc.allocation, F_MAX_N, WEIGHT_N, axis=2)
     np.testing.assert_allclose(got[:3], [WEIGHT_N, 0.0, 0.0], atol=1e-12)
     assert got[3] == pytest.approx(best, rel=1e-9)
-    assert best == pytest.approx(0.21952, rel=1e-9)      # 2 c_tau (m g / 2), DESIGN 4.1
+    assert best == pytest.approx(0.21952, rel=1e-9)      # 2 c_tau (m g / 2)
 
 
 def test_too_much_thrust_is_lowered_and_roll_pitch_kept():

@@ -1,4 +1,4 @@
-"""The attainable set's linear programs, against DESIGN 4.1's worked numbers, closed forms and
+"""The attainable set's linear programs, against the worked numbers of docs/vehicles.md, closed forms and
 random rotor thrusts."""
 
 import numpy as np
@@ -40,7 +40,7 @@ def test_no_random_thrust_beats_the_linear_program():
 def test_survivability_verdicts():
     assert survivability(B, F_MAX_N, WEIGHT_N, (1, 1, 1, 1), 0.5) == YAW_HELD
     assert survivability(B, F_MAX_N, WEIGHT_N, (1, 0.6, 1, 1), 0.2) == YAW_HELD
-    # A failed rotor: hover needs the yaw given up (DESIGN 4.5).
+    # A failed rotor: hover needs the yaw given up.
     assert survivability(B, F_MAX_N, WEIGHT_N, (0, 1, 1, 1), 0.0) == YAW_GIVEN_UP
     # Too little thrust left at all.
     assert survivability(B, F_MAX_N, WEIGHT_N, (0.2, 0.2, 0.2, 0.2), 0.0) == UNSURVIVABLE

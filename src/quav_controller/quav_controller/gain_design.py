@@ -1,6 +1,6 @@
 """Gains that fit a vehicle: pole placement against what its rotors can give at hover.
 
-Each loop of the backstepping laws (DESIGN 1.4-1.5) has, at the Nussbaum controller's nominal
+Each loop of the backstepping laws (eqs 24, 27, 37, 40) has, at the Nussbaum controller's nominal
 point Y = 1, the closed loop ``s^2 + (Ka + Kb) s + (Ka Kb + 1)`` per axis (the PID baseline
 is given the same poles, quav_controller.pid_controller). Critically damped at the natural
 frequency ``wn`` (> 1 rad/s) that is ``Ka = wn - 1``, ``Kb = wn + 1`` (the paper's attitude gains
@@ -24,7 +24,7 @@ frequency.
 The Nussbaum adaptation makes a loop of its own: around hover, with ``u = g`` and the slope
 ``Y'`` of ``Y(xi) = xi^2 cos(xi)`` at the start ``xi0`` (-23 at -4.7566), ``xi`` and the
 vertical velocity error oscillate at ``w_N = g sqrt(gamma |Y'(xi0)|)`` (47 rad/s for the paper's
-gamma = 1, DESIGN 1.6). The adaptation gains are the largest (at most the paper's 1) that keep
+gamma = 1: docs/choices.md). The adaptation gains are the largest (at most the paper's 1) that keep
 ``w_N`` within the motor's bandwidth ``1 / tau_m``: 1 for the 1.4 kg vehicle's 20 ms lag, 0.085
 for the Crazyflie's 72 ms.
 """

@@ -10,7 +10,7 @@ auxiliary state follows
 
 and the loop works on the compensated error ``z = e - e_d`` instead of ``e``: the share of the
 tracking error the saturation caused is taken out of both the feedback and the adaptation, so
-the Nussbaum variables do not wind up chasing an error no input could remove (DESIGN 4.3). In
+the Nussbaum variables do not wind up chasing an error no input could remove. In
 the position loop ``e = e2`` (the velocity error of eq 24) and ``du = (T_a / T_d - 1) R U`` (the
 thrust the rotors achieved against the demand, along the demanded acceleration); in the
 attitude loop ``e = e4`` (the body-rate error of eq 37) and ``du = J^-1 (M_a - M_d)``. With
