@@ -215,6 +215,8 @@ CONFIG_CASES = [
     Case('negative_blend_time', 'controller.reference_shaping.blend_s',
          {'controller.reference_shaping': Add({'blend_s': -1.0})}),
     Case('unknown_vehicle_preset', 'vehicle.preset', {'vehicle.preset': Add('crazyflie9')}),
+    Case('negative_nussbaum_leakage', 'controller.nussbaum.leakage',
+         {'controller.nussbaum.leakage': Add(-0.1)}),
     Case('vehicle_preset_not_a_name', 'vehicle.preset', {'vehicle.preset': Add(42)}),
     Case('rotor_step_with_on_time', 'rotor_faults[0].on_s',
          {'rotors': Add({'enabled': True}),

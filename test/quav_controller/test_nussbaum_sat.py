@@ -68,3 +68,21 @@ def test_anti_windup_holds_the_states_of_saturated_axes(kind):
         assert np.any(ctrl.nussbaum_zeta != np.tile(sc.controller.nussbaum.zeta0, (4, 1)))
     else:
         assert not ctrl._int_pos.any() and ctrl._int_att.any()
+
+
+def test_leakage_pulls_the_nussbaum_variables_back_to_their_start():
+    """sigma-modification: with no adaptation input (e u = 0) xi - xi0 shrinks by (1 - h sigma)
+    a step; sigma 0 leaves it alone (the paper's law)."""
+    from quav_controller.nussbaum_controller import _nussbaum_update, GAMMA, LEAKAGE, PERIOD
+    h, sigma = 0.001, 0.5
+    params = np.zeros((2, 4))
+    params[:, GAMMA], params[:, PERIOD], params[:, LEAKAGE] = 1.0, h, sigma
+    origin = np.full((2, 3), -4.7566)
+    var = np.full((1, 3), -4.0)
+    zero = np.zeros((1, 3))
+    new, out = np.empty((1, 3)), np.empty((1, 3))
+    _nussbaum_update(var, zero, zero, params, origin, 0, new, out)
+    np.testing.assert_allclose(new - origin[0], (1 - h * sigma) * (var - origin[0]), rtol=1e-12)
+    params[:, LEAKAGE] = 0.0
+    _nussbaum_update(var, zero, zero, params, origin, 0, new, out)
+    np.testing.assert_array_equal(new, var)

@@ -17,10 +17,11 @@ from quav_controller.interface import Command
 from quav_core.config import Scenario
 from quav_core.jit import kernel
 
-# Columns of NussbaumController's update parameters ``(2, 3)``, one row per loop
-# (POSITION_LOOP: xi, ATTITUDE_LOOP: zeta): the adaptation gain, the control period [s], and
-# 1.0 for the semi-implicit update (0.0: forward Euler).
-GAMMA, PERIOD, SEMI_IMPLICIT = range(3)
+# Columns of NussbaumController's update parameters ``(2, 4)``, one row per loop
+# (POSITION_LOOP: xi, ATTITUDE_LOOP: zeta): the adaptation gain, the control period [s],
+# 1.0 for the semi-implicit update (0.0: forward Euler), and the leakage sigma [1/s] of the
+# sigma-modification (0: none, the paper's law).
+GAMMA, PERIOD, SEMI_IMPLICIT, LEAKAGE = range(4)
 
 
 class NussbaumController(FormationControllerBase):
@@ -31,11 +32,15 @@ class NussbaumController(FormationControllerBase):
         nussbaum = scenario.controller.nussbaum
         self.gamma_xi, self.gamma_zeta = float(nussbaum.gamma_xi), float(nussbaum.gamma_zeta)
         self.semi_implicit = nussbaum.update == 'semi_implicit'
-        self._update_params = np.empty((2, 3))
+        self._update_params = np.empty((2, 4))
         self._update_params[POSITION_LOOP, GAMMA] = self.gamma_xi
         self._update_params[ATTITUDE_LOOP, GAMMA] = self.gamma_zeta
         self._update_params[:, PERIOD] = self.period_s
         self._update_params[:, SEMI_IMPLICIT] = 1.0 if self.semi_implicit else 0.0
+        self._update_params[:, LEAKAGE] = float(nussbaum.leakage)
+        # Where the leakage pulls xi and zeta back to: their starts (rows POSITION_LOOP,
+        # ATTITUDE_LOOP).
+        self._origin = np.array([nussbaum.xi0, nussbaum.zeta0], dtype=float)
         m = len(self.agent_names)
         self._xi = np.tile(np.array(nussbaum.xi0, dtype=float), (m, 1))
         self._zeta = np.tile(np.array(nussbaum.zeta0, dtype=float), (m, 1))
@@ -75,18 +80,23 @@ class NussbaumController(FormationControllerBase):
                 ) -> tuple[np.ndarray, np.ndarray]:
         """(new Nussbaum variable, Y u) of ``loop`` for the configured discrete update."""
         new, out = np.empty_like(var), np.empty_like(var)
-        _nussbaum_update(var, err, u, self._update_params, loop, new, out)
+        _nussbaum_update(var, err, u, self._update_params, self._origin, loop, new, out)
         return new, out
 
 
 @kernel
-def _nussbaum_update(var, err, u, params, loop, new, out):
-    """``new = var + h gamma err u`` and ``out = Y(.) u`` with Y of the new (semi-implicit)
-    or the old (forward Euler) variable; ``params[loop]`` holds gamma, h and the scheme."""
+def _nussbaum_update(var, err, u, params, origin, loop, new, out):
+    """``new = var + h gamma err u`` (with the leakage sigma > 0: ``- h sigma (var - origin)``,
+    Ioannou's sigma-modification) and ``out = Y(.) u`` with Y of the new (semi-implicit) or
+    the old (forward Euler) variable; ``params[loop]`` holds gamma, h, the scheme and sigma,
+    ``origin[loop]`` the starts."""
     gamma, period_s = params[loop, GAMMA], params[loop, PERIOD]
     semi_implicit = params[loop, SEMI_IMPLICIT] != 0.0
+    sigma = params[loop, LEAKAGE]
     for i in range(var.shape[0]):
         for c in range(var.shape[1]):
             new[i, c] = var[i, c] + period_s * (gamma * err[i, c] * u[i, c])
+            if sigma > 0.0:
+                new[i, c] -= period_s * sigma * (var[i, c] - origin[loop, c])
             s = new[i, c] if semi_implicit else var[i, c]
             out[i, c] = (s * s * math.cos(s)) * u[i, c]

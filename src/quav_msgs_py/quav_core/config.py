@@ -188,6 +188,9 @@ class NussbaumGains:
     gamma_xi: float = spec(1.0, check='positive')
     gamma_zeta: float = spec(1.0, check='positive')
     update: Literal['semi_implicit', 'forward_euler'] = spec('semi_implicit')
+    # sigma-modification (Ioannou and Kokotovic): xi' = gamma e u - sigma (xi - xi0), alike
+    # for zeta; against the drift of the adaptation under noise. 0: the paper's law.
+    leakage: float = spec(0.0, check='nonnegative', unit='1/s')
 
 
 @dataclass(frozen=True, kw_only=True)
