@@ -132,10 +132,13 @@ def test_compiled_kernels_equal_plain_python():
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
     var, err, u = RNG.normal(size=(M, 3)), RNG.normal(size=(M, 3)), RNG.normal(size=(M, 3))
     outs = [(np.empty((M, 3)), np.empty((M, 3))) for _ in range(2)]
-    update_params = np.array([[1.0, 1e-3, 1.0], [0.5, 1e-3, 1.0]])   # gamma, period, semi
-    _nussbaum_update(var, err, u, update_params, POSITION_LOOP, *outs[0])
-    jit.python_function(_nussbaum_update)(var, err, u, update_params, POSITION_LOOP, *outs[1])
-    np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-15)
+    # gamma, period, semi-implicit, leakage
+    update_params = np.array([[1.0, 1e-3, 1.0, 0.05], [0.5, 1e-3, 1.0, 0.0]])
+    origin = RNG.normal(size=(2, 3))
+    for loop in (POSITION_LOOP, ATTITUDE_LOOP):
+        _nussbaum_update(var, err, u, update_params, origin, loop, *outs[0])
+        jit.python_function(_nussbaum_update)(var, err, u, update_params, origin, loop, *outs[1])
+        np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-15)
     estimate = RNG.normal(size=(M, observer.OBS_SIZE))
     prop = [np.empty((M, observer.OBS_SIZE)) for _ in range(2)]
     obs = observer.AuxiliaryStateObserver(1.4, 9.8, INERTIA, np.full(3, 40.0), np.full(3, 50.0),
