@@ -110,21 +110,25 @@ class AchievedWrench:
                  max_thrust_n: float | None, motor_time_constant_s: float, period_s: float):
         self.allocation = allocation_matrix(layout, arm_length_m, drag_torque_m)
         self.inverse = np.linalg.inv(self.allocation)
-        self.max_thrust_n = math.inf if max_thrust_n is None else float(max_thrust_n)
-        self.min_thrust_n = -math.inf if max_thrust_n is None else 0.0
+        self._limit = math.nan if max_thrust_n is None else float(max_thrust_n)
         self.decay = (math.exp(-period_s / motor_time_constant_s)
                       if motor_time_constant_s > 0.0 else 0.0)
         self._lag = np.zeros((n_agents, N_ROTORS))
+        self._f = np.empty((n_agents, N_ROTORS))
+        self._saturated = np.zeros((n_agents, N_ROTORS), dtype=np.bool_)
+        self._unused = np.zeros((n_agents, N_ROTORS))      # no faults: alpha, beta unread
         self._started = False
 
     def step(self, thrust_n: np.ndarray, torque_b_nm: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
         """Achieved thrust ``(m,)`` [N] and torque ``(m, 3)`` [N m] of this step's command."""
-        thrust_out, torque_out = np.empty(self._lag.shape[0]), np.empty((self._lag.shape[0], 3))
-        _achieved(np.ascontiguousarray(thrust_n, dtype=float),
-                  np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse, self.allocation,
-                  self.min_thrust_n, self.max_thrust_n, self.decay, self._started, self._lag, thrust_out,
-                  torque_out)
+        m = self._lag.shape[0]
+        thrust_out, torque_out = np.empty(m), np.empty((m, 3))
+        rotor_step(np.ascontiguousarray(thrust_n, dtype=float),
+                   np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse,
+                   self.allocation, self._limit, self.decay, self._started, False,
+                   self._unused, self._unused, self._lag, self._f, self._saturated,
+                   thrust_out, torque_out)
         self._started = True
         return thrust_out, torque_out
 
@@ -199,27 +203,6 @@ def _allocate(thrust_n, torque_b_nm, inverse, f_min, f_max, airmode, out):
 
 
 @kernel
-def _achieved(thrust_n, torque_b_nm, inverse, allocation, f_min, f_max, decay, started, lag,
-              thrust_out, torque_out):
-    """AchievedWrench.step for every agent: clip, lag (state ``lag``), B f."""
-    for i in range(thrust_n.shape[0]):
-        for j in range(4):
-            cmd = inverse[j, 0] * thrust_n[i]
-            for c in range(3):
-                cmd += inverse[j, c + 1] * torque_b_nm[i, c]
-            cmd = min(max(cmd, f_min), f_max)
-            if decay > 0.0 and started:
-                lag[i, j] = (lag[i, j] - cmd) * decay + cmd
-            else:
-                lag[i, j] = cmd
-        thrust_out[i] = lag[i, 0] + lag[i, 1] + lag[i, 2] + lag[i, 3]
-        for c in range(3):
-            torque_out[i, c] = (allocation[c + 1, 0] * lag[i, 0] + allocation[c + 1, 1] * lag[i, 1]
-                                + allocation[c + 1, 2] * lag[i, 2]
-                                + allocation[c + 1, 3] * lag[i, 3])
-
-
-@kernel
 def _wrench(f, allocation, thrust_out, torque_out):
     """B f of every agent into thrust ``(m,)`` and torque ``(m, 3)``."""
     for i in range(f.shape[0]):
@@ -227,3 +210,34 @@ def _wrench(f, allocation, thrust_out, torque_out):
         for c in range(3):
             torque_out[i, c] = (allocation[c + 1, 0] * f[i, 0] + allocation[c + 1, 1] * f[i, 1]
                                 + allocation[c + 1, 2] * f[i, 2] + allocation[c + 1, 3] * f[i, 3])
+
+
+@kernel
+def rotor_step(thrust_n, torque_b_nm, inverse, allocation, limit_n, decay, started, faulty,
+               alpha, beta, lag, f_out, saturated, thrust_out, torque_out):
+    """What rotors make of a command, for every agent (quav_sim.world.rotors.RotorModel, with
+    its faults; AchievedWrench, healthy): f_cmd = B^-1 [T, M], clip to [0, limit_n] (NaN: no
+    clipping) into ``saturated``, the lag ``lag`` (its state, updated; ``decay`` 0: none), the
+    faults ``alpha f + beta`` when ``faulty``, into ``f_out``; then [T, M] = B f."""
+    clip = not math.isnan(limit_n)
+    for i in range(thrust_n.shape[0]):
+        for j in range(4):
+            cmd = inverse[j, 0] * thrust_n[i]
+            for c in range(3):
+                cmd += inverse[j, c + 1] * torque_b_nm[i, c]
+            if clip:
+                clipped = min(max(cmd, 0.0), limit_n)
+                saturated[i, j] = clipped != cmd
+                cmd = clipped
+            if decay > 0.0 and started:
+                lag[i, j] = (lag[i, j] - cmd) * decay + cmd
+            else:
+                lag[i, j] = cmd
+            f_out[i, j] = alpha[i, j] * lag[i, j] + beta[i, j] if faulty else lag[i, j]
+        thrust_out[i] = (allocation[0, 0] * f_out[i, 0] + allocation[0, 1] * f_out[i, 1]
+                         + allocation[0, 2] * f_out[i, 2] + allocation[0, 3] * f_out[i, 3])
+        for c in range(3):
+            torque_out[i, c] = (allocation[c + 1, 0] * f_out[i, 0]
+                                + allocation[c + 1, 1] * f_out[i, 1]
+                                + allocation[c + 1, 2] * f_out[i, 2]
+                                + allocation[c + 1, 3] * f_out[i, 3])

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from scipy.optimize import linprog
 
-from quav_core.rotor_geometry import N_ROTORS
+from quav_core.rotor_geometry import allocation_matrix, N_ROTORS
 
 YAW_HELD, YAW_GIVEN_UP, UNSURVIVABLE = 'yaw_held', 'yaw_given_up', 'unsurvivable'
 
@@ -130,7 +130,6 @@ def agent_survivability(scenario, margin_fraction: float = 0.1) -> dict:
     rotors = scenario.rotors
     if not scenario.rotor_faults or rotors.max_thrust_n is None:
         return {}
-    from quav_core.rotor_geometry import allocation_matrix
     b = allocation_matrix(rotors.layout, rotors.arm_length_m, rotors.drag_torque_m)
     veh = scenario.vehicle
     weight = veh.mass_kg * veh.gravity_m_s2

@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 
+from quav_core.attainable import agent_survivability
 from quav_sim.run.engine import fault_onsets_s
 from quav_sim.run.metrics import RECOVERY_BOUND_M
 from quav_sim.study.campaign import Campaign, replay_command, RunSpec
@@ -23,7 +24,6 @@ def result_rows(run: int, result, batch: int, batch_wall_s: float, batch_size: i
     formation = result.extra.get('formation', {})
     network = result.extra.get('network', {}).get('edges')
     post_fault = result.extra.get('post_fault')
-    from quav_core.attainable import agent_survivability
     survivable = agent_survivability(sc)
     rows = []
     for i, name in enumerate(sc.agent_names):

@@ -32,9 +32,9 @@ def survival_groups(cols: dict, grid_keys: list[str] = ()) -> list[dict]:
     groups: dict[tuple, dict] = {}
     for run, rows in rows_by_run(cols):
         i = int(rows[0])
-        label = ', '.join([str(cols['scenario'][i]) if 'scenario' in cols else '']
-                          + [f'{k.rsplit(".", 1)[-1]}={cols[f"param.{k}"][i]}' for k in keys]
-                          )
+        scenario = str(cols['scenario'][i]) if 'scenario' in cols else ''
+        label = ', '.join([scenario] + [f'{k.rsplit(".", 1)[-1]}={cols[f"param.{k}"][i]}'
+                                        for k in keys])
         key = (label, str(cols['controller'][i]))
         g = groups.setdefault(key, {'runs': 0, 'survived': 0, 'delays': [], 'post_rms': [],
                                     'false_alarms': 0, 'hours': 0.0})

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from quav_core.jit import kernel
+from quav_core.allocation import rotor_step
 from quav_core.rotor_geometry import (allocation_matrix, inverse_allocation, LAYOUTS,  # noqa: F401
                                       N_ROTORS, px4_rotor_index, rotor_positions_b_m, SPIN_CCW)
 
@@ -323,7 +323,7 @@ class RotorModel:
         # exp(-h / tau) of the lag; 0 without lag.
         self.decay = (math.exp(-self.period_s / self.motor_time_constant_s)
                       if self.motor_time_constant_s > 0.0 else 0.0)
-        # Made once, used by every step (the kernel _rotor_step writes into them).
+        # Made once, used by every step (quav_core.allocation.rotor_step writes into them).
         self._f = np.empty((self.n, N_ROTORS))          # lag state (before faults)
         self._faulty = np.empty((self.n, N_ROTORS))
         self._rotor_thrust_n = np.zeros((self.n, N_ROTORS))   # then self._faulty
@@ -377,40 +377,10 @@ class RotorModel:
             aff = faults.affine(t_s)
         alpha, beta = (self._no_alpha, self._no_beta) if aff is None else aff
         thrust_out, torque_out = np.empty(self.n), np.empty((self.n, 3))
-        _rotor_step(np.ascontiguousarray(thrust_n, dtype=float),
-                    np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse,
-                    self.allocation, self._limit, self.decay, self._started, aff is not None,
-                    alpha, beta, self._f, self._faulty, self.saturated, thrust_out, torque_out)
+        rotor_step(np.ascontiguousarray(thrust_n, dtype=float),
+                   np.ascontiguousarray(torque_b_nm, dtype=float), self.inverse,
+                   self.allocation, self._limit, self.decay, self._started, aff is not None,
+                   alpha, beta, self._f, self._faulty, self.saturated, thrust_out, torque_out)
         self._started = True
         self._rotor_thrust_n = self._faulty
         return thrust_out, torque_out
-
-
-@kernel
-def _rotor_step(thrust_n, torque_b_nm, inverse, allocation, limit_n, decay, started, faulty,
-                alpha, beta, lag, f_out, saturated, thrust_out, torque_out):
-    """RotorModel.step for every agent: f_cmd = B^-1 [T, M], clip to [0, limit_n] (NaN: no
-    clipping) into ``saturated``, the lag ``lag`` (its state, updated; ``decay`` 0: none), the
-    faults ``alpha f + beta`` when ``faulty``, into ``f_out``; then [T, M] = B f."""
-    clip = not math.isnan(limit_n)
-    for i in range(thrust_n.shape[0]):
-        for j in range(4):
-            cmd = inverse[j, 0] * thrust_n[i]
-            for c in range(3):
-                cmd += inverse[j, c + 1] * torque_b_nm[i, c]
-            if clip:
-                clipped = min(max(cmd, 0.0), limit_n)
-                saturated[i, j] = clipped != cmd
-                cmd = clipped
-            if decay > 0.0 and started:
-                lag[i, j] = (lag[i, j] - cmd) * decay + cmd
-            else:
-                lag[i, j] = cmd
-            f_out[i, j] = alpha[i, j] * lag[i, j] + beta[i, j] if faulty else lag[i, j]
-        thrust_out[i] = (allocation[0, 0] * f_out[i, 0] + allocation[0, 1] * f_out[i, 1]
-                         + allocation[0, 2] * f_out[i, 2] + allocation[0, 3] * f_out[i, 3])
-        for c in range(3):
-            torque_out[i, c] = (allocation[c + 1, 0] * f_out[i, 0]
-                                + allocation[c + 1, 1] * f_out[i, 1]
-                                + allocation[c + 1, 2] * f_out[i, 2]
-                                + allocation[c + 1, 3] * f_out[i, 3])
