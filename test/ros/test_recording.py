@@ -245,3 +245,47 @@ def test_compare_controllers_draws_figure_11_from_bags(recorded, tmp_path):
     bad = subprocess.run([sys.executable, script, str(bag), '--agent', 'quav9', '--out',
                           str(png)], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and '--agent' in bad.stderr and 'Traceback' not in bad.stderr
+
+
+READINESS = '''
+import os, sys
+import rclpy
+from rclpy.parameter import Parameter
+from quav_sim.record.recorder_node import RecorderNode
+
+scenario, bag = sys.argv[1], sys.argv[2]
+rclpy.init()
+node = RecorderNode(parameter_overrides=[Parameter('scenario_file', value=scenario),
+                                         Parameter('bag_dir', value=bag)])
+node._ready_timer.cancel()
+# DDS matches peers on its own threads: the last one may arrive between two looks at the
+# counts. Here the first look of every check sees a peer missing, the next ones none.
+looks = []
+def missing_peers():
+    looks.append(1)
+    return ['a publisher (0/1)'] if len(looks) % 2 == 1 else []
+node.missing_peers = missing_peers
+for _ in range(3):
+    node._check_ready()
+    print(f'ready={node._ready_sent} bag={os.path.exists(bag)}', flush=True)
+node.on_shutdown()
+node.destroy_node()
+rclpy.shutdown()
+'''
+
+
+def test_the_recorder_is_ready_only_with_its_bag_open(tmp_path):
+    """Readiness lets the run start: it is never sent before the bag is open, even when the
+    last peer matches in the middle of the check (else the bag opened only at the end: a killed
+    recorder left nothing, seen in CI)."""
+    from conftest import PAPER_YAML
+    script = tmp_path / 'ready.py'
+    script.write_text(READINESS)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = subprocess.run([sys.executable, str(script), PAPER_YAML, str(tmp_path / 'bag')],
+                          env=env, capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert 'ready=True' in proc.stdout, proc.stdout
+    assert all(line.endswith('bag=True') for line in proc.stdout.splitlines()
+               if line.startswith('ready=True')), proc.stdout

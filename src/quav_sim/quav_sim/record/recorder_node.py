@@ -117,7 +117,11 @@ class RecorderNode(LockstepNode):
             self.opened = True
 
     def _check_ready(self) -> None:
-        if not self.opened and not self.missing_peers():
+        # Readiness only with the bag open: the peer counts change on DDS's threads, so a
+        # second look (the base class's) may see none missing where this one saw one.
+        if not self.opened:
+            if self.missing_peers():
+                return
             self._open()
         super()._check_ready()
 
