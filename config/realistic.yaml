@@ -6,7 +6,8 @@
 # - a priority control allocation (PX4's sequential desaturation) between the controllers and
 #   the rotors: thrust and roll/pitch before yaw;
 # - the saturation-aware Nussbaum controller (nussbaum_sat: the paper's law with the auxiliary
-#   systems of Chen, Ge and Ren 2011), fed the wrench the rotors achieve;
+#   systems of Chen, Ge and Ren 2011), fed the wrench the rotors achieve, with a leakage on its
+#   Nussbaum variables and integral action in its position loop (the mean wind);
 # - a reference that starts at each agent's initial state and blends into the formation over
 #   2 s (the paper's start asks 60 times the yaw torque these rotors have);
 # - the detector fed the achieved wrench, so that saturation is no fault: armed from step 0;
@@ -77,9 +78,16 @@ controller:
     gamma_xi: 1.0
     gamma_zeta: 1.0
     update: semi_implicit
+    leakage: 0.05               # [1/s] sigma-modification: xi and zeta pulled back to their
+                                #   starts, against their drift in turbulence (0: the paper)
   auxiliary:                    # nussbaum_sat: e_d' = -K e_d + du (Chen, Ge, Ren 2011)
     position_gain: [2.0, 2.0, 2.0]      # [1/s] velocity loop
     attitude_gain: [20.0, 20.0, 20.0]   # [1/s] body-rate loop
+  integral:                     # integral action where the Nussbaum gains act
+    velocity_gain: [1.0, 1.0, 1.0]      # [1/s^2] on e2, against the mean wind: poles
+                                        #   -0.67 +- 1.34j, -0.36 with k11, k12
+    rate_gain: [30.0, 30.0, 30.0]       # [1/s^2] on e4, against a weak rotor's torque:
+                                        #   poles -12, -10.7, -2.35 with k21, k22
   anti_windup: true             # the PID integrators, the AFO's observer, xi and zeta held
                                 #   while an axis saturates
   reference_shaping:
@@ -96,8 +104,8 @@ detector:
   q1: [40.0, 40.0, 40.0]        # [1/s] observer gain, translational
   q2: [50.0, 50.0, 50.0]        # [1/s] observer gain, rotational
   p: 0.01                       # P = p I6
-  floor: 0.07545                # epsilon [mixed m/s, rad/s]
-  # floor calibrated by scripts/calibrate_detector.py on 2026-12-18: 1.1 x the 1-quantile of max(|r| - chi) over 100 fault-free runs of 30 s, seeds 3000-3099, controller nussbaum_sat (config/campaigns/realistic_floor.yaml)
+  floor: 0.07575                # epsilon [mixed m/s, rad/s]
+  # floor calibrated by scripts/calibrate_detector.py on 2026-12-22: 1.1 x the 1-quantile of max(|r| - chi) over 100 fault-free runs of 60 s, seeds 3000-3099, controller nussbaum_sat (config/campaigns/realistic_floor.yaml)
   wrench: achieved              # the observer sees what the rotors make of the command
   arm_after_s: 0.0              # armed from step 0: saturation is no fault any more
   initial_estimate_error: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

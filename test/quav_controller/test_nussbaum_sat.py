@@ -86,3 +86,54 @@ def test_leakage_pulls_the_nussbaum_variables_back_to_their_start():
     params[:, LEAKAGE] = 0.0
     _nussbaum_update(var, zero, zero, params, origin, 0, new, out)
     np.testing.assert_array_equal(new, var)
+
+
+INTEGRAL = ['controller.integral.velocity_gain=[1.0, 1.0, 1.0]',
+            'controller.integral.rate_gain=[30.0, 30.0, 30.0]']
+NO_INTEGRAL = ['controller.integral.velocity_gain=[0, 0, 0]',
+               'controller.integral.rate_gain=[0, 0, 0]']
+
+
+def test_integral_action_adds_the_integrals_of_the_velocity_and_rate_errors():
+    """u of eq 27 gets - K_iv int e2 and ua of eq 40 - K_ir int e4 (the integrals summed
+    over the steps before, h e a step); the errors themselves are the law's without them."""
+    sc = load_scenario(REALISTIC_YAML, SETS + INTEGRAL)
+    indices = tuple(range(sc.n_agents))
+    ctrl = make_controller(sc, indices, 'nussbaum')
+    plain = make_controller(load_scenario(REALISTIC_YAML, SETS + NO_INTEGRAL), indices,
+                            'nussbaum')
+    x = initial_states(sc.agents)
+    x[:, 9:12] = [0.1, -0.2, 0.05]             # body rates, so that e4 is not 0
+    h = sc.timing.control_period_s
+    vel_int, rate_int = np.zeros((sc.n_agents, 3)), np.zeros((sc.n_agents, 3))
+    for k in range(3):
+        own = ctrl.local_errors(k * h, x)
+        nsum = np.zeros_like(own)
+        u, e2 = ctrl._position_law(k * h, x, own, nsum)
+        u0, e2_plain = plain._position_law(k * h, x, own, nsum)
+        np.testing.assert_array_equal(e2, e2_plain)
+        np.testing.assert_allclose(u - u0, -1.0 * vel_int, rtol=0, atol=1e-12)
+        ua, e4, _ = ctrl._attitude_law(x, own, nsum)
+        ua0, e4_plain, _ = plain._attitude_law(x, own, nsum)
+        np.testing.assert_array_equal(e4, e4_plain)
+        np.testing.assert_allclose(ua - ua0, -30.0 * rate_int, rtol=0, atol=1e-12)
+        vel_int, rate_int = vel_int + h * e2, rate_int + h * e4
+        np.testing.assert_allclose(ctrl.velocity_integral, vel_int, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(ctrl.rate_integral, rate_int, rtol=0, atol=1e-15)
+    assert np.abs(vel_int).min() > 0.0 and np.abs(rate_int).min() > 0.0
+
+
+@pytest.mark.parametrize('kind', ['nussbaum_sat', 'afo'])
+def test_anti_windup_holds_the_integrals_of_the_saturated_axes(kind):
+    """Thrust never delivered as demanded, the yaw torque 0.01 N m short: the velocity integral
+    and the yaw-rate integral keep their initial 0, the roll and pitch ones advance."""
+    def short(cmd):
+        torque = cmd.torque_b_nm.copy()
+        torque[:, 2] -= 0.01
+        got = Command(cmd.thrust_n * 0.5, torque)
+        return got, got
+    _, held = _run(kind, 50, short, ['controller.anti_windup=true'] + INTEGRAL)
+    assert not held.velocity_integral.any() and not held.rate_integral[:, 2].any()
+    assert held.rate_integral[:, :2].all()
+    _, free = _run(kind, 50, lambda cmd: (cmd, cmd), ['controller.anti_windup=true'] + INTEGRAL)
+    assert free.velocity_integral.all() and free.rate_integral.all()

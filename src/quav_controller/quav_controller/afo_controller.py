@@ -11,7 +11,7 @@ are ``controller.afo.gamma_thrust`` and ``gamma_torque``.
 
 import numpy as np
 
-from quav_controller.formation_base import FormationControllerBase
+from quav_controller.formation_base import FormationControllerBase, saturated_axes
 from quav_controller.interface import Command
 from quav_fault_detector.observer import AuxiliaryStateObserver, OBS_OMEGA0, OBS_VEL0
 from quav_core.config import model_vehicle, Scenario
@@ -85,8 +85,10 @@ class AfoController(FormationControllerBase):
 
     def actuation(self, demanded: Command, allocated: Command, achieved: Command) -> None:
         """Anti-windup of the AFO: its observer, and so k_hat, see the wrench the rotors
-        achieve, not the demand they could not meet."""
+        achieve, not the demand they could not meet; the integrals of
+        ``controller.integral`` are held on the saturated axes."""
         self._observe(self._state, achieved, achieved.torque_b_nm / self.inertia_kg_m2)
+        self._hold_integrals(*saturated_axes(demanded, allocated))
 
 
 @kernel

@@ -108,6 +108,16 @@ class FormationControllerBase:
         self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._attitude_ref = self._attitude_filter.value.copy()
         self.anti_windup = bool(scenario.controller.anti_windup)
+        # controller.integral: the integrals of the velocity error e2 [m] and of the body-rate
+        # error e4 [rad], and their values before the last step (anti-windup); a gain of None
+        # when it is 0 on every axis (the paper's law).
+        integral = scenario.controller.integral
+        self._velocity_integral_gain = _nonzero_or_none(integral.velocity_gain)
+        self._rate_integral_gain = _nonzero_or_none(integral.rate_gain)
+        self.velocity_integral = np.zeros((len(idx), 3))
+        self.rate_integral = np.zeros((len(idx), 3))
+        self._velocity_integral_before = self.velocity_integral
+        self._rate_integral_before = self.rate_integral
         self._nan = np.full((len(idx), 3), np.nan)
         self._zeros = np.zeros((len(idx), 3))
 
@@ -124,6 +134,7 @@ class FormationControllerBase:
         thrust_sat, torque_sat = saturated_axes(demanded, allocated)
         if thrust_sat.any() or torque_sat.any():
             self._hold(thrust_sat, torque_sat)
+            self._hold_integrals(thrust_sat, torque_sat)
 
     def _hold(self, thrust_saturated: np.ndarray, torque_saturated: np.ndarray) -> None:
         """Undo the last step's advance of the adaptive or integral states of the position
@@ -218,12 +229,30 @@ class FormationControllerBase:
 
     def _position_law(self, t_s: float, state: np.ndarray, own: np.ndarray, nsum: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
-        """Nominal input u of eq 27 and the velocity error e2 = x2 - x2d (eq 24)."""
+        """Nominal input u of eq 27 and the velocity error e2 = x2 - x2d (eq 24); with
+        ``controller.integral.velocity_gain`` the integral term ``- K_iv int e2`` in u."""
         _, vel_ref, acc_ref = self.reference_at(t_s)
         u, vel_err = np.empty_like(vel_ref), np.empty_like(vel_ref)
         _position_law(state, own, nsum, vel_ref, acc_ref, self.sync_weights, self.law_params, u,
                       vel_err)
+        if self._velocity_integral_gain is not None:
+            u -= self._velocity_integral_gain * self.velocity_integral
+            self._velocity_integral_before = self.velocity_integral
+            self.velocity_integral = self.velocity_integral + self.period_s * vel_err
         return u, vel_err
+
+    def _hold_integrals(self, thrust_saturated: np.ndarray, torque_saturated: np.ndarray
+                        ) -> None:
+        """Anti-windup of ``controller.integral``: the velocity-error integral of an agent
+        whose thrust saturated, and the rate-error integral of each saturated torque axis,
+        keep their values of before the step."""
+        if self._velocity_integral_gain is not None:
+            self.velocity_integral = np.where(thrust_saturated[:, None],
+                                              self._velocity_integral_before,
+                                              self.velocity_integral)
+        if self._rate_integral_gain is not None:
+            self.rate_integral = np.where(torque_saturated, self._rate_integral_before,
+                                          self.rate_integral)
 
     def _thrust_and_attitude(self, t_s: float, accel_cmd: np.ndarray
                              ) -> tuple[np.ndarray, np.ndarray]:
@@ -258,7 +287,8 @@ class FormationControllerBase:
 
     def _attitude_law(self, state: np.ndarray, own: np.ndarray, nsum: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Nominal input ua of eq 40, the rate error e4 and the rate reference x4d (eq 37)."""
+        """Nominal input ua of eq 40, the rate error e4 and the rate reference x4d (eq 37);
+        with ``controller.integral.rate_gain`` the integral term ``- K_ir int e4`` in ua."""
         filt = self._rate_filter
         m = state.shape[0]
         ua, rate_err, rate_des = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
@@ -267,6 +297,10 @@ class FormationControllerBase:
                       self.law_params, ua, rate_err, rate_des)
         if filt is None:
             self._rate_filter = CommandFilter(*self._filter_args, initial=rate_des)
+        if self._rate_integral_gain is not None:
+            ua -= self._rate_integral_gain * self.rate_integral
+            self._rate_integral_before = self.rate_integral
+            self.rate_integral = self.rate_integral + self.period_s * rate_err
         return ua, rate_err, rate_des
 
     def _commit(self, own: np.ndarray, attitude_des: np.ndarray,
@@ -283,6 +317,12 @@ class FormationControllerBase:
 
     def _command(self, thrust_n: np.ndarray, ang_accel_cmd: np.ndarray) -> Command:
         return Command(thrust_n=thrust_n, torque_b_nm=self.inertia_kg_m2 * ang_accel_cmd)
+
+
+def _nonzero_or_none(gains) -> np.ndarray | None:
+    """``gains`` as an array, or None when every one is 0 (the term is left out)."""
+    array = np.array(gains, dtype=float)
+    return array if array.any() else None
 
 
 # An allocated input counts as saturated when it differs from the demanded one by more than

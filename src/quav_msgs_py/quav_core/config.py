@@ -220,6 +220,21 @@ class AuxiliaryGains:
 
 
 @dataclass(frozen=True, kw_only=True)
+class IntegralAction:
+    """Integral action in the backstepping controllers (nussbaum, nussbaum_sat, afo; PID has
+    its own): u of eq 27 gets ``- K_iv int e2`` and ua of eq 40 ``- K_ir int e4``, per axis, the
+    integrals of the velocity and body-rate errors where the Nussbaum gains act, as a flight
+    stack's velocity and rate loops carry one (PX4's MPC_XY_VEL_I_ACC, MC_ROLLRATE_I). A steady
+    force (the mean wind) or torque (a weak rotor) is then held with e2 = e4 = 0, where the
+    Nussbaum variables stop adapting, instead of by a gain that grows without end. 0 (the
+    paper's law) by default (quav_controller.formation_base)."""
+
+    velocity_gain: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative',
+                                unit='1/s^2')
+    rate_gain: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative', unit='1/s^2')
+
+
+@dataclass(frozen=True, kw_only=True)
 class ReferenceShaping:
     """A feasible start: each agent's reference starts at its initial position and yaw and
     blends into the formation's with the quintic smoothstep over ``blend_s`` (0: off, the
@@ -245,6 +260,7 @@ class Controller:
     pid: PidGains = spec(PidGains())
     afo: AfoGains = spec(AfoGains())
     auxiliary: AuxiliaryGains = spec(AuxiliaryGains())
+    integral: IntegralAction = spec(IntegralAction())
     # Anti-windup (conditional integration) of the built-ins: an adaptive or integral state
     # (Nussbaum xi and zeta, the PID integrators) does not advance on an axis whose allocated
     # input differs from the demanded one, and the AFO's observer runs on the achieved wrench.
