@@ -66,6 +66,10 @@ controller:
     xi0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     zeta0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     update: semi_implicit
+    leakage: 0.05               # [1/s] sigma-modification, as realistic.yaml
+  integral:                     # integral action where the Nussbaum gains act
+    velocity_gain: [0.5, 0.5, 0.5]      # [1/s^2] poles -1.34 +- 0.62j, -0.089 with k11, k12
+    rate_gain: [20.0, 20.0, 20.0]       # [1/s^2] poles -5.0, -4.45 +- 2.0j with k21, k22
   anti_windup: true             # the PID integrators, the AFO's observer, xi and zeta held
                                 #   while an axis saturates
   reference_shaping:
@@ -82,7 +86,8 @@ detector:
   q1: [40.0, 40.0, 40.0]        # [1/s] observer gain, translational
   q2: [50.0, 50.0, 50.0]        # [1/s] observer gain, rotational
   p: 1.0e-8                     # P = p I6: Upsilon needs p < 2 Q2 Jx^2 = 2.7e-8 here
-  floor: 0.06958                # epsilon [mixed m/s, rad/s]
+  floor: 0.2225                 # epsilon [mixed m/s, rad/s]
+  # floor calibrated by scripts/calibrate_detector.py on 2026-12-22: 1.1 x the 1-quantile of max(|r| - chi) over 100 fault-free runs of 60 s, seeds 3000-3099, controller nussbaum_sat (config/campaigns/crazyflie_floor.yaml)
   wrench: achieved              # the observer sees what the rotors make of the command
   arm_after_s: 0.0              # armed from step 0: saturation is no fault any more
   initial_estimate_error: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

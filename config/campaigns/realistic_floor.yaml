@@ -1,9 +1,10 @@
 # The detector floor of realistic.yaml (the achieved wrench, the saturation-aware Nussbaum
 # controller): 100 fault-free runs of 60 s, as long as the benchmark's (seeds 3000-3099, 6.7
 # agent-hours) give m_r = max over t and agents of |r| - chi(t) each; the floor is 1.1 x their
-# largest (fraction 1.0), rounded up to 4 digits: stricter than detector_floor.yaml's 0.95-quantile of 20 runs, which allows
-# about one false alarm per agent-hour. The same seeds with realistic.yaml's rotor faults give
-# the trade-off of false alarms against detection delays over floors.
+# largest (fraction 1.0), rounded up to 4 digits: stricter than detector_floor.yaml's
+# 0.95-quantile of 20 runs, which allows about one false alarm per agent-hour. The same seeds
+# with realistic.yaml's rotor faults give the trade-off of false alarms against detection
+# delays over floors.
 # scripts/calibrate_detector.py config/campaigns/realistic_floor.yaml --write
 # config/realistic.yaml puts the floor into the scenario.
 name: realistic_floor
