@@ -6,10 +6,11 @@
 # 6.9 rad/s, what the motor lag allows; gamma 0.087). The faults are the paper's agents and
 # times on one rotor each, survivable for this vehicle (one rotor at 0.69 or more still hovers
 # with a quarter of its roll/pitch authority left).
-# Measured (in-process, 60 s, 2026-12-18): QUAV1's fault is detected in 2 ms and flown (30-60 s
-# RMS 59 mm), but QUAV2 diverges 7 s after its 0.75 loss (roll beyond 1.4 rad at 37.0 s), and
-# the floor of the 1.4 kg vehicle's sensors raises false alarms on QUAV3 and QUAV4 after 22 s:
-# this vehicle is not yet flown (docs/vehicles.md).
+# With the integral action and leakage of realistic.yaml (its gains for this vehicle below)
+# and its own floor (config/campaigns/crazyflie_floor.yaml) it flies, but the benchmark
+# (config/campaigns/rotor_faults_crazyflie.yaml) survives 55 % of step losses and 81 % of ramps
+# within 0.2 m, and 7 of 100 runs of these faults lose QUAV2 after its 0.75 loss: this vehicle
+# is not yet flown to the target (docs/vehicles.md says why).
 name: crazyflie
 
 timing:
