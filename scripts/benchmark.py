@@ -556,6 +556,33 @@ def plot(res: dict, path: str) -> None:
     plt.close(fig)
 
 
+def _json_path(out: str) -> str:
+    """The JSON beside the markdown file ``out`` (BENCHMARKS.md: benchmarks.json)."""
+    stem = os.path.splitext(os.path.basename(out))[0].lower()
+    return os.path.join(os.path.dirname(os.path.abspath(out)), f'{stem}.json')
+
+
+def previous_clash(json_path: str, sizes: dict, runs: int) -> str | None:
+    """Why the parts of the earlier run in ``json_path`` cannot stand beside parts measured now
+    with ``sizes`` and ``runs`` (None when they can, or when there is none)."""
+    if not os.path.exists(json_path):
+        return None
+    with open(json_path, encoding='utf-8') as stream:
+        previous = json.load(stream)
+    if previous.get('runs') != runs:
+        return (f'{json_path} holds parts measured with {previous.get("runs")} run(s) per '
+                f'figure, this run makes {runs} (--runs {previous.get("runs")})')
+    # (compared as JSON: the sizes' tuples come back from the file as lists) A size new since
+    # that run (a part added later) takes this run's value.
+    now = json.loads(json.dumps(sizes))
+    then = {**now, **previous.get('sizes', {})}
+    differ = sorted(k for k in now if then[k] != now[k])
+    if differ:
+        return (f'{json_path} holds parts measured with other sizes ({", ".join(differ)}: '
+                'with --quick one, without the other)')
+    return None
+
+
 HISTORY = '## History'
 
 
@@ -589,30 +616,32 @@ def main() -> int:
     runs = args.runs or (1 if args.quick else 3)
     if runs < 1:
         parser.error('--runs: at least 1')
+    out = args.out or (None if args.quick else os.path.join(ROOT, 'BENCHMARKS.md'))
+    if args.only and out is not None:
+        # The parts not remeasured are kept only when they were measured alike: say so before
+        # an hour of measuring, never drop them silently afterwards.
+        clash = previous_clash(_json_path(out), QUICK if args.quick else FULL, runs)
+        if clash:
+            parser.error(f'--only: {clash}; measure every part (no --only), or match it')
     work = args.work_dir or tempfile.mkdtemp(prefix='quav_benchmark_')
     os.makedirs(work, exist_ok=True)
-    out = args.out or (os.path.join(work, 'BENCHMARKS.md') if args.quick
-                       else os.path.join(ROOT, 'BENCHMARKS.md'))
+    out = out or os.path.join(work, 'BENCHMARKS.md')
     log(f'benchmark: parts {",".join(parts)}, {runs} run(s) each, files in {work}')
     res = collect(parts, QUICK if args.quick else FULL, runs, work)
     out_dir = os.path.dirname(os.path.abspath(out))
     stem = os.path.splitext(os.path.basename(out))[0].lower()
-    json_path = os.path.join(out_dir, f'{stem}.json')
-    if args.only and os.path.exists(json_path):
+    json_path = _json_path(out)
+    if args.only and os.path.exists(json_path) and not previous_clash(json_path, res['sizes'],
+                                                                      runs):
         # Remeasure some parts, keep the others of the previous run.
         with open(json_path, encoding='utf-8') as stream:
             previous = json.load(stream)
-        # (compared as JSON: the sizes' tuples come back from the file as lists)
-        # A size new since that run (a part added later) takes this run's value.
-        sizes_then = {**json.loads(json.dumps(res['sizes'])), **previous.get('sizes', {})}
-        if (sizes_then == json.loads(json.dumps(res['sizes']))
-                and previous.get('runs') == runs):
-            when = previous.get('measured_at') or {
-                k: previous['machine']['date'] for k in PARTS if k in previous}
-            previous.update({k: v for k, v in res.items() if k in parts or k == 'machine'})
-            previous['measured_at'] = {**when, **res['measured_at']}
-            res = previous
-            log(f'benchmark: kept the other parts of the previous {json_path}')
+        when = previous.get('measured_at') or {
+            k: previous['machine']['date'] for k in PARTS if k in previous}
+        previous.update({k: v for k, v in res.items() if k in parts or k == 'machine'})
+        previous['measured_at'] = {**when, **res['measured_at']}
+        res = previous
+        log(f'benchmark: kept the other parts of the previous {json_path}')
     with open(json_path, 'w', encoding='utf-8') as stream:
         json.dump(res, stream, indent=1, default=str)
     plot_name = f'{stem}.png'

@@ -64,3 +64,25 @@ def test_unknown_part_is_a_usage_error():
     proc = subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'benchmark.py'),
                            '--only', 'nonsense'], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and 'nonsense' in proc.stderr
+
+
+@pytest.mark.parametrize('flags, words', [
+    (['--runs', '3'], ['1 run(s) per figure', 'this run makes 3', '--runs 1']),
+    (['--quick', '--runs', '1'], ['other sizes', 'paper_s']),
+])
+def test_only_refuses_to_mix_parts_measured_otherwise(tmp_path, flags, words):
+    """--only keeps the other parts of the earlier run beside its file; parts measured with
+    other runs per figure or other sizes cannot stand beside the new ones: a usage error
+    before anything is measured, the earlier files untouched (they were dropped silently)."""
+    out = tmp_path / 'BENCH.md'
+    earlier = {'runs': 1, 'sizes': {'paper_s': 60.0}, 'machine': {'date': 'then'},
+               'inprocess': {'nussbaum': {}}}
+    (tmp_path / 'bench.json').write_text(json.dumps(earlier))
+    out.write_text('# Benchmarks\n')
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'benchmark.py'),
+                           '--only', 'inprocess', '--out', str(out), *flags],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert all(w in proc.stderr for w in words), proc.stderr
+    assert json.loads((tmp_path / 'bench.json').read_text()) == earlier
+    assert out.read_text() == '# Benchmarks\n'
