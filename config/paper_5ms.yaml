@@ -1,6 +1,6 @@
 # The paper's Section 4 scenario (config/paper.yaml) at a 5 ms control period, for runs that
 # want speed over the paper's 1 kHz: only timing.control_period_s and the attitude adaptation
-# gain differ. DESIGN 1.6: at 5-10 ms the yaw Nussbaum gain blows up on the first step unless
+# gain differ. docs/design.md 1.6: at 5-10 ms the yaw Nussbaum gain blows up on the first step unless
 # the attitude adaptation is slowed (gamma_zeta ~ 0.1). The plant still integrates at 1 ms.
 # Units: SI (REP 103). World frame ENU, z up; body frame FLU; Euler angles ZYX [roll, pitch, yaw].
 name: paper-5ms
@@ -18,7 +18,7 @@ vehicle:
   inertia_kg_m2: [0.0211, 0.0219, 0.0366]   # [kg m^2] diag(Jx, Jy, Jz)
 
 # Table 2 (references) and Table 3 (initial states). Table 2 prints sin(0.5 t + .) in y for
-# QUAV2 and QUAV4; 0.2 everywhere gives the square formation of Figure 7 (DESIGN 1.6). Run the
+# QUAV2 and QUAV4; 0.2 everywhere gives the square formation of Figure 7 (docs/design.md 1.6). Run the
 # printed variant with --set agents.quav2.reference.rate_y_rad_s=0.5 (and quav4).
 agents:
   - name: quav1
@@ -45,7 +45,7 @@ agents:
                 rate_y_rad_s: 0.2, phase_rad: 4.71238898038469, climb_rate_m_s: 0.1,
                 yaw_rad: 0.3}
 
-# Figure 4 is not in the text: the ring 1-2-3-4-1 with unit weights (DESIGN 1.3).
+# Figure 4 is not in the text: the ring 1-2-3-4-1 with unit weights (docs/design.md 1.3).
 graph:
   adjacency:
     - [0, 1, 0, 1]
@@ -56,7 +56,7 @@ graph:
 controller:
   type: nussbaum                # nussbaum | pid | afo
   formation: {omega1: 1.0, omega2: 0.001, omega3: 1.0, omega4: 0.001}
-  # Attitude references and their derivatives: critically damped 2nd-order filter (DESIGN 1.5).
+  # Attitude references and their derivatives: critically damped 2nd-order filter (docs/design.md 1.5).
   command_filter: {natural_freq_rad_s: 40.0, damping: 1.0}
   # Backstepping gains of every controller (eqs 24, 27, 37, 40; PID derives its own from them).
   gains:
@@ -65,11 +65,11 @@ controller:
     k21: [10.0, 10.0, 10.0]     # [1/s] attitude loop: K21 on E3, K22 on e4
     k22: [15.0, 15.0, 15.0]
   nussbaum:
-    # Y(xi) = xi^2 cos(xi) = 1 on a descending branch (DESIGN 1.6); Y(0) = 0 gives no thrust.
+    # Y(xi) = xi^2 cos(xi) = 1 on a descending branch (docs/design.md 1.6); Y(0) = 0 gives no thrust.
     xi0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     zeta0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     gamma_xi: 1.0               # adaptation gains (paper: 1)
-    gamma_zeta: 0.1             # slowed for 5 ms (DESIGN 1.6)
+    gamma_zeta: 0.1             # slowed for 5 ms (docs/design.md 1.6)
     update: semi_implicit       # semi_implicit | forward_euler (diverges above ~0.4 ms)
   pid:
     # Poles = the Nussbaum loop's nominal (Y = 1) poles plus one integral pole at
@@ -83,7 +83,7 @@ controller:
 detector:
   q1: [40.0, 40.0, 40.0]        # [1/s] observer gain, translational
   q2: [50.0, 50.0, 50.0]        # [1/s] observer gain, rotational
-  p: 0.01                       # P = p I6; P = I leaves Upsilon indefinite (DESIGN 1.2)
+  p: 0.01                       # P = p I6; P = I leaves Upsilon indefinite (docs/design.md 1.2)
   floor: 0.01                   # epsilon [mixed m/s, rad/s] added to the Theorem 1 threshold
   initial_estimate_error: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # x_hat(t0) - x(t0)
 

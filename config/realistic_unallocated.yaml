@@ -10,7 +10,7 @@ name: realistic_unallocated
 
 timing:
   duration_s: 60.0              # [s] Figures 5-11 span 60 s
-  control_period_s: 0.001       # [s] 1 kHz control, as the paper's gains need (DESIGN 1.6)
+  control_period_s: 0.001       # [s] 1 kHz control, as the paper's gains need (docs/design.md 1.6)
   plant_step_s: 0.001           # [s] RK4 step, zero-order hold on thrust and torque
   neighbour_delay_steps: auto   # [steps] d; auto = 0 in-process (the paper's ideal exchange),
                                 #   1 distributed (one step late, as a network); or a number
@@ -21,7 +21,7 @@ vehicle:
   inertia_kg_m2: [0.0211, 0.0219, 0.0366]   # [kg m^2] diag(Jx, Jy, Jz)
 
 # Table 2 (references) and Table 3 (initial states). Table 2 prints sin(0.5 t + .) in y for
-# QUAV2 and QUAV4; 0.2 everywhere gives the square formation of Figure 7 (DESIGN 1.6). Run the
+# QUAV2 and QUAV4; 0.2 everywhere gives the square formation of Figure 7 (docs/design.md 1.6). Run the
 # printed variant with --set agents.quav2.reference.rate_y_rad_s=0.5 (and quav4).
 agents:
   - name: quav1
@@ -48,7 +48,7 @@ agents:
                 rate_y_rad_s: 0.2, phase_rad: 4.71238898038469, climb_rate_m_s: 0.1,
                 yaw_rad: 0.3}
 
-# Figure 4 is not in the text: the ring 1-2-3-4-1 with unit weights (DESIGN 1.3).
+# Figure 4 is not in the text: the ring 1-2-3-4-1 with unit weights (docs/design.md 1.3).
 graph:
   adjacency:
     - [0, 1, 0, 1]
@@ -59,7 +59,7 @@ graph:
 controller:
   type: nussbaum                # nussbaum | pid | afo
   formation: {omega1: 1.0, omega2: 0.001, omega3: 1.0, omega4: 0.001}
-  # Attitude references and their derivatives: critically damped 2nd-order filter (DESIGN 1.5).
+  # Attitude references and their derivatives: critically damped 2nd-order filter (docs/design.md 1.5).
   command_filter: {natural_freq_rad_s: 40.0, damping: 1.0}
   # Backstepping gains of every controller (eqs 24, 27, 37, 40; PID derives its own from them).
   gains:
@@ -68,7 +68,7 @@ controller:
     k21: [10.0, 10.0, 10.0]     # [1/s] attitude loop: K21 on E3, K22 on e4
     k22: [15.0, 15.0, 15.0]
   nussbaum:
-    # Y(xi) = xi^2 cos(xi) = 1 on a descending branch (DESIGN 1.6); Y(0) = 0 gives no thrust.
+    # Y(xi) = xi^2 cos(xi) = 1 on a descending branch (docs/design.md 1.6); Y(0) = 0 gives no thrust.
     xi0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     zeta0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     gamma_xi: 1.0               # adaptation gains (paper: 1)
@@ -89,7 +89,7 @@ controller:
 detector:
   q1: [40.0, 40.0, 40.0]        # [1/s] observer gain, translational
   q2: [50.0, 50.0, 50.0]        # [1/s] observer gain, rotational
-  p: 0.01                       # P = p I6; P = I leaves Upsilon indefinite (DESIGN 1.2)
+  p: 0.01                       # P = p I6; P = I leaves Upsilon indefinite (docs/design.md 1.2)
   floor: 0.06958                # epsilon [mixed m/s, rad/s] added to the Theorem 1 threshold
   # floor calibrated by scripts/calibrate_detector.py on 2026-12-16: 1.1 x the 0.95-quantile of max(|r| - chi) over 20 fault-free runs of 20 s, seeds 1000-1019, controller pid
   # The rotors saturate in the first 60 ms (the paper's start needs up to 220 N per rotor):
@@ -145,7 +145,7 @@ distributed:
                                 #   it: fewer context switches when nodes outnumber cores);
                                 #   normal: the default policy (SCHED_OTHER)
 
-# -- real-world conditions (DESIGN part 3; every one is off in config/paper.yaml) -------------
+# -- real-world conditions (docs/design.md part 3; every one is off in config/paper.yaml) -------------
 seed: 1                         # seeds the sensor noise and the turbulence (streams per agent)
 
 # Measured = true + bias + noise; the controllers and detectors see the measured state.

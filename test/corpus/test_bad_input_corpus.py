@@ -102,7 +102,7 @@ CONFIG_CASES = [
          {'distributed.telemetry_period_s': 0.0001}),
     Case('not_yaml', '--config', Document('name: paper\ntiming: [1, 2\n')),
     Case('top_level_list', '--config', Document('- name: paper\n')),
-    # -- real-world conditions (DESIGN part 3): none of these sections is in paper.yaml
+    # -- real-world conditions (docs/design.md part 3): none of these sections is in paper.yaml
     Case('sensor_unknown_key', 'sensors.position.whitestd',
          {'sensors': Add({'position': {'whitestd': [0.01, 0.01, 0.01]}})}),
     Case('sensor_nan_white_std', 'sensors.velocity.white_std[1]',

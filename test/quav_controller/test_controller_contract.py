@@ -1,4 +1,4 @@
-"""Every controller honours the FormationController contract (STYLE 3)."""
+"""Every controller honours the FormationController contract."""
 
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
-"""The two Lyapunov identities of DESIGN 1.4 (eq 30) and 1.5 (eq 43) at random states.
+"""The two Lyapunov identities of docs/design.md 1.4 (eq 30) and 1.5 (eq 43) at random states.
 
-They hold exactly when the controller's virtual laws and inputs have the signs DESIGN
+They hold exactly when the controller's virtual laws and inputs have the signs docs/design.md
 restores; a sign error anywhere in eqs 24, 27, 37 or 40 breaks them.
 """
 

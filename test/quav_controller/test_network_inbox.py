@@ -1,5 +1,5 @@
 """The neighbour inbox with the network model: defaults change nothing, and zero / hold / drop
-do what DESIGN 3.4 says (checked against hand computations)."""
+do what docs/design.md 3.4 says (checked against hand computations)."""
 
 import numpy as np
 import pytest

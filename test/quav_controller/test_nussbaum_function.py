@@ -1,4 +1,4 @@
-"""The Nussbaum function and the initial values DESIGN 1.6 chooses."""
+"""The Nussbaum function and the initial values docs/design.md 1.6 chooses."""
 
 import numpy as np
 import pytest

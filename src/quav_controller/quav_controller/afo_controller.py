@@ -1,4 +1,4 @@
-"""AFO baseline: certainty-equivalence backstepping with an adaptive fault observer (DESIGN 1.7).
+"""AFO baseline: certainty-equivalence backstepping with an adaptive fault observer (docs/design.md 1.7).
 
 The same laws as the Nussbaum controller with Y replaced by 1/k_hat. The fault factors k_hat
 come from an observer of the detector's shape with k_hat in its model,

@@ -1,4 +1,4 @@
-"""Second-order command filter, exactly discretised for a zero-order-held input (DESIGN 1.5).
+"""Second-order command filter, exactly discretised for a zero-order-held input (docs/design.md 1.5).
 
 ``y'' = wn^2 (u - y) - 2 zeta wn y'``; the output ``y`` and its derivative ``y'`` at step k
 depend on inputs up to step k-1 only, so they are known at the start of a step.

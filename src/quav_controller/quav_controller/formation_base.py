@@ -1,6 +1,6 @@
 """What every formation controller shares: parameters, references, errors, backstepping laws.
 
-The position and attitude laws are those of DESIGN 1.4 and 1.5 (eqs 24, 27, 37, 40) up to the
+The position and attitude laws are those of docs/design.md 1.4 and 1.5 (eqs 24, 27, 37, 40) up to the
 point where a controller turns the nominal inputs ``u`` and ``ua`` into commands; the
 subclasses differ only in that last step.
 """
@@ -42,7 +42,7 @@ class FormationControllerBase:
     Attributes
     ----------
     sync_weights : (m, 2) array
-        The synchronisation weights of DESIGN 1.3, columns POSITION_LOOP: X1 = omega1 +
+        The synchronisation weights of docs/design.md 1.3, columns POSITION_LOOP: X1 = omega1 +
         omega2 L_ii and ATTITUDE_LOOP: X2 = omega3 + omega4 L_ii (also as the ``(m, 1)``
         views ``position_sync_weight`` and ``attitude_sync_weight``).
     k11, k12, k21, k22 : (3,) arrays
@@ -352,7 +352,7 @@ def _saturated(demanded_thrust, allocated_thrust, demanded_torque, allocated_tor
             torque[i, c] = abs(allocated_torque[i, c] - d) > tolerance * max(1.0, abs(d))
 
 
-# -- kernels (quav_core.jit): the laws of DESIGN 1.4-1.5 written out per agent and axis. The
+# -- kernels (quav_core.jit): the laws of docs/design.md 1.4-1.5 written out per agent and axis. The
 # Euler-rate matrix H, its inverse and f(omega) are those of quav_core.rigid_body;
 # test_formation_laws checks these kernels against the rigid_body forms.
 

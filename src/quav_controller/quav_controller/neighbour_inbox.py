@@ -3,7 +3,7 @@ in-process engine (the whole fleet, every sender at once) and for a controller n
 one message per neighbour).
 
 Agent i at step k uses neighbour j's errors of step ``k - d_ij`` (``d_ij`` per directed edge
-j -> i, DESIGN 2.2 and 3.4). Errors that did not arrive (before step ``d_ij``, or lost) add
+j -> i, docs/design.md 2.2 and 3.4). Errors that did not arrive (before step ``d_ij``, or lost) add
 nothing to the sum ``sum_j L_ij e_j`` (eq 22 over the neighbours heard), which is the paper's
 exchange with zeros before step d. The sum adds the neighbours in ascending index order, the
 same floating-point operations in every host.

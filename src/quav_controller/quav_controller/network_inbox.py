@@ -1,4 +1,4 @@
-"""The neighbour inbox with the scenario's network model (DESIGN 3.4, ``network``): what each
+"""The neighbour inbox with the scenario's network model (docs/design.md 3.4, ``network``): what each
 receiver has heard by step k, per directed edge j -> i.
 
 The same interface as quav_controller.neighbour_inbox.NeighbourInbox (put, put_all, has,

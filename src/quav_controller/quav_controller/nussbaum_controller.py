@@ -3,7 +3,7 @@
 The unknown fault factors multiply the control direction; a Nussbaum gain Y(xi) on each axis
 of the position loop and Y(zeta) on each axis of the attitude loop finds its magnitude and sign
 by itself. ``update='semi_implicit'`` advances xi and zeta first and uses Y of the new value in
-the same step (DESIGN 1.6); ``'forward_euler'`` uses the old value and is unstable at 1 ms.
+the same step (docs/design.md 1.6); ``'forward_euler'`` uses the old value and is unstable at 1 ms.
 Y(s) = s^2 cos(s) is quav_controller.nussbaum's, inlined in the update kernel.
 """
 

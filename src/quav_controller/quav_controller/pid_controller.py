@@ -1,4 +1,4 @@
-"""PID baseline on the same synchronised errors (DESIGN 1.7), for the Figure 11 comparison.
+"""PID baseline on the same synchronised errors (docs/design.md 1.7), for the Figure 11 comparison.
 
 Position: ``a = x1d'' - Kp E1 - Kd E1' - Ki int E1``, ``R U = a - G``, then eq 31.
 Attitude: ``J^-1 M = -Kpa E3 - Kda E3' - Kia int E3``.

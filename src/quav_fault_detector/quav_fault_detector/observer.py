@@ -1,4 +1,4 @@
-"""Auxiliary state observer of the velocity and body rates (eqs 7-8, DESIGN 1.2).
+"""Auxiliary state observer of the velocity and body rates (eqs 7-8, docs/design.md 1.2).
 
 ``x2_hat' = k1 (T/m) o + G + Q1 (x2 - x2_hat)``, ``x4_hat' = f + ka J^-1 M + Q2 (x4 - x4_hat)``
 with the commanded T, M and the measured state; k = 1 for the detector (nominal model), the

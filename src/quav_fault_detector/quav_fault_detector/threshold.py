@@ -1,4 +1,4 @@
-"""The detection threshold of Theorem 1 with the practical floor of DESIGN 1.2.
+"""The detection threshold of Theorem 1 with the practical floor of docs/design.md 1.2.
 
 ``Upsilon = P Q + Q^T P - P A A^T P`` with ``A A^T`` bounded using ``|o| <= 1``:
 ``A A^T <= diag(1/m^2 I3, J^-2)``. With ``rho = lambda_min(Upsilon) / lambda_max(P)``,

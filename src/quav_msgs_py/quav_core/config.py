@@ -161,7 +161,7 @@ class FormationWeights:
 
 @dataclass(frozen=True, kw_only=True)
 class CommandFilter:
-    """Second-order filter giving the attitude references and their derivatives (DESIGN 1.5)."""
+    """Second-order filter giving the attitude references and their derivatives (docs/design.md 1.5)."""
 
     natural_freq_rad_s: float = spec(check='positive', unit='rad/s')
     damping: float = spec(check='positive')
@@ -169,7 +169,7 @@ class CommandFilter:
 
 @dataclass(frozen=True, kw_only=True)
 class ControllerGains:
-    """Backstepping gains of every controller, one per axis (DESIGN 1.4-1.5): K11 and K12 of
+    """Backstepping gains of every controller, one per axis (docs/design.md 1.4-1.5): K11 and K12 of
     the position loop (eqs 24, 27), K21 and K22 of the attitude loop (eqs 37, 40). The
     Nussbaum and AFO controllers use them as they are; the PID gains follow from them."""
 
@@ -181,7 +181,7 @@ class ControllerGains:
 
 @dataclass(frozen=True, kw_only=True)
 class NussbaumGains:
-    """Adaptation of the Nussbaum controller and its open choices (DESIGN 1.4-1.6)."""
+    """Adaptation of the Nussbaum controller and its open choices (docs/design.md 1.4-1.6)."""
 
     xi0: tuple = spec(shape=(3,))
     zeta0: tuple = spec(shape=(3,))
@@ -289,7 +289,7 @@ def _convert_p(raw: Any, path: str) -> tuple:
 
 @dataclass(frozen=True, kw_only=True)
 class Detector:
-    """Which detector runs, and the auxiliary state observer and threshold (DESIGN 1.2)."""
+    """Which detector runs, and the auxiliary state observer and threshold (docs/design.md 1.2)."""
 
     # The built-in Theorem 1 detector (observer), a package.module:Class path or a name
     # registered in the entry-point group quav_ftc.detectors (quav_fault_detector.factory).
@@ -341,7 +341,7 @@ class Limits:
     max_torque_nm: tuple = spec((2.0, 2.0, 1.0), shape=(3,), check='positive', unit='N m')
 
 
-# -- beyond the paper (DESIGN part 3): every model off by default --------------------------
+# -- beyond the paper (docs/design.md part 3): every model off by default --------------------------
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -349,7 +349,7 @@ class SensorChannel:
     """Errors of one channel group (three axes) of the measured state, in the group's unit u
     (position m, velocity m/s, attitude rad, body rate rad/s): white noise of standard
     deviation ``white_std`` per sample, or of density ``noise_density`` [u/sqrt(Hz)] at the
-    control rate (sigma = N / sqrt(h), DESIGN 3.1; not both), a constant ``bias`` and a bias
+    control rate (sigma = N / sqrt(h), docs/design.md 3.1; not both), a constant ``bias`` and a bias
     random walk of ``bias_walk`` [u/sqrt(s)]."""
 
     white_std: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
@@ -382,7 +382,7 @@ class SensorOverride:
 
 @dataclass(frozen=True, kw_only=True)
 class Sensors:
-    """What the controllers and detectors measure: true state + bias + noise (DESIGN 3.1),
+    """What the controllers and detectors measure: true state + bias + noise (docs/design.md 3.1),
     per channel group; ``agents`` overrides groups for single agents. Default: exact."""
 
     position: SensorChannel = spec(SensorChannel())
@@ -402,7 +402,7 @@ class Sensors:
 
 @dataclass(frozen=True, kw_only=True)
 class Turbulence:
-    """Dryden turbulence, MIL-F-8785C low-altitude form (DESIGN 3.2). Intensities
+    """Dryden turbulence, MIL-F-8785C low-altitude form (docs/design.md 3.2). Intensities
     ``sigma_m_s`` and scale lengths ``scale_length_m`` [u, v, w] as given, or, when absent,
     from ``altitude_m`` and the wind speed at 6 m (20 ft), ``wind_speed_6m_m_s`` (default:
     the mean wind's speed). ``airspeed_m_s`` is the V of the transfer functions (default: the
@@ -419,7 +419,7 @@ class Turbulence:
 @dataclass(frozen=True, kw_only=True)
 class Wind:
     """Air-relative velocity v - w with w = mean wind + turbulence, through linear drag in
-    the body frame, F = -R diag(c) R^T (v - w) (DESIGN 3.2). Default: calm air, no drag."""
+    the body frame, F = -R diag(c) R^T (v - w) (docs/design.md 3.2). Default: calm air, no drag."""
 
     mean_w_m_s: tuple = spec((0.0, 0.0, 0.0), shape=(3,), unit='m/s; world')
     turbulence: Turbulence = spec(Turbulence())
@@ -460,7 +460,7 @@ class ModelMismatch:
 
 @dataclass(frozen=True, kw_only=True)
 class Rotors:
-    """The rotor model between (T, M) and the plant (DESIGN 3.3; quav_sim.world.rotors): layout,
+    """The rotor model between (T, M) and the plant (docs/design.md 3.3; quav_sim.world.rotors): layout,
     arm length, yaw drag torque per newton of thrust, per-rotor thrust limit (absent: none)
     and first-order motor lag (0: none). Off in the paper scenario."""
 
@@ -512,7 +512,7 @@ def _convert_names(raw: Any, path: str) -> tuple:
 
 @dataclass(frozen=True, kw_only=True)
 class LinkLoss:
-    """Loss of a link (DESIGN 3.4): ``independent`` (each sample lost with ``probability``) or
+    """Loss of a link (docs/design.md 3.4): ``independent`` (each sample lost with ``probability``) or
     ``gilbert_elliott`` (states good and bad with loss probabilities ``good`` and ``bad``,
     switching good -> bad with ``good_to_bad`` and bad -> good with ``bad_to_good`` per
     sample: mean burst 1 / bad_to_good, stationary loss (good r + bad q) / (q + r))."""
@@ -558,7 +558,7 @@ class GraphSwitch:
 
 @dataclass(frozen=True, kw_only=True)
 class Network:
-    """The communication network in sim time, per directed edge j -> i (DESIGN 3.4;
+    """The communication network in sim time, per directed edge j -> i (docs/design.md 3.4;
     quav_controller.network_model): every edge's delay is timing.neighbour_delay_steps plus a
     uniform jitter in [0, ``jitter_steps``] (in order unless ``reorder``), with ``loss``;
     ``edges`` override single links; ``cuts`` take links down; ``graphs`` switch the graph.
@@ -838,7 +838,7 @@ def _check_graph(path: str, raw, adj: np.ndarray, n: int) -> None:
 
 
 def _validate_network(s: Scenario) -> None:
-    """Cross-field checks of the network model (DESIGN 3.4)."""
+    """Cross-field checks of the network model (docs/design.md 3.4)."""
     net, names, n = s.network, s.agent_names, s.n_agents
     union = np.asarray(s.graph.adjacency) > 0
     last = 0.0

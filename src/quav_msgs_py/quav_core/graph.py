@@ -1,4 +1,4 @@
-"""The undirected communication graph of the formation and its Laplacian (DESIGN 1.3)."""
+"""The undirected communication graph of the formation and its Laplacian (docs/design.md 1.3)."""
 
 from dataclasses import dataclass
 

@@ -16,7 +16,7 @@ from quav_core.state_layout import EULER, PITCH, ROLL, VEL, VX, VY, VZ, YAW
 
 
 def thrust_direction(euler_rad: np.ndarray) -> np.ndarray:
-    """Body +z axis in the world frame, ``o`` of DESIGN 1.1 (third column of Rz Ry Rx).
+    """Body +z axis in the world frame, ``o`` of docs/design.md 1.1 (third column of Rz Ry Rx).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Converters between the core's arrays and standard ROS 2 messages (STYLE 13).
+"""Converters between the core's arrays and standard ROS 2 messages.
 
 Every stamped message carries the sim time of its control step; ``stamp_of_step`` and
 ``step_of_stamp`` convert exactly through integer nanoseconds so that every node agrees on the

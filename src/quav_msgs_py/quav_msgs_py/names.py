@@ -1,4 +1,4 @@
-"""Every topic and node name of the distributed system, and nowhere else (STYLE 4).
+"""Every topic and node name of the distributed system, and nowhere else.
 
 Agent topics live in the agent's namespace ``/<agent>`` (``/quav1``...); the simulator lives in
 the root namespace and addresses agent topics by their absolute names.

@@ -1,4 +1,4 @@
-"""QoS profiles of every stream, chosen for what each stream is (STYLE 4).
+"""QoS profiles of every stream, chosen for what each stream is.
 
 - Control loop (state, command, formation error): reliable, volatile, deep enough that a
   lagging detector never loses a sample while the simulator bounds its lag.

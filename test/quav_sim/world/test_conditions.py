@@ -1,4 +1,4 @@
-"""Real-world conditions in the closed loop (DESIGN part 3): the rotor model and its faults,
+"""Real-world conditions in the closed loop (docs/design.md part 3): the rotor model and its faults,
 sensor errors, drag with wind and external loads, model mismatch, the e1'' low-pass, and the
 trace fields these models add. Every model is off by default: the paper scenario with every
 new section written out at its default runs bit for bit as before.

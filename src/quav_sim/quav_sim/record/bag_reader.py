@@ -1,4 +1,4 @@
-"""Read a run's bag once into numpy arrays (STYLE 15); everything after works on arrays.
+"""Read a run's bag once into numpy arrays; everything after works on arrays.
 
 ``read_messages`` is the one generator over ``(topic, t_s, msg)``; ``read_run`` turns a bag into
 a :class:`RunData` of per-agent arrays. Uses rosbags only (no rclpy), so it runs anywhere.

@@ -1,6 +1,6 @@
 """The simulator node: owns sim time, integrates every agent's plant, runs the lockstep.
 
-Lockstep (DESIGN 2.2): publish ``/<agent>/state`` for step k, integrate to k + 1 only when
+Lockstep (docs/design.md 2.2): publish ``/<agent>/state`` for step k, integrate to k + 1 only when
 every controller's ``/<agent>/command`` stamped k has arrived and no detector lags more than
 ``distributed.detector_max_lag_steps``. A node that keeps the step waiting longer than
 ``distributed.lockstep_timeout_s`` ends the run with an error naming it. ``/<agent>/state`` is

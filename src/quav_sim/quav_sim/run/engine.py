@@ -1,7 +1,7 @@
 """The in-process engine: the whole closed loop of a scenario in one process, without ROS.
 
 It composes the three roles for the whole fleet; each control step k at ``t = k * period``, in
-the order the distributed system follows (DESIGN 2.2):
+the order the distributed system follows (docs/design.md 2.2):
 
 1. the simulator role guards the plant state x_k (its fault factors of t_k come in force);
 2. the controller role computes the errors every agent shares and puts them in its inbox;

@@ -1,4 +1,4 @@
-"""The real-world conditions of a scenario, built for the simulator role (DESIGN part 3):
+"""The real-world conditions of a scenario, built for the simulator role (docs/design.md part 3):
 sensor errors (quav_sim.world.sensors), wind with turbulence and external disturbances acting through
 the plant's drag (quav_sim.world.turbulence, quav_sim.world.plant.fleet_rk4_air) and the rotor model with
 its faults (quav_sim.world.rotors). Each builder returns None when its model is off, which is the

@@ -1,4 +1,4 @@
-"""Quadrotor fleet with actuator faults (eqs 1-2, DESIGN 1.1), RK4 with zero-order hold.
+"""Quadrotor fleet with actuator faults (eqs 1-2, docs/design.md 1.1), RK4 with zero-order hold.
 
 ``x1' = x2``, ``x2' = k1 (T/m) o(x3) + G``, ``x3' = H(x3) x4``, ``x4' = f(x4) + ka J^-1 M``,
 with o, H and f those of quav_core.rigid_body written out per agent (a compiled kernel,
@@ -16,7 +16,7 @@ from quav_core.state_layout import (K_THRUST, K_TORQUE_X, K_TORQUE_Y, K_TORQUE_Z
                                     initial_states)
 
 # QuadrotorFleet.params: the vehicle constants of the kernels in one float64 vector, made once;
-# DRAG_X..DRAG_Z are the linear drag coefficients [N s/m] per body axis (DESIGN 3.2).
+# DRAG_X..DRAG_Z are the linear drag coefficients [N s/m] per body axis (docs/design.md 3.2).
 MASS, GRAVITY, INERTIA_X, INERTIA_Y, INERTIA_Z, DRAG_X, DRAG_Y, DRAG_Z = range(8)
 PLANT_PARAMS = 8
 # The columns of the ``air`` input of fleet_rk4_air, (n, AIR_SIZE) held over the control
@@ -28,7 +28,7 @@ AIR_SIZE = 9
 
 @kernel
 def fleet_derivative(state, thrust_n, torque_b_nm, factors, params, out):
-    """Write the state derivative of every agent into ``out`` (n, 12) (DESIGN 1.1); ``params``
+    """Write the state derivative of every agent into ``out`` (n, 12) (docs/design.md 1.1); ``params``
     is QuadrotorFleet.params."""
     mass_kg, gravity_m_s2 = params[MASS], params[GRAVITY]
     inertia_kg_m2 = params[INERTIA_X:INERTIA_Z + 1]
@@ -57,7 +57,7 @@ def fleet_derivative(state, thrust_n, torque_b_nm, factors, params, out):
 @kernel
 def fleet_derivative_air(state, thrust_n, torque_b_nm, factors, params, air, out):
     """``fleet_derivative`` plus linear drag on the air-relative velocity,
-    F = -R diag(c) R^T (v - w), an external force (world) and torque (body), DESIGN 3.2."""
+    F = -R diag(c) R^T (v - w), an external force (world) and torque (body), docs/design.md 3.2."""
     fleet_derivative(state, thrust_n, torque_b_nm, factors, params, out)
     mass_kg = params[MASS]
     for i in range(state.shape[0]):
