@@ -62,15 +62,26 @@ controller:
   type: nussbaum_sat            # nussbaum (the paper's law) | nussbaum_sat | pid | afo
   formation: {omega1: 1.0, omega2: 0.001, omega3: 1.0, omega4: 0.001}
   command_filter: {natural_freq_rad_s: 40.0, damping: 1.0}
-  # gains, auxiliary and the Nussbaum adaptation gains: the preset's (scripts/tune_gains.py)
+  # Gains for the motors as the lag compensation below makes them (20 ms instead of 72 ms):
+  # the attitude loop's phase margin 37 deg at 17 rad/s with the 20 ms lag, the position loop's
+  # 52 deg at 3.9 rad/s (docs/vehicles.md). The preset's gains (tune_gains.py) are for the
+  # bare 72 ms motors; the Nussbaum adaptation gains are the preset's.
+  gains:
+    k11: [1.315, 1.315, 1.315]
+    k12: [3.315, 3.315, 3.315]
+    k21: [10.0, 10.0, 10.0]
+    k22: [16.0, 16.0, 16.0]
+  auxiliary:                    # nussbaum_sat's auxiliary systems [1/s]
+    position_gain: [2.315, 2.315, 2.315]
+    attitude_gain: [11.0, 11.0, 11.0]
   nussbaum:
     xi0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     zeta0: [-4.756601769629111, -4.756601769629111, -4.756601769629111]
     update: semi_implicit
     leakage: 0.05               # [1/s] sigma-modification, as realistic.yaml
   integral:                     # integral action where the Nussbaum gains act
-    velocity_gain: [0.5, 0.5, 0.5]      # [1/s^2] poles -1.34 +- 0.62j, -0.089 with k11, k12
-    rate_gain: [20.0, 20.0, 20.0]       # [1/s^2] poles -5.0, -4.45 +- 2.0j with k21, k22
+    velocity_gain: [1.0, 1.0, 1.0]      # [1/s^2]
+    rate_gain: [20.0, 20.0, 20.0]       # [1/s^2]
   anti_windup: true             # the PID integrators, the AFO's observer, xi and zeta held
                                 #   while an axis saturates
   reference_shaping:
@@ -87,7 +98,7 @@ detector:
   q1: [40.0, 40.0, 40.0]        # [1/s] observer gain, translational
   q2: [50.0, 50.0, 50.0]        # [1/s] observer gain, rotational
   p: 1.0e-8                     # P = p I6: Upsilon needs p < 2 Q2 Jx^2 = 2.7e-8 here
-  floor: 0.2225                 # epsilon [mixed m/s, rad/s]
+  floor: 0.05703                # epsilon [mixed m/s, rad/s]
   # floor calibrated by scripts/calibrate_detector.py on 2026-12-22: 1.1 x the 1-quantile of max(|r| - chi) over 100 fault-free runs of 60 s, seeds 3000-3099, controller nussbaum_sat (config/campaigns/crazyflie_floor.yaml)
   wrench: achieved              # the observer sees what the rotors make of the command
   arm_after_s: 0.0              # armed from step 0: saturation is no fault any more
@@ -107,6 +118,8 @@ rotors:
 allocation:
   enabled: true
   airmode: false                # PX4 MC_AIRMODE 0
+  motor_lag_compensation_s: 0.02  # [s] the rotors overdriven from the 72 ms motor model so
+                                #   that their thrust follows the allocation in 20 ms
 
 guard:
   max_tilt_rad: 1.4

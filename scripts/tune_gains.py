@@ -79,13 +79,15 @@ def main(argv=None) -> int:
         sys.stderr.write(f'{PROG}: error: {name}: {exc}\n')
         return EXIT_BAD_INPUT
     print('| vehicle | torque at hover roll/pitch, yaw [N m] | accel margin [m/s^2] | '
-          'wn position [rad/s] | wn roll, pitch, yaw [rad/s] | K11, K12 | K21 | K22 | gamma |')
-    print('|---|---|---:|---:|---|---|---|---|---:|')
+          'wn position [rad/s] | wn roll, pitch, yaw [rad/s] | K11, K12 | K21 | K22 | gamma | '
+          'phase margin roll, pitch, yaw with the motor lag [deg] |')
+    print('|---|---|---:|---:|---|---|---|---|---:|---|')
     for name, _, d in designs:
         wn = ', '.join(f'{w:.2f}' for w in d.attitude_natural_freq_rad_s)
         print(f'| {name} | {d.torque_authority_nm[0]:.4g}, {d.torque_authority_nm[2]:.4g} | '
               f'{d.accel_margin_m_s2:.3g} | {d.position_natural_freq_rad_s:.2f} | {wn} | '
-              f'{d.k11[0]}, {d.k12[0]} | {list(d.k21)} | {list(d.k22)} | {d.gamma} |')
+              f'{d.k11[0]}, {d.k12[0]} | {list(d.k21)} | {list(d.k22)} | {d.gamma} | '
+              + ', '.join(f'{p:.0f}' for p in d.attitude_phase_margin_deg) + ' |')
     if args.write:
         for name, path, d in designs:
             write_gains(path, d.controller_section())

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from quav_core.allocation import AchievedWrench, PriorityAllocator
+from quav_core.allocation import AchievedWrench, MotorLagCompensation, PriorityAllocator
 from quav_core.attainable import max_hover_torque_nm
 from quav_sim.world.rotors import RotorModel
 
@@ -109,6 +109,52 @@ def test_achieved_wrench_lags_a_step_by_the_motor_time_constant():
     thrusts = [model.step(np.array([20.0]), np.zeros((1, 3)))[0][0] for _ in range(20)]
     expected = 20.0 - 10.0 * np.exp(-np.arange(1, 21) * h / tau)
     np.testing.assert_allclose(thrusts, expected, rtol=1e-12)
+
+
+def test_lag_compensation_makes_the_rotors_follow_with_its_own_time_constant():
+    """Through the simulator's own rotor model (not the compensator's): a step of the
+    allocated thrusts inside the limits is reached as exp(-t / tau_c), not exp(-t / tau)."""
+    h, tau, tau_c = 0.001, 0.072, 0.02
+    allocator = PriorityAllocator(*GEOMETRY, F_MAX_N)
+    compensation = MotorLagCompensation(1, F_MAX_N, tau, tau_c, h)
+    rotors = RotorModel(1, *GEOMETRY, F_MAX_N, tau, h)
+    start, target = np.full((1, 4), 3.0), np.array([[3.0, 3.6, 3.3, 3.0]])
+    command, reached = compensation.step(start)
+    rotors.step(0.0, *allocator.wrench(command))
+    got = []
+    for k in range(1, 101):
+        command, reached = compensation.step(target)
+        thrust, torque = rotors.step(k * h, *allocator.wrench(command))
+        np.testing.assert_allclose(np.column_stack((thrust, torque)),
+                                   _wrench(allocator, reached), atol=1e-12)
+        got.append(reached[0])
+    expected = target - (target - start) * np.exp(-np.arange(1, 101)[:, None] * h / tau_c)
+    np.testing.assert_allclose(np.array(got), expected, rtol=0, atol=1e-12)
+    # without it, the same rotors are 3.6 times slower: after tau_c, 63 % against 24 %
+    assert 1.0 - np.exp(-tau_c / tau) < 0.25
+
+
+def test_lag_compensation_is_bounded_by_the_rotor_limits():
+    h, tau, tau_c = 0.001, 0.072, 0.02
+    compensation = MotorLagCompensation(2, F_MAX_N, tau, tau_c, h)
+    compensation.step(np.full((2, 4), 4.0))
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        command, reached = compensation.step(rng.uniform(0.0, F_MAX_N, (2, 4)))
+        assert (command >= 0.0).all() and (command <= F_MAX_N).all()
+        assert (reached >= 0.0).all() and (reached <= F_MAX_N).all()
+    # an allocation at the limit is reached as fast as the saturated motor allows, no faster
+    compensation = MotorLagCompensation(1, F_MAX_N, tau, tau_c, h)
+    compensation.step(np.zeros((1, 4)))
+    command, reached = compensation.step(np.full((1, 4), F_MAX_N))
+    np.testing.assert_allclose(command, F_MAX_N)
+    np.testing.assert_allclose(reached, F_MAX_N * (1.0 - np.exp(-h / tau)), rtol=1e-12)
+
+
+@pytest.mark.parametrize('tau, tau_c', [(0.02, 0.02), (0.02, 0.03), (0.02, 0.0)])
+def test_lag_compensation_that_does_not_speed_the_motors_up_is_refused(tau, tau_c):
+    with pytest.raises(ValueError, match='compensation_s'):
+        MotorLagCompensation(1, F_MAX_N, tau, tau_c, 0.001)
 
 
 def test_bad_limit_is_refused():

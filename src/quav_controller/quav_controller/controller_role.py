@@ -11,7 +11,10 @@ rotors' limits. A controller that asks for it (``uses_actuation``: the saturatio
 or any with ``controller.anti_windup``) is told after each step what became of its demand:
 ``actuation(demanded, allocated, achieved)``, the allocated wrench (the naive clip of the rotor
 model without the allocation) and the wrench the healthy rotors make of it after the motor lag
-(quav_core.allocation.AchievedWrench), each a Command.
+(quav_core.allocation.AchievedWrench), each a Command. With
+``allocation.motor_lag_compensation_s`` the rotor commands are overdriven from the motor model
+(quav_core.allocation.MotorLagCompensation): the command is ``B f_cmd``, the allocated wrench
+stays ``B f_alloc`` and the achieved one is the modelled rotors' ``B f``.
 """
 
 import numpy as np
@@ -20,7 +23,7 @@ from quav_controller.factory import make_controller
 from quav_controller.interface import Command, ERROR_ROWS
 from quav_controller.network_inbox import network_links, NetworkInbox
 from quav_controller.neighbour_inbox import NeighbourInbox
-from quav_core.allocation import AchievedWrench, PriorityAllocator
+from quav_core.allocation import AchievedWrench, MotorLagCompensation, PriorityAllocator
 from quav_core.config import Scenario
 from quav_core.errors import ConfigError
 from quav_core.jit import float_array
@@ -73,6 +76,11 @@ class ControllerRole:
                     rotors.max_thrust_n)
         self.allocator = (PriorityAllocator(*geometry, airmode=scenario.allocation.airmode)
                           if scenario.allocation.enabled else None)
+        compensation_s = scenario.allocation.motor_lag_compensation_s
+        self._compensation = (
+            MotorLagCompensation(m, rotors.max_thrust_n, rotors.motor_time_constant_s,
+                                 compensation_s, self.period_s)
+            if self.allocator is not None and compensation_s > 0.0 else None)
         self._feedback = rotors.enabled and getattr(ctrl, 'uses_actuation', False)
         if self._feedback:
             # The allocated wrench without the allocation is the rotor model's clip (no lag).
@@ -123,6 +131,13 @@ class ControllerRole:
 
     def _actuate(self, demanded: Command) -> Command:
         """The allocated command of ``demanded``, and the controller told (module docstring)."""
+        if self._compensation is not None:
+            rotor_n = self.allocator.allocate(demanded.thrust_n, demanded.torque_b_nm)
+            command_n, reached_n = self._compensation.step(rotor_n)
+            if self._feedback:
+                self.controller.actuation(demanded, Command(*self.allocator.wrench(rotor_n)),
+                                          Command(*self.allocator.wrench(reached_n)))
+            return Command(*self.allocator.wrench(command_n))
         if self.allocator is not None:
             allocated = Command(*self.allocator.wrench(
                 self.allocator.allocate(demanded.thrust_n, demanded.torque_b_nm)))

@@ -27,6 +27,13 @@ vertical velocity error oscillate at ``w_N = g sqrt(gamma |Y'(xi0)|)`` (47 rad/s
 gamma = 1: docs/choices.md). The adaptation gains are the largest (at most the paper's 1) that keep
 ``w_N`` within the motor's bandwidth ``1 / tau_m``: 1 for the 1.4 kg vehicle's 20 ms lag, 0.085
 for the Crazyflie's 72 ms.
+
+The poles are placed without the motor lag, so the design reports what the lag leaves of the
+attitude loop: ``attitude_phase_margin`` of the loop ``C(s) P(s)``, with the law at Y = 1,
+``C(s) = K22 s + (K21 K22 + 1 + K_ir) + K_ir K21 / s`` (K_ir the integral action on e4) and
+``P(s) = 1 / (s^2 (tau s + 1))``. A margin far below 30 deg (the Crazyflie's preset: 23 deg, 7 deg
+with K_ir = 20) is a loop that rings; allocation.motor_lag_compensation_s is what buys phase
+back (docs/vehicles.md).
 """
 
 from dataclasses import dataclass
@@ -56,6 +63,7 @@ class GainDesign:
     attitude_natural_freq_rad_s: tuple
     torque_authority_nm: tuple    # at hover, per axis
     accel_margin_m_s2: float
+    attitude_phase_margin_deg: tuple   # with the motor lag, no integral (module docstring)
 
     def controller_section(self) -> dict:
         """The ``controller`` mapping of a scenario or a vehicle preset."""
@@ -112,7 +120,32 @@ def design_gains(scenario, fraction: float = 0.5, attitude_error_rad: float = 0.
         position_gain=(round(pos_wn, 3),) * 3,
         attitude_gain=tuple(round(wn, 3) for wn in att_wn), gamma=round(gamma, 3),
         position_natural_freq_rad_s=pos_wn, attitude_natural_freq_rad_s=tuple(att_wn),
-        torque_authority_nm=tuple(authority), accel_margin_m_s2=accel)
+        torque_authority_nm=tuple(authority), accel_margin_m_s2=accel,
+        attitude_phase_margin_deg=tuple(
+            attitude_phase_margin(p[0], p[1], 0.0, rotors.motor_time_constant_s)[0]
+            for p in pairs))
+
+
+def attitude_phase_margin(k21: float, k22: float, k_ir: float, tau_s: float
+                          ) -> tuple[float, float]:
+    """(phase margin [deg], crossover [rad/s]) of one attitude axis (module docstring): the
+    loop ``C(s) / (s^2 (tau s + 1))`` at its last unit-gain crossing, found on a dense
+    logarithmic grid and refined by bisection."""
+    def loop(w):
+        s = 1j * w
+        c = k22 * s + (k21 * k22 + 1.0 + k_ir) + (k_ir * k21 / s if k_ir else 0.0)
+        return c / (s * s * (tau_s * s + 1.0))
+    grid = np.logspace(-3, 4, 7001)
+    above = np.abs(loop(grid)) > 1.0
+    last = np.nonzero(above[:-1] & ~above[1:])[0]
+    if last.size == 0:
+        raise ValueError('the loop has no unit-gain crossover')
+    lo, hi = grid[last[-1]], grid[last[-1] + 1]
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if abs(loop(mid)) > 1.0 else (lo, mid)
+    w = math.sqrt(lo * hi)
+    return math.degrees(np.angle(-loop(w))), w
 
 
 def nominal_poles(ka, kb) -> np.ndarray:

@@ -133,6 +133,65 @@ class AchievedWrench:
         return thrust_out, torque_out
 
 
+class MotorLagCompensation:
+    """Rotor commands overdriven from the known motor model, so that each rotor's thrust follows
+    its allocated value with the time constant ``compensation_s`` instead of the motor's.
+
+    The rotors lag their commands, ``f(k) = f_cmd(k) + (f(k-1) - f_cmd(k)) a`` with
+    ``a = exp(-h / tau)`` (quav_sim.world.rotors; AchievedWrench). Commanding
+
+        f_cmd(k) = f(k-1) + (f_alloc(k) - f(k-1)) (1 - a_c) / (1 - a),   a_c = exp(-h / tau_c),
+
+    clipped into ``[0, max_thrust_n]``, gives ``f(k) = f(k-1) + (1 - a_c) (f_alloc(k) - f(k-1))``
+    while no rotor saturates: the motor lag ``tau`` becomes ``tau_c``, exactly, for the healthy
+    rotors. It is a model-based (open-loop) form of the closed-loop motor speed control that
+    fast attitude loops rely on (Tal and Karaman, "Accurate tracking of aggressive quadrotor
+    trajectories using incremental nonlinear dynamic inversion and differential flatness",
+    IEEE TCST 29(3), 2021: motor speed feedback from optical encoders): it needs no speed
+    sensor, only the motor time constant, and it is bounded by the rotor limits. A faulty
+    rotor still lags as the model says (a loss scales what it makes of the command); the
+    model's rotor thrust ``f`` is the healthy rotors' achieved thrust. The first command is
+    passed through (the rotor model starts at its first command). ``step`` once per control
+    period, in order.
+
+    Parameters
+    ----------
+    n_agents : int
+    max_thrust_n : float or None
+        The rotor limit [N] (None: no limit, not even at 0, as quav_sim.world.rotors).
+    motor_time_constant_s, compensation_s : float
+        ``tau`` > ``tau_c`` > 0 [s].
+    period_s : float
+        Control period ``h`` [s].
+    """
+
+    def __init__(self, n_agents: int, max_thrust_n: float | None,
+                 motor_time_constant_s: float, compensation_s: float, period_s: float):
+        if not motor_time_constant_s > compensation_s > 0.0:
+            raise ValueError('needs motor_time_constant_s > compensation_s > 0, got '
+                             f'{motor_time_constant_s!r}, {compensation_s!r}')
+        decay = math.exp(-period_s / motor_time_constant_s)
+        self.decay = decay
+        self.gain = (1.0 - math.exp(-period_s / compensation_s)) / (1.0 - decay)
+        self._low = -math.inf if max_thrust_n is None else 0.0
+        self._high = math.inf if max_thrust_n is None else float(max_thrust_n)
+        self._f = np.zeros((n_agents, N_ROTORS))
+        self._started = False
+
+    def step(self, allocated_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rotor commands ``(m, 4)`` [N] for the allocated thrusts ``(m, 4)``, and the
+        rotor thrusts ``(m, 4)`` the healthy rotors reach with them this step."""
+        allocated_n = np.asarray(allocated_n, dtype=float)
+        if not self._started:
+            command = np.clip(allocated_n, self._low, self._high)
+            self._started = True
+            self._f = command.copy()
+            return command, self._f.copy()
+        command = np.clip(self._f + (allocated_n - self._f) * self.gain, self._low, self._high)
+        self._f = (self._f - command) * self.decay + command
+        return command, self._f.copy()
+
+
 @kernel
 def _desaturation_gain(f, column, j_col, f_min, f_max):
     """PX4's computeDesaturationGain: k_min + k_max over the rotors outside [f_min, f_max] of the

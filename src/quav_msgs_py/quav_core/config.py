@@ -482,6 +482,10 @@ class Allocation:
     # false: PX4 MC_AIRMODE 0 (thrust only lowered, then roll/pitch scaled); true: MC_AIRMODE
     # 1 (thrust raised or lowered to keep roll and pitch).
     airmode: bool = spec(False)
+    # Motor-lag compensation: the rotor commands are overdriven from the known first-order
+    # motor model so that each rotor's thrust follows its allocated value with this time
+    # constant instead of the motor's (quav_core.allocation.MotorLagCompensation). 0: off.
+    motor_lag_compensation_s: float = spec(0.0, check='nonnegative', unit='s')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -947,6 +951,24 @@ def _validate_conditions(s: Scenario) -> None:
         if value == needing and not rotors.enabled:
             raise ConfigError('rotors.enabled', rotors.enabled,
                               f'true: {key} {value} needs the rotor model')
+    compensation_s = s.allocation.motor_lag_compensation_s
+    if compensation_s > 0.0:
+        if not s.allocation.enabled:
+            raise ConfigError('allocation.enabled', s.allocation.enabled,
+                              'true: allocation.motor_lag_compensation_s '
+                              f'{compensation_s} compensates the allocated rotor thrusts')
+        if not rotors.enabled:
+            raise ConfigError('rotors.enabled', rotors.enabled,
+                              'true: allocation.motor_lag_compensation_s needs the rotor model')
+        if not compensation_s < rotors.motor_time_constant_s:
+            raise ConfigError('allocation.motor_lag_compensation_s', compensation_s,
+                              'below rotors.motor_time_constant_s '
+                              f'({rotors.motor_time_constant_s} s): it speeds the motors up; '
+                              '0 turns it off')
+        if not compensation_s >= s.timing.control_period_s:
+            raise ConfigError('allocation.motor_lag_compensation_s', compensation_s,
+                              'at least the control period '
+                              f'({s.timing.control_period_s} s), or 0 (off)')
     for k, fault in enumerate(s.rotor_faults):
         path = f'rotor_faults[{k}]'
         if not rotors.enabled:
