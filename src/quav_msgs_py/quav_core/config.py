@@ -349,19 +349,23 @@ class SensorChannel:
     """Errors of one channel group (three axes) of the measured state, in the group's unit u
     (position m, velocity m/s, attitude rad, body rate rad/s): white noise of standard
     deviation ``white_std`` per sample, or of density ``noise_density`` [u/sqrt(Hz)] at the
-    control rate (sigma = N / sqrt(h), docs/design.md 3.1; not both), a constant ``bias`` and a bias
-    random walk of ``bias_walk`` [u/sqrt(s)]."""
+    control rate (sigma = N / sqrt(h), docs/design.md 3.1; not both), a constant ``bias``, a
+    turn-on bias drawn per agent from the seed with standard deviation ``bias_std`` (added to
+    ``bias``: a unit's bias at power-up, quav_sim.world.sensors.turn_on_bias) and a bias random
+    walk of ``bias_walk`` [u/sqrt(s)]."""
 
     white_std: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
     noise_density: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
     bias: tuple = spec((0.0, 0.0, 0.0), shape=(3,))
+    bias_std: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
     bias_walk: tuple = spec((0.0, 0.0, 0.0), shape=(3,), check='nonnegative')
 
     @property
     def enabled(self) -> bool:
         """Whether this channel has any error."""
         return any(any(v != 0.0 for v in vec) for vec in
-                   (self.white_std, self.noise_density, self.bias, self.bias_walk))
+                   (self.white_std, self.noise_density, self.bias, self.bias_std,
+                    self.bias_walk))
 
 
 SENSOR_GROUPS = ('position', 'velocity', 'attitude', 'body_rate')

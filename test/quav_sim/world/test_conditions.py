@@ -235,6 +235,27 @@ def test_sensor_noise_is_reproducible_from_the_seed(paper_raw):
     assert max_difference(a.trace, c.trace, 'pos_w_m') < 1e-2
 
 
+def test_turn_on_bias_is_drawn_per_agent_and_seed_on_top_of_the_fixed_bias(paper_raw):
+    """sensors.velocity.bias_std: the measured velocity of step 0 (no white noise, no walk) is
+    the true one plus bias + a draw that differs between agents and seeds; the same seed gives
+    the same draws; without bias_std the fixed bias alone, for every agent alike."""
+    def first_error(seed, bias_std):
+        raw = healthy(paper_raw)
+        raw['seed'] = seed
+        raw['sensors'] = {'velocity': {'bias': [0.01, 0.0, 0.0], 'bias_std': bias_std}}
+        trace = run(raw, 0.01).trace
+        return (trace['state_measured'] - true_state(trace))[0][:, VEL]
+    fixed = first_error(5, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(fixed, np.tile([0.01, 0.0, 0.0], (4, 1)))
+    drawn = first_error(5, [0.002, 0.002, 0.0])
+    assert np.array_equal(drawn, first_error(5, [0.002, 0.002, 0.0]))
+    offset = drawn - fixed
+    assert np.all(offset[:, 2] == 0.0) and np.all(offset[:, :2] != 0.0)
+    assert len({tuple(row) for row in offset[:, :2]}) == 4           # every agent its own
+    assert np.all(np.abs(offset[:, :2]) < 5 * 0.002)
+    assert not np.any(first_error(6, [0.002, 0.002, 0.0])[:, :2] == drawn[:, :2])
+
+
 def test_guard_checks_the_true_state_not_the_measured_one(paper_raw):
     """Every agent starts 0.1 m from its reference (Table 3 vs Table 2)."""
     cancel = {'quav1': [0.1, 0.0, 0.0], 'quav2': [0.0, 0.1, 0.0], 'quav3': [-0.1, 0.0, 0.0],

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from quav_core.state_layout import EULER, OMEGA, POS, STATE_SIZE, VEL
-from quav_sim.world.sensors import SENSOR_STREAM, SensorNoise, white_std_from_density
+from quav_sim.world.sensors import (SENSOR_STREAM, SensorNoise, turn_on_bias,
+                                    white_std_from_density)
 
 PERIOD_S = 1e-3
 N_SIGMA = 5.0
@@ -224,3 +225,30 @@ def test_inputs_are_copied():
     reference = _noise_sequence(_model(n=1, seed=0, white=0.1), 5)
     white[:] = 100.0
     np.testing.assert_array_equal(_noise_sequence(model, 5), reference)
+
+
+def test_turn_on_bias_has_its_std_and_depends_on_seed_and_agent_only():
+    """2000 agent draws per column: mean 0 and std bias_std within 5 standard errors; an
+    agent's draw is the same alone, in a larger fleet and with other agents' std changed,
+    and differs from seed to seed."""
+    std = _columns(0.01, 0.02, 0.003, 0.004)
+    keys = [(seed, i) for seed in range(500) for i in range(4)]
+    draws = turn_on_bias(np.tile(std, (len(keys), 1)), keys)
+    n = len(keys)
+    assert np.all(np.abs(draws.mean(axis=0)) < N_SIGMA * std / math.sqrt(n))
+    assert np.all(np.abs(draws.std(axis=0) / std - 1.0) < N_SIGMA / math.sqrt(2.0 * n))
+    alone = turn_on_bias(std[None, :], [(7, 2)])
+    other = np.tile(std, (5, 1))
+    other[0] *= 3.0
+    in_fleet = turn_on_bias(other, [(7, i) for i in range(5)])
+    np.testing.assert_array_equal(alone[0], in_fleet[2])
+    assert not np.any(turn_on_bias(std[None, :], [(8, 2)])[0] == alone[0])
+
+
+def test_turn_on_bias_zero_is_zero_and_bad_std_is_refused():
+    keys = [(1, 0), (1, 1)]
+    np.testing.assert_array_equal(turn_on_bias(np.zeros((2, STATE_SIZE)), keys), 0.0)
+    with pytest.raises(ValueError, match='bias_std'):
+        turn_on_bias(-np.ones((2, STATE_SIZE)), keys)
+    with pytest.raises(ValueError, match='bias_std'):
+        turn_on_bias(np.ones((3, STATE_SIZE)), keys)

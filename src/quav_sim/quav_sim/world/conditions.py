@@ -17,7 +17,8 @@ from quav_core.config import SENSOR_GROUPS, Scenario
 from quav_core.state_layout import EULER, OMEGA, POS, STATE_SIZE, VEL
 from quav_sim.world.plant import AIR_SIZE, FORCE0, TORQUE0, WIND0
 from quav_sim.world.rotors import RotorFault, RotorFaultSchedule, RotorModel
-from quav_sim.world.sensors import SensorNoise, white_std_from_density
+from quav_sim.world.sensors import (SensorNoise, stream_keys_of, turn_on_bias,
+                                    white_std_from_density)
 from quav_sim.world.turbulence import DrydenTurbulence, gust_to_world, low_altitude_parameters
 
 _COLUMNS = {'position': POS, 'velocity': VEL, 'attitude': EULER, 'body_rate': OMEGA}
@@ -32,7 +33,7 @@ def sensor_noise(scenario: Scenario, stream_keys=None) -> SensorNoise | None:
     if not sensors.enabled:
         return None
     n, h = scenario.n_agents, scenario.timing.control_period_s
-    white, bias, walk = (np.zeros((n, STATE_SIZE)) for _ in range(3))
+    white, bias, bias_std, walk = (np.zeros((n, STATE_SIZE)) for _ in range(4))
     overrides = {o.agent: o for o in sensors.agents}
     for i, name in enumerate(scenario.agent_names):
         for group in SENSOR_GROUPS:
@@ -44,7 +45,10 @@ def sensor_noise(scenario: Scenario, stream_keys=None) -> SensorNoise | None:
             white[i, cols] = (np.asarray(channel.white_std)
                               + white_std_from_density(np.asarray(channel.noise_density), h))
             bias[i, cols] = channel.bias
+            bias_std[i, cols] = channel.bias_std
             walk[i, cols] = channel.bias_walk
+    if np.any(bias_std):
+        bias = bias + turn_on_bias(bias_std, stream_keys_of(scenario.seed, n, stream_keys))
     return SensorNoise(n, h, scenario.seed, white, bias, walk, stream_keys=stream_keys)
 
 

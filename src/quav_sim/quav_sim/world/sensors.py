@@ -30,6 +30,10 @@ from quav_core.state_layout import STATE_SIZE
 # another value, so the sensor draws never coincide with it for the same seed.
 SENSOR_STREAM = 1
 
+# First spawn-key word of the turn-on bias draws (turn_on_bias): a stream of its own, so that
+# drawing them leaves every other draw of the same seed as it is.
+TURN_ON_BIAS_STREAM = 4
+
 # Per step and agent: the white normals, then the walk normals (the draw order, see module doc).
 _WHITE, _WALK = 0, 1
 
@@ -76,6 +80,27 @@ def stream_keys_of(seed: int, n_agents: int, stream_keys=None) -> list[tuple[int
         raise ValueError(f'stream_keys must be {n_agents} pairs (seed, agent) of integers '
                          f'>= 0, got {stream_keys!r}')
     return keys
+
+
+def turn_on_bias(bias_std: np.ndarray, stream_keys: list[tuple[int, int]]) -> np.ndarray:
+    """Each agent's turn-on bias ``(n, 12)`` [column unit]: ``bias_std * w`` with ``w`` twelve
+    standard normals (columns 0..11) from
+    ``Generator(PCG64(SeedSequence(root, spawn_key=(TURN_ON_BIAS_STREAM, i))))`` for agent
+    ``(root, i)`` of ``stream_keys``. A real IMU's bias differs from unit to unit and from one
+    power-up to the next (the turn-on bias or bias repeatability of a data sheet): here from
+    seed to seed and agent to agent, the same for an agent in every layout and batch."""
+    bias_std = np.asarray(bias_std, dtype=float)
+    if bias_std.ndim != 2 or bias_std.shape != (len(stream_keys), STATE_SIZE):
+        raise ValueError(f'bias_std must be ({len(stream_keys)}, {STATE_SIZE}), got '
+                         f'{bias_std.shape}')
+    if not np.all(np.isfinite(bias_std)) or np.any(bias_std < 0.0):
+        raise ValueError('bias_std must be finite and >= 0')
+    out = np.zeros_like(bias_std)
+    for i, (root, index) in enumerate(stream_keys):
+        rng = np.random.Generator(np.random.PCG64(
+            np.random.SeedSequence(root, spawn_key=(TURN_ON_BIAS_STREAM, index))))
+        out[i] = bias_std[i] * rng.standard_normal(STATE_SIZE)
+    return out
 
 
 def _check_period(period_s: float) -> None:
