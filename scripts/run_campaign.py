@@ -2,7 +2,8 @@
 """Run a Monte Carlo campaign: many runs of a scenario, batched, on local cores or on Dask.
 
     run_campaign.py CAMPAIGN [--out DIR] [--resume] [--workers N | --dask ADDRESS]
-                    [--batch-runs N] [--samples N] [--no-progress] [--no-report]
+                    [--batch-runs N] [--samples N] [--windows LO-HI,...] [--no-progress]
+                    [--no-report]
 
 CAMPAIGN is a campaign file (config/campaigns/*.yaml; quav_sim.study.campaign documents the format).
 Runs that share their fleet-wide settings step together as one fleet in batches of up to
@@ -47,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--trace-runs', metavar='ID,...',
                         help="keep these runs' traces in DIR/traces (default: the campaign's "
                         'trace_runs)')
+    parser.add_argument('--windows', metavar='LO-HI,...',
+                        help="scoring windows [s] instead of the campaign file's, each inside "
+                             'every run (e.g. 0-5,5-20)')
     parser.add_argument('--no-progress', action='store_true', help='no progress output')
     parser.add_argument('--no-report', action='store_true', help='no report.md and figures')
     return parser
@@ -65,6 +69,14 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError:
                 raise ConfigError('--trace-runs', args.trace_runs, 'run ids: ID,ID,...') \
                     from None
+        windows = None
+        if args.windows is not None:
+            from quav_sim.run.metrics import parse_windows
+            try:
+                windows = parse_windows(args.windows)
+            except ValueError as exc:
+                raise ConfigError('--windows', args.windows, f'LO-HI,... [s] ({exc})') \
+                    from None
         if args.dask and args.workers:
             raise ConfigError('--workers', args.workers, 'nothing with --dask (they exclude '
                               'each other)')
@@ -72,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
                                   workers=args.workers, dask=args.dask,
                                   batch_runs=args.batch_runs, samples=args.samples,
                                   trace_runs=trace_runs, report=not args.no_report,
-                                  progress=not args.no_progress, log=log, prog=PROG)
+                                  progress=not args.no_progress, log=log, prog=PROG,
+                                  windows=windows)
     except ConfigError as exc:
         sys.stderr.write(f'{PROG}: error: {exc}\n')
         return EXIT_BAD_INPUT

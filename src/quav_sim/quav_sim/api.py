@@ -309,18 +309,19 @@ def run_campaign(campaign: str | os.PathLike, *, out: str | None = None,
                  trace_runs: Iterable[int] | None = None, report: bool = True,
                  progress: bool = False,
                  log: Callable[[str], None] | None = None,
-                 prog: str = 'campaign') -> 'CampaignResult':
+                 prog: str = 'campaign', windows=None) -> 'CampaignResult':
     """Run the campaign file ``campaign`` (quav_sim.study.campaign documents the format): batches
     of runs on ``workers`` local processes (default: one per core) or on the Dask cluster
     ``dask`` (an address or a distributed.Client); every finished batch is kept in
     ``out``/parts (default out/campaigns/<name>) at once, ``resume`` runs only those not yet
     done. ``samples``: only the first N samples. Bad input raises ConfigError before any run;
-    KeyboardInterrupt keeps the finished batches."""
+    KeyboardInterrupt keeps the finished batches. ``windows``: the scoring windows
+    ``[(lo, hi), ...]`` [s] instead of the campaign file's (each inside every run)."""
     from quav_sim.study import campaign_runner
     return campaign_runner.run_campaign(
         campaign, out=out, resume=resume, workers=workers, dask=dask, batch_runs=batch_runs,
         samples=samples, trace_runs=trace_runs, report=report, progress=progress, log=log,
-        prog=prog)
+        prog=prog, windows=windows)
 
 
 def __getattr__(name: str):

@@ -194,3 +194,59 @@ def test_a_failing_batch_is_reported_and_the_others_are_kept(tmp_path, workers):
     failed = run_local([good[0], bad, good[1]], workers, lambda t, r: taken.append(t.batch))
     assert sorted(taken) == [0, 1], failed
     assert [(t.batch, 'detector.floor' in e) for t, e in failed] == [(9, True)]
+
+
+def test_default_windows_are_those_inside_the_runs(tmp_path):
+    """A campaign of 20 s runs scores 0-10 and 5-10 s only (10-30 would cover 10-20 s under a
+    10-30 label); runs shorter than every default window are scored over the whole run; runs
+    of 60 s keep the defaults (None: the plan and its digest as before)."""
+    short = load_campaign(write(tmp_path, {'set': {'timing.duration_s': 20.0}}))
+    assert short.windows == ((0.0, 10.0), (5.0, 10.0))
+    tiny = load_campaign(write(tmp_path, {'set': {'timing.duration_s': 2.5}}, 't.yaml'))
+    assert tiny.windows == ((0.0, 2.5),)
+    assert load_campaign(write(tmp_path, {}, 'full.yaml')).windows is None
+    # a grid over the duration: the shortest run decides
+    grid = load_campaign(write(tmp_path, {'grid': {'timing.duration_s': [60.0, 35.0]}},
+                               'g.yaml'))
+    assert grid.windows == ((0.0, 10.0), (5.0, 10.0), (10.0, 30.0))
+
+
+def test_chosen_windows_must_lie_inside_every_run(tmp_path):
+    body = {'set': {'timing.duration_s': 20.0}, 'windows': [[0.0, 5.0], [5.0, 30.0]]}
+    with pytest.raises(ConfigError) as err:
+        load_campaign(write(tmp_path, body))
+    assert err.value.field == 'campaign.windows.1' and 'run 0 lasts 20 s' in str(err.value)
+    ok = load_campaign(write(tmp_path, {**body, 'windows': [[0.0, 5.0], [5.0, 20.0]]}, 'ok.yaml'))
+    assert ok.windows == ((0.0, 5.0), (5.0, 20.0))
+    # the command line's windows replace the file's, checked alike
+    path = write(tmp_path, body, 'cli.yaml')
+    assert load_campaign(path, windows=[(2.0, 12.0)]).windows == ((2.0, 12.0),)
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path, windows=[(2.0, 25.0)])
+    assert err.value.field == '--windows.0'
+    sampled = {'runs': 30, 'sample': {'timing.duration_s': {'uniform': [12.0, 40.0]}},
+               'windows': [[0.0, 20.0]]}
+    with pytest.raises(ConfigError, match='a window inside the runs'):
+        load_campaign(write(tmp_path, sampled, 's.yaml'))
+
+
+def test_run_campaign_windows_on_the_command_line(tmp_path):
+    """--windows scores the runs over the windows given, and a window past their end is bad
+    input: exit 2, one line, nothing run."""
+    import subprocess
+    import sys
+    script = os.path.join(ROOT, 'scripts', 'run_campaign.py')
+    path = write(tmp_path, {'runs': 1, 'set': {'timing.duration_s': 0.2}})
+    bad = subprocess.run([sys.executable, script, path, '--out', str(tmp_path / 'bad'),
+                          '--windows', '0-0.1,0.1-0.5', '--no-progress'],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+    assert '--windows.1' in bad.stderr and not (tmp_path / 'bad' / 'parts').exists()
+    good = subprocess.run([sys.executable, script, path, '--out', str(tmp_path / 'good'),
+                           '--windows', '0-0.1,0.1-0.2', '--no-progress', '--no-report',
+                           '--workers', '1'], capture_output=True, text=True, timeout=300)
+    assert good.returncode == 0, good.stderr
+    import pyarrow.parquet as pq
+    columns = pq.read_table(tmp_path / 'good' / 'results.parquet').column_names
+    assert {'pos_rms_m.0-0.1', 'pos_rms_m.0.1-0.2'} <= set(columns)
+    assert not any(c.startswith('pos_rms_m.10-30') for c in columns)

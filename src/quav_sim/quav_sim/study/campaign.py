@@ -15,8 +15,9 @@ A campaign file (config/campaigns/*.yaml)::
     grid:                          # every sample runs at every combination (shared draws)
       controller.type: [nussbaum, pid, afo]
 
-More keys: ``windows: [[lo, hi], ...]`` the scoring windows [s] (default
-quav_sim.run.metrics.DEFAULT_WINDOWS_S), ``shape_after_s`` where the formation shape error
+More keys: ``windows: [[lo, hi], ...]`` the scoring windows [s], each inside every run (a
+window past the end of a run is refused; default: those of quav_sim.run.metrics.DEFAULT_WINDOWS_S
+inside the shortest run, or the whole run when none is), ``shape_after_s`` where the formation shape error
 starts (default 10 s), ``report: [network, conditions, floor, survival]`` the report's extra
 sections (quav_sim.study.network_report, conditions_report, floor_report, survival_report; ``calibration: {fraction,
 margin}`` for the floor). A grid entry whose value is
@@ -48,14 +49,18 @@ import os
 import shlex
 
 import numpy as np
+import yaml
 
 from quav_core.config import apply_override, read_yaml, scenario_from_dict, Scenario
 from quav_core.errors import ConfigError, UnknownKeyError
+from quav_sim.run.metrics import DEFAULT_WINDOWS_S
 
 DISTRIBUTIONS = ('uniform', 'normal', 'log_uniform', 'choice', 'integers', 'index')
 GRID_FORMS = ('linspace', 'geomspace')
 TOP_KEYS = ('name', 'base', 'runs', 'seed', 'set', 'sample', 'grid', 'description',
             'trace_runs', 'windows', 'shape_after_s', 'report', 'calibration')
+# A window may end this much after a run's last step time and still be inside it [s].
+_WINDOW_TOLERANCE_S = 1e-9
 # A grid key that picks the base scenario (file paths relative to the campaign file).
 BASE_KEY = 'base'
 # The report sections a campaign file may ask for beside the standard ones
@@ -336,8 +341,42 @@ def draw(spec: dict, rng: np.random.Generator):
     return _plain(value)
 
 
-def load_campaign(path: str) -> Campaign:
-    """Read and check a campaign file (ConfigError naming the field)."""
+def _duration_s(campaign: Campaign, run: RunSpec) -> float:
+    """The duration [s] of ``run``: its last ``timing.duration_s`` override, else its base's."""
+    for assignment in reversed(run.overrides):
+        key, _, text = assignment.partition('=')
+        if key.strip() == 'timing.duration_s':
+            return float(yaml.safe_load(text))
+    timing = base_of(campaign, run)[1].get('timing') or {}
+    if 'duration_s' in timing:
+        return float(timing['duration_s'])
+    return scenario_of(campaign, run).timing.duration_s
+
+
+def checked_windows(campaign: Campaign, windows, field: str):
+    """The campaign's scoring windows: ``windows`` (or the file's) checked to lie inside every
+    run (ConfigError ``field`` naming the window and the run), or, when none are given, the
+    default windows inside the shortest run (the whole run when none is). None stands for the
+    default windows themselves (every run long enough for them)."""
+    durations = {}
+    for run in plan(campaign):
+        durations.setdefault(_duration_s(campaign, run), run.run)
+    shortest = min(durations)
+    if windows is None:
+        inside = tuple(w for w in DEFAULT_WINDOWS_S if w[1] <= shortest + _WINDOW_TOLERANCE_S)
+        if inside == DEFAULT_WINDOWS_S:
+            return None
+        return inside or ((0.0, shortest),)
+    for k, (lo, hi) in enumerate(windows):
+        if hi > shortest + _WINDOW_TOLERANCE_S:
+            raise ConfigError(f'{field}.{k}', [lo, hi], f'a window inside the runs: run '
+                              f'{durations[shortest]} lasts {shortest:g} s')
+    return tuple(windows)
+
+
+def load_campaign(path: str, windows=None) -> Campaign:
+    """Read and check a campaign file (ConfigError naming the field); ``windows``: scoring
+    windows ``[(lo, hi), ...]`` [s] instead of the file's (the command line's)."""
     raw = read_yaml(path)
     unknown = [k for k in raw if k not in TOP_KEYS]
     if unknown:
@@ -400,7 +439,11 @@ def load_campaign(path: str) -> Campaign:
         campaign, raw.get('trace_runs') or [], _field('trace_runs')))
     # Every key must be one of the scenario's: the first run's overrides, checked.
     scenario_of(campaign, plan(campaign, limit=1)[0])
-    return campaign
+    if windows is not None:
+        given, field = _windows([list(w) for w in windows]), '--windows'
+    else:
+        given, field = campaign.windows, _field('windows')
+    return dataclasses.replace(campaign, windows=checked_windows(campaign, given, field))
 
 
 def check_trace_runs(campaign: Campaign, raw, field: str) -> tuple[int, ...]:

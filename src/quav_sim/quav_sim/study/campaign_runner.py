@@ -370,7 +370,7 @@ def run_campaign(campaign_path, *, out: str | None = None, resume: bool = False,
                  workers: int | None = None, dask=None, batch_runs: int | None = None,
                  samples: int | None = None, trace_runs=None, report: bool = True,
                  progress: bool = False, log: Callable[[str], None] | None = None,
-                 prog: str = 'campaign'):
+                 prog: str = 'campaign', windows=None):
     """Run a campaign file end to end (quav_sim.api.run_campaign documents it): plan its
     batches, run those not done, combine the table, write the summary and the report.
     Returns a quav_sim.api.CampaignResult; ConfigError for bad input, before any run."""
@@ -379,7 +379,7 @@ def run_campaign(campaign_path, *, out: str | None = None, resume: bool = False,
     say = log or (lambda text: None)
     if dask is not None and workers:
         raise ConfigError('workers', workers, 'nothing with dask (they exclude each other)')
-    campaign = load_campaign(os.fspath(campaign_path))
+    campaign = load_campaign(os.fspath(campaign_path), windows=windows)
     runs = plan(campaign, limit=samples)
     by_id = {r.run: r for r in runs}
     if trace_runs is not None:
