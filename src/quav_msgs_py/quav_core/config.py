@@ -1086,9 +1086,13 @@ def apply_override(raw: dict, assignment: str) -> None:
                            if isinstance(item, dict) and item.get('name') == tok]
                 index = matches[0] if matches else None
             if index is None:
+                named = sorted({item['name'] for item in node
+                                if isinstance(item, dict) and 'name' in item})
+                where = ".".join(walked) or "<top level>"
                 raise ConfigError(f'--set {key}', tok,
-                                  f'an index below {len(node)} or an agent name in '
-                                  f'{".".join(walked) or "<top level>"}')
+                                  f'an index below {len(node)} in {where}'
+                                  + (f' or a name of its items ({", ".join(named)})' if named
+                                     else ' (its items have no name: address them by index)'))
             walked.append(tok)
             if last:
                 node[index] = value
