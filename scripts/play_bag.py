@@ -59,8 +59,10 @@ def main(argv: list[str] | None = None) -> int:
         while not stop:
             sent = player.play_once(stop=lambda: bool(stop))
             passes += 1
-            if not args.no_progress and not stop:
-                sys.stderr.write(f'{PROG}: pass {passes}: {sent} messages\n')
+            if not args.no_progress:
+                # A pass cut short by a signal says so: what was played is never left out.
+                cut = f' (stopped by {stop[0]})' if stop else ''
+                sys.stderr.write(f'{PROG}: pass {passes}: {sent} messages{cut}\n')
             if not args.loop:
                 break
         # The last samples reach every reader before the publishers go away.

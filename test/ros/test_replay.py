@@ -3,6 +3,7 @@ its latched alarms still latched for a subscriber that comes late."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -73,6 +74,31 @@ def test_replayed_alarms_and_markers_reach_a_late_subscriber(bag):
         got['namespaces'])
     assert player.returncode == 130, err
     assert 'topics from' in err and 'pass 1:' in err
+
+
+def test_a_pass_stopped_midway_says_what_it_played(bag):
+    """Slowed to a fifth, the first pass of the 1.5 s bag lasts 7.5 s: a subscriber has quav1's
+    alarm (0.5 s into the bag) long before it ends. Ctrl-C then cuts pass 1 short, and the
+    player's last line says so (before, a pass cut short printed nothing: the race behind a
+    failure of the test above on a loaded machine, where the listener was done before the
+    first pass was)."""
+    domain = free_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    player = subprocess.Popen([sys.executable, PLAY, str(bag), '--rate', '0.2'],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=ROOT)
+    try:
+        listener = subprocess.run([sys.executable, '-c', LISTENER], env=env,
+                                  capture_output=True, text=True, timeout=60)
+    finally:
+        player.send_signal(2)
+        out, err = player.communicate(timeout=30)
+    got = json.loads(listener.stdout)
+    assert got['alarm'] is not None, got
+    assert player.returncode == 130, err
+    last = err.strip().splitlines()[-1]
+    assert re.fullmatch(r'play_bag\.py: pass 1: \d+ messages \(stopped by SIGINT\)', last), err
+    assert int(last.split()[3]) > 0
 
 
 def test_bad_input_is_one_line(tmp_path):
