@@ -68,8 +68,10 @@ def test_the_table_has_a_row_per_run_and_agent_and_a_report(reference):
     diverged = {r for r, d in zip(cols['run'], cols['diverged']) if d}
     assert 0 < len(diverged) < 12, 'the campaign should have diverging and completed runs'
     for key in ('param.faults.0.time_s', 'param.controller.type', 'detection_delay_s',
-                'false_alarms', 'missed_detection', 'pos_rms_m.0-10', 'replay', 'seed'):
+                'false_alarms', 'missed_detection', 'pos_rms_m.0-3', 'replay', 'seed'):
         assert key in cols
+    # 3 s runs are scored over the whole run, not under the labels of longer windows
+    assert not any(key.startswith('pos_rms_m.0-10') for key in cols)
     for name in ('report.md', 'statistics.json', 'rates.png', 'detection_delay.png',
                  'errors.png', 'campaign_summary.json'):
         assert os.path.getsize(os.path.join(out, name)) > 0, name

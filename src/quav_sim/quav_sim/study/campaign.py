@@ -512,4 +512,6 @@ def replay_command(campaign: Campaign, run: RunSpec, cwd: str | None = None) -> 
     parts = ['scripts/run_formation.py', '--in-process', '--config', base]
     for assignment in run.overrides:
         parts += ['--set', assignment]
+    if campaign.windows is not None:
+        parts += ['--windows', ','.join(f'{lo:g}-{hi:g}' for lo, hi in campaign.windows)]
     return shlex.join(parts)
