@@ -1,16 +1,16 @@
 # The paper's formation flown by four Crazyflie 2.x (config/vehicles/crazyflie2.yaml): a 34 g
 # vehicle with 0.14 N rotors (thrust to weight 1.7) and a 72 ms motor lag, in the conditions
 # of config/realistic.yaml (its sensors are the preset's), with the allocation, the achieved
-# wrench, the blended start and the saturation-aware Nussbaum controller. The gains and the
-# Nussbaum adaptation gains are the preset's (scripts/tune_gains.py: the attitude loop at
-# 6.9 rad/s, what the motor lag allows; gamma 0.087). The faults are the paper's agents and
-# times on one rotor each, survivable for this vehicle (one rotor at 0.69 or more still hovers
-# with a quarter of its roll/pitch authority left).
-# With the integral action and leakage of realistic.yaml (its gains for this vehicle below)
-# and its own floor (config/campaigns/crazyflie_floor.yaml) it flies, but the benchmark
-# (config/campaigns/rotor_faults_crazyflie.yaml) survives 55 % of step losses and 81 % of ramps
-# within 0.2 m, and 7 of 100 runs of these faults lose QUAV2 after its 0.75 loss: this vehicle
-# is not yet flown to the target (docs/vehicles.md says why).
+# wrench, the blended start and the saturation-aware Nussbaum controller. The faults are the
+# paper's agents and times on one rotor each, survivable for this vehicle (one rotor at 0.69 or
+# more still hovers with a quarter of its roll/pitch authority left).
+# Behind its bare 72 ms motors the attitude loop keeps too little phase margin (7 deg with the
+# integral action) for a step loss of a rotor; the rotor commands are therefore overdriven from
+# the motor model (allocation.motor_lag_compensation_s: the rotors answer in 20 ms), with gains
+# for that, the integral action and leakage of realistic.yaml and its own floor
+# (config/campaigns/crazyflie_floor.yaml). The benchmark
+# (config/campaigns/rotor_faults_crazyflie.yaml) survives 1,000 of 1,000 random survivable
+# rotor losses, steps and ramps (docs/vehicles.md).
 name: crazyflie
 
 timing:

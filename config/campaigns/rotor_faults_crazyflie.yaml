@@ -6,7 +6,7 @@
 # held and a quarter of its roll/pitch authority left (quav_core.attainable); the vehicle's
 # thrust to weight of 1.7 leaves less room than the 1.4 kg vehicle's 2.6 (0.48 there). The
 # saturation-aware Nussbaum controller and the PID baseline on the same draws; the survival
-# section as rotor_faults.yaml's.
+# section as rotor_faults.yaml's. 2,000 runs, 31 min here (docs/campaigns/rotor_faults_crazyflie).
 name: rotor_faults_crazyflie
 description: one random survivable rotor loss per run on the Crazyflie, nussbaum_sat and PID on the same draws
 base: ../crazyflie.yaml
