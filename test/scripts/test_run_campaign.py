@@ -246,3 +246,16 @@ def test_trace_runs_keep_those_runs_traces_only(tmp_path):
                                        rtol=0, atol=1e-9)
     proc = run([path, '--out', str(tmp_path / 't3'), '--trace-runs', '9'])
     assert proc.returncode == 2 and '--trace-runs' in proc.stderr
+
+
+def test_a_sampled_list_of_factors_is_four_numeric_columns(reference):
+    """faults.0.factors is drawn as a list of four numbers: four float columns
+    param.faults.0.factors.0..3, not a text to parse; a structure stays JSON text."""
+    _, out, _ = reference
+    cols = table(out)
+    assert 'param.faults.0.factors' not in cols
+    for i in range(4):
+        values = cols[f'param.faults.0.factors.{i}']
+        assert all(isinstance(v, float) for v in values), values[:4]
+    first = [cols[f'param.faults.0.factors.{i}'][0] for i in range(4)]
+    assert first in ([0.01] * 4, [0.5, 0.6, 0.4, 0.7])

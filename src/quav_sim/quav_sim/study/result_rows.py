@@ -5,6 +5,7 @@ detector excess (quav_sim.study.detector_calibration.ExcessRecords).
 """
 
 import json
+import numbers
 
 import numpy as np
 
@@ -103,12 +104,30 @@ def _incoming(edges: dict | None, agent: str, key: str) -> int | None:
     return int(sum(e[key] for name, e in edges.items() if name.split('->')[1] == agent))
 
 
+def _is_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def parameter_columns(campaign: Campaign, run: RunSpec) -> dict:
-    """The run's sampled and grid values (``param.<key>``; lists as JSON text), its sample
-    and grid indices and its replay command."""
+    """The run's sampled and grid values, its sample and grid indices and its replay command.
+
+    A number or a text is the column ``param.<key>``; a flat list of numbers (four fault
+    factors, three axes of a gain) is one numeric column per item, ``param.<key>.<i>``; any
+    other structure (a fault list, a loss model) is JSON text in ``param.<key>``. A grid key
+    whose values are lists also keeps ``param.<key>`` as JSON text: the label of its grid
+    point in the report."""
     out = {'sample': run.sample, 'grid_point': run.grid}
+    grid_keys = {key for key, _ in campaign.grid}
     for key, value in run.values:
-        out[f'param.{key}'] = json.dumps(value) if isinstance(value, (list, dict)) else value
+        if isinstance(value, list) and value and all(_is_number(v) for v in value):
+            for i, item in enumerate(value):
+                out[f'param.{key}.{i}'] = item
+            if key in grid_keys:
+                out[f'param.{key}'] = json.dumps(value)
+        elif isinstance(value, (list, dict)):
+            out[f'param.{key}'] = json.dumps(value)
+        else:
+            out[f'param.{key}'] = value
     out['replay'] = replay_command(campaign, run)
     return out
 
