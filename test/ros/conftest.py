@@ -80,7 +80,7 @@ def assert_traces_agree(a, b, atol=1e-9) -> None:
     for key in a.files:
         x, y = a[key], b[key]
         assert x.shape == y.shape, key
-        if x.dtype == bool:
+        if x.dtype == bool or x.dtype.kind == 'U':      # alarms; the file's description
             np.testing.assert_array_equal(x, y, err_msg=key)
         else:
             np.testing.assert_allclose(x, y, rtol=0, atol=atol, err_msg=key, equal_nan=True)

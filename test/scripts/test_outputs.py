@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from quav_sim.run.run_output import METADATA_ENTRIES
 
 
 @pytest.mark.parametrize('flag, path', [('--trace', '/proc/nope.npz'),
@@ -35,7 +36,7 @@ def test_a_trace_that_cannot_be_written_at_the_end_keeps_the_summary(tmp_path):
     code = (
         'import os, sys, runpy\n'
         'from quav_core import trace_store\n'
-        'def broken(directory, path, rows=None):\n'
+        'def broken(directory, path, rows=None, extra=None):\n'
         '    raise OSError(28, "No space left on device")\n'
         'trace_store.raw_to_npz = broken\n'
         'import quav_sim.run.run_output as out\n'
@@ -70,7 +71,10 @@ def test_trace_every_decimates_the_trace_not_the_summary(tmp_path):
         sums[n] = json.loads(summary.read_text())
     with np.load(full) as a, np.load(every) as b:
         for name in a.files:
-            np.testing.assert_array_equal(b[name], a[name][::7])
+            if name in METADATA_ENTRIES:                 # the file's description, not steps
+                np.testing.assert_array_equal(b[name], a[name])
+            else:
+                np.testing.assert_array_equal(b[name], a[name][::7])
     assert sums[1]['agents'] == sums[7]['agents']
     assert not os.path.exists(str(full) + '.rows')
 
@@ -78,3 +82,40 @@ def test_trace_every_decimates_the_trace_not_the_summary(tmp_path):
 def test_trace_every_must_be_positive():
     done = run_cli('--in-process', '--trace-every', '0', timeout=60)
     assert done.returncode == 2 and '--trace-every' in done.stderr
+
+
+@pytest.mark.parametrize('mode', ['memory', 'rows'])
+def test_the_trace_says_its_agents_units_and_frames(tmp_path, mode):
+    """Both ways a trace file is written (from the arrays in memory, from the rows streamed
+    to disk) store the agents in the order of axis 1 and, per field, its unit, meaning and
+    components; every field has a real description, none 'unknown'."""
+    from quav_core.trace_store import RawTrace  # noqa: F401 - the rows writer exists
+    from quav_sim.run.run_output import metadata_arrays, write_outputs
+    from quav_sim import api
+    result = api.run(api.load_scenario(None, {'timing.duration_s': 0.05,
+                                              'sensors.position.white_std': [0.001] * 3}))
+    path = str(tmp_path / 'trace.npz')
+    if mode == 'memory':
+        assert write_outputs(result.summary, trace_path=path, trace=result.trace) == []
+    else:
+        run = run_cli('--in-process', '--no-progress', '--duration', '0.05', '--trace', path,
+                      '--set', 'sensors.position.white_std=[0.001, 0.001, 0.001]')
+        assert run.returncode == 0, run.stderr
+    with np.load(path) as trace:
+        assert trace['agents'].tolist() == ['quav1', 'quav2', 'quav3', 'quav4']
+        meta = json.loads(str(trace['metadata_json']))
+        steps = [name for name in trace.files if name not in METADATA_ENTRIES]
+    assert meta['agents'] == ['quav1', 'quav2', 'quav3', 'quav4']
+    assert sorted(meta['fields']) == sorted(steps) and 'state_measured' in steps
+    for name, field in meta['fields'].items():
+        assert field['unit'] != 'unknown' and field['meaning'] != 'unknown', name
+    assert meta['fields']['pos_w_m'] == {'unit': 'm', 'meaning': 'world ENU, true position',
+                                         'components': ['x', 'y', 'z']}
+    assert meta['fields']['euler_rad']['components'] == ['roll', 'pitch', 'yaw']
+    assert 'REP 103' in meta['conventions']
+    # the description covers every field any model records
+    from quav_core.trace_layout import FIELD_META, fields_for, network_fields
+    every = api.load_scenario('config/realistic.yaml', {'network.enabled': True})
+    assert {f.name for f in fields_for(every)} | {'t_s'} <= set(FIELD_META)
+    assert {f.name for f in network_fields(4)} <= set(FIELD_META)
+    assert metadata_arrays(['a'], ['t_s'])['agents'].tolist() == ['a']

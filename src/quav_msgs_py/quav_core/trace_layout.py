@@ -59,6 +59,58 @@ RECEIVED_STATE = TraceField('state_received', (12,), np.float64, CONTROLLER)
 STEP_WALL = 'step_wall_s'
 
 
+# What a reader of a trace file needs beside the numbers (REP 103): the unit, the frame and
+# the meaning of each component of every field. Axis 0 of every field is the control step
+# (``t_s``), axis 1 the agent (in the order of the file's ``agents``), the rest the components.
+XYZ = ('x', 'y', 'z')
+RPY = ('roll', 'pitch', 'yaw')
+STATE_COLUMNS = ('x', 'y', 'z', 'vx', 'vy', 'vz', 'roll', 'pitch', 'yaw', 'p', 'q', 'r')
+FIELD_META: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    TIME_FIELD: ('s', 'sim time of the control step', ()),
+    'pos_w_m': ('m', 'world ENU, true position', XYZ),
+    'vel_w_m_s': ('m/s', 'world ENU, true velocity', XYZ),
+    'euler_rad': ('rad', 'ZYX Euler angles of the body FLU frame in world ENU, true', RPY),
+    'omega_b_rad_s': ('rad/s', 'body FLU, true body rates', XYZ),
+    'pos_ref_w_m': ('m', 'world ENU, the formation reference', XYZ),
+    'euler_ref_rad': ('rad', 'ZYX Euler angles, the command-filtered attitude reference', RPY),
+    'thrust_n': ('N', 'along body +z, commanded', ()),
+    'torque_b_nm': ('N m', 'body FLU, commanded', XYZ),
+    'residual_norm': ('mixed m/s and rad/s', 'norm of the observer residual', ()),
+    'threshold': ('mixed m/s and rad/s', 'detection threshold chi + floor', ()),
+    'exceeded': ('bool', 'residual above the threshold at this step', ()),
+    'alarm': ('bool', 'fault alarm, latched from the first crossing', ()),
+    'fault_k': ('1', 'true fault factors in force', ('k1 thrust', 'k2 torque x',
+                                                    'k3 torque y', 'k4 torque z')),
+    'nussbaum_xi': ('1', 'Nussbaum variables of the position loop (NaN: none)', XYZ),
+    'nussbaum_zeta': ('1', 'Nussbaum variables of the attitude loop (NaN: none)', RPY),
+    'state_measured': ('m, m/s, rad, rad/s', 'the state the controllers and detectors saw: '
+                       'world ENU position and velocity, ZYX Euler angles, body FLU rates',
+                       STATE_COLUMNS),
+    'wind_w_m_s': ('m/s', 'world ENU, mean wind + turbulence at the agent', XYZ),
+    'rotor_thrust_n': ('N', 'rotor thrusts after limits, lag and rotor faults',
+                       ('rotor 1', 'rotor 2', 'rotor 3', 'rotor 4')),
+    'neighbour_age_steps': ('control steps', 'age of the errors used, per sender (axis 2: '
+                            'the agents in order; NaN: none used)', ()),
+    'neighbour_missed': ('samples', 'samples lost so far, per sender', ()),
+    'neighbour_stale': ('control steps', 'steps without fresh data so far, per sender', ()),
+}
+
+
+def trace_metadata(agent_names, names) -> dict:
+    """The description of a trace file of ``names`` for the agents ``agent_names``: the agents
+    in the order of axis 1, and per field its unit, frame or meaning, components and shape
+    convention (``FIELD_META``; a field without an entry is named ``unknown``)."""
+    fields = {}
+    for name in names:
+        unit, meaning, components = FIELD_META.get(name, ('unknown', 'unknown', ()))
+        fields[name] = {'unit': unit, 'meaning': meaning, 'components': list(components)}
+    return {'agents': list(agent_names),
+            'axes': 'axis 0: control step (t_s); axis 1: agent (agents); then components',
+            'conventions': 'SI units; world frame ENU (z up), body frame FLU; Euler angles '
+                           'ZYX (REP 103)',
+            'fields': fields}
+
+
 def network_fields(n_agents: int) -> tuple[TraceField, ...]:
     """The network diagnostics of each receiver, one column per sender (NaN or 0 where no
     edge): the age [control steps] of the errors used (NaN: none used), the samples lost so

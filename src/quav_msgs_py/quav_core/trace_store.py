@@ -169,9 +169,10 @@ class RawTrace:
             yield start, {k: self.read(k, start, stop) for k in self.shapes}
 
 
-def raw_to_npz(directory: str, path: str, rows: int | None = None) -> None:
+def raw_to_npz(directory: str, path: str, rows: int | None = None, extra=None) -> None:
     """Write the first ``rows`` rows of the raw trace in ``directory`` as an uncompressed
-    ``.npz`` at ``path`` (through ``path.partial``), one array at a time."""
+    ``.npz`` at ``path`` (through ``path.partial``), one array at a time; ``extra(names)``
+    (given the arrays' names) returns more small arrays to store beside them."""
     raw = RawTrace(directory)
     total = raw.rows if rows is None else min(rows, raw.rows)
     tmp = path + '.partial'
@@ -190,6 +191,9 @@ def raw_to_npz(directory: str, path: str, rows: int | None = None) -> None:
                         raise OSError(f'{raw._path(name)} ended early')
                     out.write(block)
                     left -= len(block)
+        for name, value in (extra(list(raw.shapes)) if extra is not None else {}).items():
+            with archive.open(name + '.npy', 'w', force_zip64=True) as out:
+                np.lib.format.write_array(out, np.asarray(value), allow_pickle=False)
     os.replace(tmp, path)
 
 

@@ -7,6 +7,7 @@ import os
 import numpy as np
 
 from quav_core import jit
+from quav_core.trace_layout import trace_metadata
 from quav_core.trace_store import raw_to_npz, remove_raw
 
 from quav_sim.run.engine import RunResult
@@ -54,11 +55,28 @@ def write_summary(path: str, summary: dict) -> None:
     _atomic_write(path, write)
 
 
-def write_trace(path: str, trace: dict) -> None:
-    """Write the trace arrays as an uncompressed ``.npz``."""
+# The entries of a trace file that describe it rather than hold steps (quav_core.trace_layout
+# trace_metadata): the agents of axis 1, and the JSON text of the whole description.
+AGENTS_ENTRY, METADATA_ENTRY = 'agents', 'metadata_json'
+METADATA_ENTRIES = (AGENTS_ENTRY, METADATA_ENTRY)
+
+
+def metadata_arrays(agent_names, names) -> dict[str, np.ndarray]:
+    """The describing entries of a trace of the fields ``names`` (``METADATA_ENTRIES``)."""
+    meta = trace_metadata(agent_names, names)
+    return {AGENTS_ENTRY: np.array(list(agent_names), dtype=str),
+            METADATA_ENTRY: np.array(json.dumps(meta, indent=1))}
+
+
+def write_trace(path: str, trace: dict, agent_names=None) -> None:
+    """Write the trace arrays as an uncompressed ``.npz``; with ``agent_names``, also the
+    entries that describe it (``metadata_arrays``)."""
+    arrays = dict(trace)
+    if agent_names is not None:
+        arrays.update(metadata_arrays(agent_names, list(trace)))
     def write(tmp):
         with open(tmp, 'wb') as stream:
-            np.savez(stream, **trace)
+            np.savez(stream, **arrays)
     _atomic_write(path, write)
 
 
@@ -76,12 +94,14 @@ def write_outputs(summary: dict, summary_path: str | None = None,
             lost.append(f'the summary could not be written to {summary_path} ({exc}); '
                         'its table follows on stdout')
     if trace_path:
+        agents = list(summary.get('agents', {}))
         try:
             if raw_trace_dir is not None:
-                raw_to_npz(raw_trace_dir, trace_path)
+                raw_to_npz(raw_trace_dir, trace_path, extra=lambda names: metadata_arrays(
+                    agents, names))
                 remove_raw(raw_trace_dir)
             elif trace is not None:
-                write_trace(trace_path, trace)
+                write_trace(trace_path, trace, agents)
         except OSError as exc:
             kept = (f'; its rows are kept in {raw_trace_dir} (quav_core.trace_store.'
                     'raw_to_npz converts them)' if raw_trace_dir is not None else '')
