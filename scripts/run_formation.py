@@ -24,6 +24,7 @@ written up to the step that diverged), 130 interrupted (Ctrl-C), 143 terminated 
 """
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -101,6 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--peers', metavar='HOST,...',
                         help='distributed: the other hosts of the run (ROS_STATIC_PEERS), '
                         'for networks without multicast discovery')
+    parser.add_argument('--replay', metavar='SUMMARY',
+                        help="rerun the run of a summary JSON from its provenance (its resolved "
+                        'scenario and windows); without --config, --set, --controller, '
+                        '--duration, --windows')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -123,6 +128,20 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f'controller.type={args.controller}')
     if args.duration is not None:
         overrides.append(f'timing.duration_s={args.duration}')
+    replayed = None
+    if args.replay is not None:
+        given = [flag for flag, value in (('--config', args.config != DEFAULT_CONFIG),
+                                          ('--set', args.overrides),
+                                          ('--controller', args.controller),
+                                          ('--duration', args.duration),
+                                          ('--windows', args.windows)) if value]
+        if given:
+            return fail(f'{given[0]}: nothing with --replay (the summary says what ran)')
+        try:
+            with open(args.replay, encoding='utf-8') as stream:
+                replayed = json.load(stream)
+        except (OSError, ValueError) as exc:
+            return fail(f'--replay: cannot read the summary {args.replay!r} ({exc})')
     try:
         windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
     except ValueError as exc:
@@ -160,8 +179,21 @@ def main(argv: list[str] | None = None) -> int:
     except OutputPathError as exc:
         return fail(str(exc))
     from quav_sim import api
+    from quav_sim.run.provenance import provenance, scenario_from_provenance
     try:
-        scenario = load_scenario(args.config, overrides)
+        if replayed is not None:
+            scenario, replay_windows = scenario_from_provenance(replayed)
+            if replay_windows:
+                windows = tuple(tuple(w) for w in replay_windows)
+            before = replayed['provenance']
+            args.provenance = dict(provenance(scenario, before.get('config'),
+                                              before.get('overrides', ()), windows,
+                                              distributed=not args.in_process),
+                                   replay_of=os.path.abspath(args.replay))
+        else:
+            scenario = load_scenario(args.config, overrides)
+            args.provenance = provenance(scenario, args.config, overrides, windows,
+                                         distributed=not args.in_process)
         api.check(scenario)
     except ConfigError as exc:
         return fail(str(exc))
@@ -193,7 +225,10 @@ def finish(result, args, raw_trace_dir: str | None = None) -> int:
     from quav_sim.run.report import format_summary
     from quav_sim.run.run_output import write_outputs
 
+    from quav_sim.run.provenance import scenario_label
     summary = result.summary
+    summary['provenance'] = dict(args.provenance, kernel_backend=summary.get('kernel_backend'))
+    summary['scenario'] = scenario_label(args.provenance)
     lost = write_outputs(summary, summary_path=args.summary, trace_path=args.trace,
                          raw_trace_dir=raw_trace_dir, trace=result.trace)
     print(format_summary(summary))

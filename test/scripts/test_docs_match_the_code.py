@@ -71,7 +71,8 @@ def test_the_summary_schema_names_every_key_of_a_real_summary(tmp_path, sets):
                     yield from keys(inner, prefix)      # agent names, windows, edges
                 else:
                     yield prefix + key, key
-                    yield from keys(inner, prefix + key + '.')
+                    if key not in ('resolved_scenario', 'versions'):   # a scenario; packages
+                        yield from keys(inner, prefix + key + '.')
     missing = sorted(path for path, key in keys(summary) if key not in named)
     assert not missing, f'summary keys the schema of docs/command_line.md leaves out: {missing}'
 

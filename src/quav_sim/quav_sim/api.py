@@ -132,8 +132,13 @@ class Result:
 
 
 def _result(run_result) -> Result:
+    from quav_sim.run.provenance import provenance
     from quav_sim.run.run_output import summary_dict
-    return Result(scenario=run_result.scenario, summary=summary_dict(run_result),
+    summary = summary_dict(run_result)
+    # The scenario as it ran (the API is handed a Scenario: no file, no overrides to name).
+    summary['provenance'] = dict(provenance(run_result.scenario),
+                                 kernel_backend=summary['kernel_backend'])
+    return Result(scenario=run_result.scenario, summary=summary,
                   trace=run_result.trace, diverged=run_result.diverged,
                   extra=run_result.extra)
 

@@ -61,19 +61,24 @@ AGENTS_ENTRY, METADATA_ENTRY = 'agents', 'metadata_json'
 METADATA_ENTRIES = (AGENTS_ENTRY, METADATA_ENTRY)
 
 
-def metadata_arrays(agent_names, names) -> dict[str, np.ndarray]:
-    """The describing entries of a trace of the fields ``names`` (``METADATA_ENTRIES``)."""
+def metadata_arrays(agent_names, names, provenance: dict | None = None
+                    ) -> dict[str, np.ndarray]:
+    """The describing entries of a trace of the fields ``names`` (``METADATA_ENTRIES``), with
+    the run's provenance (quav_sim.run.provenance) when given."""
     meta = trace_metadata(agent_names, names)
+    if provenance is not None:
+        meta['provenance'] = provenance
     return {AGENTS_ENTRY: np.array(list(agent_names), dtype=str),
             METADATA_ENTRY: np.array(json.dumps(meta, indent=1))}
 
 
-def write_trace(path: str, trace: dict, agent_names=None) -> None:
+def write_trace(path: str, trace: dict, agent_names=None, provenance: dict | None = None
+                ) -> None:
     """Write the trace arrays as an uncompressed ``.npz``; with ``agent_names``, also the
     entries that describe it (``metadata_arrays``)."""
     arrays = dict(trace)
     if agent_names is not None:
-        arrays.update(metadata_arrays(agent_names, list(trace)))
+        arrays.update(metadata_arrays(agent_names, list(trace), provenance))
     def write(tmp):
         with open(tmp, 'wb') as stream:
             np.savez(stream, **arrays)
@@ -95,13 +100,14 @@ def write_outputs(summary: dict, summary_path: str | None = None,
                         'its table follows on stdout')
     if trace_path:
         agents = list(summary.get('agents', {}))
+        prov = summary.get('provenance')
         try:
             if raw_trace_dir is not None:
                 raw_to_npz(raw_trace_dir, trace_path, extra=lambda names: metadata_arrays(
-                    agents, names))
+                    agents, names, prov))
                 remove_raw(raw_trace_dir)
             elif trace is not None:
-                write_trace(trace_path, trace, agents)
+                write_trace(trace_path, trace, agents, prov)
         except OSError as exc:
             kept = (f'; its rows are kept in {raw_trace_dir} (quav_core.trace_store.'
                     'raw_to_npz converts them)' if raw_trace_dir is not None else '')
