@@ -259,3 +259,26 @@ def test_a_sampled_list_of_factors_is_four_numeric_columns(reference):
         assert all(isinstance(v, float) for v in values), values[:4]
     first = [cols[f'param.faults.0.factors.{i}'][0] for i in range(4)]
     assert first in ([0.01] * 4, [0.5, 0.6, 0.4, 0.7])
+
+
+def test_every_row_says_what_produced_it(reference):
+    """A row's provenance: the hash of its run's resolved scenario (the same as the run alone
+    reports), the code, the package versions, the kernel backend, the host, the start."""
+    from quav_core.config import scenario_to_dict
+    from quav_sim.run.provenance import scenario_sha256
+    from quav_sim.study.campaign import load_campaign, plan, scenario_of
+    tmp, out, _ = reference
+    import pyarrow.parquet as pq
+    t = pq.read_table(os.path.join(out, 'results.parquet'))
+    cols = {c: t.column(c).to_pylist() for c in t.column_names}
+    campaign = load_campaign(campaign_file(tmp))
+    run = plan(campaign)[5]
+    row = cols['run'].index(5)
+    assert cols['provenance.scenario_sha256'][row] == scenario_sha256(
+        scenario_to_dict(scenario_of(campaign, run)))
+    assert len(set(cols['provenance.scenario_sha256'])) == 12        # one per run
+    versions = json.loads(cols['provenance.versions'][row])
+    assert {'python', 'numpy', 'numba'} <= set(versions)
+    for key in ('provenance.code_version', 'provenance.kernel_backend', 'provenance.host',
+                'provenance.started_utc'):
+        assert cols[key][row], key

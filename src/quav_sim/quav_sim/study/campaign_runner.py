@@ -11,6 +11,7 @@ checks the plan is the same (``plan.json``) and runs the batches without a part.
 """
 
 from dataclasses import dataclass
+import datetime
 import hashlib
 import json
 import os
@@ -21,7 +22,10 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from quav_core import jit
+from quav_core.config import scenario_to_dict
 from quav_core.errors import ConfigError
+from quav_sim.run.provenance import code_and_versions, scenario_sha256
 from quav_sim.study.batch import batch_key, BatchedEngine
 from quav_sim.study.campaign import Campaign, plan, RunSpec, scenario_of
 from quav_sim.study.campaign import scenario_from_overrides
@@ -34,7 +38,8 @@ PARTS_DIR = 'parts'
 RESULTS_NAME = 'results.parquet'
 DEFAULT_BATCH_RUNS = 64
 # The columns that differ between two identical campaigns: time and the worker's memory.
-TIMING_COLUMNS = ('batch_wall_s', 'wall_share_s', 'worker_peak_rss_mb')
+TIMING_COLUMNS = ('batch_wall_s', 'wall_share_s', 'worker_peak_rss_mb',
+                  'provenance.started_utc')
 
 
 @dataclass(frozen=True)
@@ -133,6 +138,7 @@ def run_batch(task: BatchTask) -> dict:
     if task.shape_after_s is not None:
         windows['shape_after_s'] = task.shape_after_s
     sinks = [[excess_sink(sc)] if task.excess else [] for sc in scenarios]
+    started_utc = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')
     start = time.perf_counter()
     if task.batchable:
         results = BatchedEngine(scenarios, trace_runs=traced).run(run_sinks=sinks, **windows)
@@ -143,13 +149,32 @@ def run_batch(task: BatchTask) -> dict:
     wall = time.perf_counter() - start
     rows = []
     rss = _peak_rss_mb()
-    for run, result, more in zip(ids, results, sinks):
+    where = provenance_columns(started_utc)
+    for run, sc, result, more in zip(ids, scenarios, results, sinks):
         new = result_rows(run, result, task.batch, wall, len(task.runs), rss)
-        for sink in more:
-            for i, row in enumerate(new):
+        digest = scenario_sha256(scenario_to_dict(sc))
+        for i, row in enumerate(new):
+            row.update(where, **{'provenance.scenario_sha256': digest})
+            for sink in more:
                 row.update(excess_columns(sink, i))
         rows += new
     return {'rows': rows, 'traces': {ids[j]: results[j].trace for j in traced}}
+
+
+def provenance_columns(started_utc: str) -> dict:
+    """What every row of a batch says about where and with what it ran
+    (quav_sim.run.provenance): the code's version, commit and dirty flag, the package versions
+    (JSON text), the kernel backend, the worker's host and the batch's start. With the run's
+    ``replay`` command and ``provenance.scenario_sha256`` (of its resolved scenario), a row
+    names everything that produced it."""
+    info = code_and_versions()
+    return {'provenance.code_version': info['code']['version'],
+            'provenance.code_commit': info['code']['commit'],
+            'provenance.code_dirty': info['code']['dirty'],
+            'provenance.versions': json.dumps(info['versions'], sort_keys=True),
+            'provenance.kernel_backend': jit.backend(),
+            'provenance.host': info['host'],
+            'provenance.started_utc': started_utc}
 
 
 # -- the output directory ---------------------------------------------------------------------
