@@ -299,7 +299,8 @@ def run_distributed(scenario, args, windows) -> int:
     launch_args = dict(layout=args.layout, run_dir=run_dir, domain_id=args.domain_id,
                        discovery_range=None if args.discovery_range == 'SYSTEM_DEFAULT'
                        else args.discovery_range, jit=args.user_jit, nodes=args.node_list,
-                       peers=args.peer_list, run_id=args.run_id, dds_profile=NETWORK_DDS_PROFILE)
+                       peers=args.peer_list, run_id=args.run_id, dds_profile=NETWORK_DDS_PROFILE,
+                       provenance=args.provenance)
     if args.node_list is not None and 'simulator' not in args.node_list:
         return run_member(scenario, launch_args, requested, run_dir, args)
     bar = [None]

@@ -57,6 +57,13 @@ def test_bag_is_mcap_with_metadata(recorded):
     assert topics['/quav2/ground_truth']['message_count'] == 1500
     assert topics['/quav2/ground_truth']['topic_metadata']['type'] == 'nav_msgs/msg/Odometry'
     assert meta['custom_data']['controller'] == 'nussbaum'
+    # what produced the run, as the summary says it (quav_sim.run.provenance)
+    tmp = bag.parent
+    bag_prov = json.loads(meta['custom_data']['provenance'])
+    summary_prov = json.loads((tmp / 'run.json').read_text())['provenance']
+    for key in ('scenario_sha256', 'overrides', 'config', 'seed', 'code', 'versions'):
+        assert bag_prov[key] == summary_prov[key], key
+    assert bag_prov['overrides'][-1] == 'timing.duration_s=1.5'
 
 
 def test_independent_reader_agrees_with_rosbags(recorded):

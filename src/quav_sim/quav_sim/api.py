@@ -205,7 +205,8 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
                     jit: str | None = None, nodes: list[str] | None = None,
                     peers: list[str] = (), run_id: str | None = None,
                     dds_profile: str | None = None,
-                    on_started: Callable[[Any], None] | None = None) -> Result:
+                    on_started: Callable[[Any], None] | None = None,
+                    provenance: dict | None = None) -> Result:
     """Run ``scenario`` as the distributed system: a simulator node, a controller and a
     detector node per agent, in plain processes on an isolated ROS 2 domain (``layout``:
     one process per node, per agent, or one). ``record``: a new directory for a rosbag2 bag
@@ -217,6 +218,8 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
     ``summary['failure']``. ``nodes``, ``peers``, ``run_id``: a run spread over several hosts
     (scripts/run_formation.py --nodes); this process must host the simulator.
     ``on_started(launch)``: called once the processes are started (quav_sim.ros.launcher.Launch).
+    ``provenance``: what produced the run (quav_sim.run.provenance; default: the scenario's as
+    it is), stored in the bag's metadata with ``record``.
     A launch that cannot start (no free domain, a node that does not start) raises
     quav_core.errors.QuavError; a stop requested before the processes start raises
     quav_sim.ros.launcher.StartInterrupted (one of them).
@@ -229,12 +232,15 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
     scenario = _scenario(scenario, controller)
     check(scenario)
     windows = _windows(windows)
+    if provenance is None:
+        from quav_sim.run.provenance import provenance as provenance_of
+        provenance = provenance_of(scenario, windows=windows, distributed=True)
     own_dir = run_dir is None
     run_dir = run_dir or tempfile.mkdtemp(prefix='quav_run_')
     launch = Launch(scenario, layout=layout, run_dir=run_dir, domain_id=domain_id,
                     discovery_range=discovery_range, bag_dir=record, record_all=record_all,
                     jit=jit, nodes=nodes, peers=list(peers), run_id=run_id,
-                    dds_profile=dds_profile)
+                    dds_profile=dds_profile, provenance=provenance)
     try:
         launch.start(should_stop)
     except BaseException:

@@ -127,6 +127,7 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
         'completed': status.get('message') == 'complete',
         'diverged': diverged,
         'agents': per_agent,
+        'provenance': json.loads(custom['provenance']) if custom.get('provenance') else None,
         'telemetry_period_s': float(np.median(np.diff(trace['t_s']))) if trace['t_s'].size > 1
         else None,
     }

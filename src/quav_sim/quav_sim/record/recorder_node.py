@@ -54,6 +54,10 @@ class RecorderNode(LockstepNode):
         self.declare_parameter('record_all', False, ParameterDescriptor(
             type=ParameterType.PARAMETER_BOOL,
             description='also record the full-rate control-loop topics'))
+        self.declare_parameter('provenance_file', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="the run's provenance JSON (quav_sim.run.provenance), stored in the "
+                        "bag's metadata as the custom key provenance"))
         sc = self.load_scenario()
         self.busy_wait_s = 0.0          # off the lockstep's critical path: batches instead
         self.batch_period_s = sc.distributed.off_path_batch_s
@@ -81,6 +85,10 @@ class RecorderNode(LockstepNode):
             'control_period_s': repr(sc.timing.control_period_s),
             'neighbour_delay_steps': str(sc.timing.neighbour_delay_steps),
             'recorder': 'quav-ftc recorder_node (rosbags)'}
+        provenance_file = self.get_parameter('provenance_file').value
+        if provenance_file:
+            with open(provenance_file, encoding='utf-8') as stream:
+                self.custom_data['provenance'] = stream.read()
         self.pending: list[tuple[int, int, bytes]] = []
         self.last_stamp_ns = 0
         self.sent_progress_ns = -1

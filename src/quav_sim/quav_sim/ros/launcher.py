@@ -68,6 +68,7 @@ class Launch:
     peers: list[str] = field(default_factory=list)   # --peers: ROS_STATIC_PEERS
     run_id: str | None = None       # --run-id: the same on every host of a run
     dds_profile: str | None = None  # Fast DDS XML profile of runs spread over hosts
+    provenance: dict | None = None  # what produced the run (quav_sim.run.provenance): the bag's
     children: list[Child] = field(default_factory=list)
     teardown_killed: set = field(default_factory=set)     # labels killed by _hung_in_teardown
     interrupted: str | None = None
@@ -112,6 +113,11 @@ class Launch:
             sim_params['record'] = 'all' if self.record_all else 'telemetry'
             params['/recorder'] = {'ros__parameters': {
                 'bag_dir': os.path.abspath(self.bag_dir), 'record_all': self.record_all}}
+            if self.provenance is not None:
+                provenance_file = os.path.join(self.run_dir, 'provenance.json')
+                with open(provenance_file, 'w', encoding='utf-8') as stream:
+                    json.dump(self.provenance, stream, indent=1)
+                params['/recorder']['ros__parameters']['provenance_file'] = provenance_file
         with open(params_file, 'w', encoding='utf-8') as stream:
             yaml.dump(params, stream, Dumper=ParamsDumper)
         self.lock = DomainLock(self.domain_id)
