@@ -83,7 +83,8 @@ def test_all_backends_give_the_same_run(tmp_path, controller):
                         controller, '--trace', str(out), '--summary', str(summary)],
                        env=dict(os.environ, QUAV_JIT=mode), check=True,
                        capture_output=True, timeout=600)
-        traces[mode] = dict(np.load(out))
+        with np.load(out) as npz:       # the steps (the description names the backend)
+            traces[mode] = {k: npz[k] for k in npz.files if k != 'metadata_json'}
         assert traces[mode]['t_s'].shape == (1000,)
         used = json.loads(summary.read_text())['kernel_backend']
         if mode != '1' or os.path.exists(jit.AOT_MANIFEST):

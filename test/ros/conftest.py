@@ -1,5 +1,6 @@
 """Helpers of the ROS tests: real node processes on isolated domains."""
 
+import json
 import os
 import signal
 import subprocess
@@ -80,7 +81,11 @@ def assert_traces_agree(a, b, atol=1e-9) -> None:
     for key in a.files:
         x, y = a[key], b[key]
         assert x.shape == y.shape, key
-        if x.dtype == bool or x.dtype.kind == 'U':      # alarms; the file's description
+        if key == 'metadata_json':          # the description; its provenance names each run
+            x, y = (json.loads(str(v)) for v in (x, y))
+            x.pop('provenance', None), y.pop('provenance', None)
+            assert x == y, key
+        elif x.dtype == bool or x.dtype.kind == 'U':    # alarms; the agents
             np.testing.assert_array_equal(x, y, err_msg=key)
         else:
             np.testing.assert_allclose(x, y, rtol=0, atol=atol, err_msg=key, equal_nan=True)

@@ -71,7 +71,12 @@ def test_trace_every_decimates_the_trace_not_the_summary(tmp_path):
         sums[n] = json.loads(summary.read_text())
     with np.load(full) as a, np.load(every) as b:
         for name in a.files:
-            if name in METADATA_ENTRIES:                 # the file's description, not steps
+            if name == 'metadata_json':      # the description; its provenance names each run
+                da, db = (json.loads(str(v[name])) for v in (a, b))
+                assert da.pop('provenance')['scenario_sha256'] == \
+                    db.pop('provenance')['scenario_sha256']
+                assert da == db
+            elif name in METADATA_ENTRIES:
                 np.testing.assert_array_equal(b[name], a[name])
             else:
                 np.testing.assert_array_equal(b[name], a[name][::7])
