@@ -103,7 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='distributed: the other hosts of the run (ROS_STATIC_PEERS), '
                         'for networks without multicast discovery')
     parser.add_argument('--replay', metavar='SUMMARY',
-                        help="rerun the run of a summary JSON from its provenance (its resolved "
+                        help="rerun the run of a summary JSON (or a trace NPZ) from its "
+                        "provenance (its resolved "
                         'scenario and windows); without --config, --set, --controller, '
                         '--duration, --windows')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -138,10 +139,16 @@ def main(argv: list[str] | None = None) -> int:
         if given:
             return fail(f'{given[0]}: nothing with --replay (the summary says what ran)')
         try:
-            with open(args.replay, encoding='utf-8') as stream:
-                replayed = json.load(stream)
-        except (OSError, ValueError) as exc:
-            return fail(f'--replay: cannot read the summary {args.replay!r} ({exc})')
+            if args.replay.endswith('.npz'):     # a trace file: its description's provenance
+                import numpy as np
+                with np.load(args.replay) as trace:
+                    meta = json.loads(str(trace['metadata_json']))
+                replayed = {'provenance': meta.get('provenance')}
+            else:
+                with open(args.replay, encoding='utf-8') as stream:
+                    replayed = json.load(stream)
+        except (OSError, ValueError, KeyError) as exc:
+            return fail(f'--replay: cannot read the summary or trace {args.replay!r} ({exc})')
     try:
         windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
     except ValueError as exc:

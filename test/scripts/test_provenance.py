@@ -54,6 +54,13 @@ def test_a_modified_run_says_so_and_replays_from_its_summary_alone(tmp_path):
                                rtol=0, atol=1e-12)
     assert replay['provenance']['replay_of'].endswith('first.json')
     assert replay['provenance']['scenario_sha256'] == prov['scenario_sha256']
+    # and from the trace file alone
+    from_trace = tmp_path / 'from_trace.json'
+    done = run_cli('--in-process', '--no-progress', '--replay', str(trace), '--summary',
+                   str(from_trace))
+    assert done.returncode == 0, done.stderr
+    np.testing.assert_allclose(_numbers(json.loads(from_trace.read_text())['agents']),
+                               _numbers(summary['agents']), rtol=0, atol=1e-12)
 
 
 def test_one_override_is_named_with_its_file(tmp_path):
@@ -71,6 +78,7 @@ def test_one_override_is_named_with_its_file(tmp_path):
 @pytest.mark.parametrize('args, needle', [
     (['--replay', 'nope.json'], '--replay: cannot read'),
     (['--replay', 'config/paper.yaml'], '--replay: cannot read'),
+    (['--replay', 'nope.npz'], '--replay: cannot read'),
     (['--replay', 'SUMMARY', '--set', 'seed=1'], '--set: nothing with --replay'),
     (['--replay', 'SUMMARY', '--duration', '2'], '--duration: nothing with --replay'),
     (['--replay', 'NOPROV'], 'a summary without provenance'),
