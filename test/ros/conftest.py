@@ -66,13 +66,21 @@ def dump_and_kill(proc: subprocess.Popen) -> str:
 
 
 def wait_for_running(run_dir: str, timeout_s: float = 60.0) -> None:
-    """Block until the simulator has written progress (the lockstep is running)."""
+    """Block until the lockstep has taken steps: the simulator's progress file reports a sim
+    time above 0. (Its first write comes with the phase 'running', possibly before step 0 is
+    done: on a loaded machine a signal sent then stopped a run of 0 steps, and a test that
+    expects a run stopped midway failed.)"""
+    path = os.path.join(run_dir, 'progress')
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if os.path.exists(os.path.join(run_dir, 'progress')):
-            return
+        try:
+            with open(path, encoding='utf-8') as stream:
+                if float(stream.read().split()[0]) > 0.0:
+                    return
+        except (OSError, ValueError, IndexError):
+            pass                       # not written yet (it is replaced whole, never partial)
         time.sleep(0.1)
-    raise AssertionError('the distributed run did not start')
+    raise AssertionError('the distributed run did not start stepping')
 
 
 def assert_traces_agree(a, b, atol=1e-9) -> None:
