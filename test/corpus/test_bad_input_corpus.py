@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import pytest
 import yaml
 
-from conftest import PAPER_YAML, ROOT, RUN_FORMATION
+from conftest import PAPER_YAML, ROOT, RUN_FORMATION, run_forked  # noqa: F401
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -394,8 +394,10 @@ DISTRIBUTED_ONLY = [
 
 
 def run(args):
-    return subprocess.run([sys.executable, RUN_FORMATION, '--no-progress', *args],
-                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    """``run_formation.py --no-progress ARGS`` in a process of its own (conftest.run_forked:
+    forked after the script's imports, so the corpus's several hundred cases do not each pay
+    an interpreter start and half a second of imports)."""
+    return run_forked('run_formation', ['--no-progress', *args])
 
 
 def assert_one_line_error(proc, field):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, run_forked
 
 MODIFIED = ('--set', 'faults.0.time_s=0.3', '--set', 'seed=7', '--set',
             'sensors.position.white_std=[0.001, 0.001, 0.001]', '--set',
@@ -85,11 +85,9 @@ def test_one_override_is_named_with_its_file(tmp_path):
 ])
 def test_bad_replay_input_is_one_line(tmp_path, args, needle):
     (tmp_path / 'noprov.json').write_text(json.dumps({'agents': {}}))
-    done = run_cli('--in-process', '--no-progress', '--duration', '0.02', '--summary',
-                   str(tmp_path / 'ok.json'))
-    assert done.returncode == 0
+    (tmp_path / 'ok.json').write_text(json.dumps({'agents': {}, 'provenance': {}}))
     args = [str(tmp_path / 'ok.json') if a == 'SUMMARY' else
             str(tmp_path / 'noprov.json') if a == 'NOPROV' else a for a in args]
-    bad = run_cli('--in-process', '--no-progress', *args, timeout=120)
+    bad = run_forked('run_formation', ['--in-process', '--no-progress', *args])
     assert bad.returncode == 2, bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1 and needle in bad.stderr, bad.stderr

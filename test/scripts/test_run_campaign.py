@@ -15,6 +15,8 @@ import yaml
 
 from quav_sim.study.campaign_runner import TIMING_COLUMNS
 
+from conftest import run_forked
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(ROOT, 'scripts', 'run_campaign.py')
 REPORT = os.path.join(ROOT, 'scripts', 'campaign_report.py')
@@ -184,7 +186,7 @@ def test_bad_input_is_one_line_and_exit_2(reference, tmp_path):
         ([campaign_file(tmp), '--workers', '0'], '--workers'),
     ]
     for args, needle in cases:
-        proc = run(args)
+        proc = run_forked('run_campaign', args)
         assert proc.returncode == 2, (args, proc.stderr)
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0], (args, proc.stderr)
