@@ -17,6 +17,7 @@ import yaml
 
 from quav_sim.record.bag_reader import RunData
 from quav_sim.run.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S, summarize
+from quav_sim.run.provenance import scenario_label
 
 _NS = 1e9
 
@@ -115,10 +116,13 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
     if status.get('message') == 'diverged':
         diverged = {'agent': status.get('agent'), 't_s': float(status.get('diverged_t_s', 'nan')),
                     'what': status.get('what')}
+    provenance = json.loads(custom['provenance']) if custom.get('provenance') else None
     out = {
         'controller': custom.get('controller'),
         'mode': 'distributed',
-        'scenario': scenario.get('name'),
+        # named as the run's summary names it (a modified scenario says so)
+        'scenario': (scenario_label(provenance) if provenance is not None
+                     else scenario.get('name')),
         'duration_s': duration,
         'control_period_s': period,
         'neighbour_delay_steps': int(custom.get('neighbour_delay_steps', -1)),
@@ -127,7 +131,7 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
         'completed': status.get('message') == 'complete',
         'diverged': diverged,
         'agents': per_agent,
-        'provenance': json.loads(custom['provenance']) if custom.get('provenance') else None,
+        'provenance': provenance,
         'telemetry_period_s': float(np.median(np.diff(trace['t_s']))) if trace['t_s'].size > 1
         else None,
     }
