@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import pytest
 import yaml
 
-from conftest import PAPER_YAML, ROOT, RUN_FORMATION, run_forked  # noqa: F401
+from conftest import PAPER_YAML, ROOT, run_forked
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -94,7 +94,6 @@ def test_the_trace_says_its_agents_units_and_frames(tmp_path, mode):
     """Both ways a trace file is written (from the arrays in memory, from the rows streamed
     to disk) store the agents in the order of axis 1 and, per field, its unit, meaning and
     components; every field has a real description, none 'unknown'."""
-    from quav_core.trace_store import RawTrace  # noqa: F401 - the rows writer exists
     from quav_sim.run.run_output import metadata_arrays, write_outputs
     from quav_sim import api
     result = api.run(api.load_scenario(None, {'timing.duration_s': 0.05,

@@ -86,8 +86,10 @@ class ControllerRole:
             # The allocated wrench without the allocation is the rotor model's clip (no lag).
             self._clip = (None if self.allocator is not None
                           else AchievedWrench(m, *geometry, 0.0, self.period_s))
-            self._achieved = AchievedWrench(m, *geometry, rotors.motor_time_constant_s,
-                                            self.period_s)
+            # With the lag compensation its own rotor model is the achieved wrench's.
+            self._achieved = (None if self._compensation is not None else
+                              AchievedWrench(m, *geometry, rotors.motor_time_constant_s,
+                                             self.period_s))
 
     def shared_errors(self, k: int, state) -> np.ndarray:
         """Errors e1, e1', e1'', e3, e3' ``(m, 5, 3)`` of step k from the states ``(m, 12)``
