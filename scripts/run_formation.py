@@ -107,6 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "provenance (its resolved "
                         'scenario and windows); without --config, --set, --controller, '
                         '--duration, --windows')
+    parser.add_argument('--on-agent-loss', choices=['stop', 'continue'],
+                        help='distributed: an agent whose nodes die or fall silent '
+                        '(lockstep_timeout_s) ends the run with exit 1 (stop, the default) or '
+                        'is taken out and the others fly on (continue); '
+                        'distributed.on_agent_loss')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -129,12 +134,18 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f'controller.type={args.controller}')
     if args.duration is not None:
         overrides.append(f'timing.duration_s={args.duration}')
+    if args.on_agent_loss is not None:
+        if args.in_process:
+            return fail('--on-agent-loss: distributed only (in one process no node can be '
+                        'lost)')
+        overrides.append(f'distributed.on_agent_loss={args.on_agent_loss}')
     replayed = None
     if args.replay is not None:
         given = [flag for flag, value in (('--config', args.config != DEFAULT_CONFIG),
                                           ('--set', args.overrides),
                                           ('--controller', args.controller),
                                           ('--duration', args.duration),
+                                          ('--on-agent-loss', args.on_agent_loss),
                                           ('--windows', args.windows)) if value]
         if given:
             return fail(f'{given[0]}: nothing with --replay (the summary says what ran)')

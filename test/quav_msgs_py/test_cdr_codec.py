@@ -77,9 +77,22 @@ def test_errors_wire_equals_the_message_converter():
     wire = ErrorsWire().encode(5_000_000, errors)
     msg = errors_to_joint_state(stamp_of_step(5, 0.001), errors)
     assert deserialize_message(wire, JointState) == msg
-    stamp, back = decode_errors(serialize_message(msg))
-    assert stamp == 5_000_000
+    stamp, back, left = decode_errors(serialize_message(msg))
+    assert (stamp, left) == (5_000_000, False)
     np.testing.assert_array_equal(back, errors)
+
+
+def test_errors_wire_carries_the_left_flag():
+    """The roll joint's effort says the agent has left the formation, in both encoders."""
+    errors = RNG.normal(size=(5, 3))
+    wire = ErrorsWire().encode(7_000_000, errors, left=True)
+    msg = errors_to_joint_state(stamp_of_step(7, 0.001), errors, left=True)
+    assert deserialize_message(wire, JointState) == msg
+    assert list(msg.effort[3:]) == [1.0, 0.0, 0.0]
+    stamp, back, left = decode_errors(wire)
+    assert (stamp, left) == (7_000_000, True)
+    np.testing.assert_array_equal(back, errors)
+    assert decode_errors(ErrorsWire().encode(7_000_000, errors))[2] is False
 
 
 def test_named_values_and_pose_wires():

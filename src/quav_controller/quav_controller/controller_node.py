@@ -9,6 +9,10 @@ reference, and with the network model, per neighbour N, ``age_N`` (steps; NaN: n
 ``missed_N`` (samples lost so far) and ``stale_N`` (steps without fresh data so far);
 ``reference``) goes out every ``distributed.telemetry_period_s``; with the network model the
 same per-neighbour values go to ``/diagnostics`` too.
+
+With ``distributed.on_agent_loss: continue`` it follows the simulator's ``/formation/lost``: a
+lost neighbour is taken out of its consensus from the step of the notice (and no step waits for
+it again); when its own agent is lost, the node finishes.
 """
 
 import sys
@@ -49,6 +53,7 @@ class ControllerNode(LockstepNode):
         self.controller = self.role.controller
         self.inbox = self.role.inbox
         self.neighbours = [sc.agent_names[j] for j in self.inbox.senders]
+        self.scenario_agents = sc.agent_names
 
         self.error_pub = self.create_handoff_publisher(JointState, names.FORMATION_ERROR,
                                                        CONTROL_QOS)
@@ -79,10 +84,13 @@ class ControllerNode(LockstepNode):
         for nbr, sub in zip(self.neighbours, self.error_subs):
             self.expect_peers(sub, 1, f'/{nbr}/formation_error publisher')
         self.follow_run_status(watch_simulator=True)
+        self.agent_index = i
+        if sc.distributed.on_agent_loss == 'continue':
+            self.follow_losses(self._on_lost)
 
         self.next_step = 0
         self.pending: dict[int, np.ndarray] = {}
-        self.own: dict[int, np.ndarray] = {}
+        self.own: dict[int, tuple[np.ndarray, bool]] = {}
         self.diverged: DivergenceError | None = None
         # The state as received too: the run's summary survives the simulator's death.
         self.trace = self.open_trace(trace_layout.row_shapes(
@@ -97,7 +105,7 @@ class ControllerNode(LockstepNode):
     def _on_neighbour_error(self, nbr: str, j: int, data: bytes, info) -> None:
         topic = names.agent_topic(nbr, names.FORMATION_ERROR)
         try:
-            stamp_ns, errors = decode_errors(data)
+            stamp_ns, errors, left = decode_errors(data)
         except CdrError as exc:
             self.rejections.reject('error_malformed', f'{topic}: {exc}')
             return
@@ -112,8 +120,20 @@ class ControllerNode(LockstepNode):
         if not np.isfinite(errors).all():
             self.rejections.reject('error_non_finite', f'{topic} step {k} is not finite')
             return
-        self.inbox.put(j, k, errors)
+        self.inbox.put(j, k, errors, left)
         self._advance()
+
+    def _on_lost(self, entry: dict) -> None:
+        """An agent lost (/formation/lost): this one (finish), or a neighbour (out of the
+        consensus from the notice's step, never waited for again)."""
+        j = self.scenario_agents.index(entry['agent'])
+        if j == self.agent_index:
+            self.get_logger().warning(f'{self.agent} lost: {entry["why"]}; stopping')
+            self.finished = True
+            return
+        if j in self.inbox.senders:
+            self.inbox.leave(j, entry['step'], gone=True)
+            self._advance()
 
     def needs_quiet(self) -> bool:
         return self.waiting_for_neighbours
@@ -125,29 +145,32 @@ class ControllerNode(LockstepNode):
         of step k need them); with d >= 1 after it, so that the simulator, which waits for the
         command, gets it first (the neighbours need these errors only at step k + d).
         """
-        while self.next_step in self.pending and self.diverged is None:
+        while self.next_step in self.pending and self.diverged is None and not self.finished:
             k = self.next_step
             t = k * self.period_s
             x = self.pending[k][None]
             if k not in self.own:
-                own = self.role.shared_errors(k, x)
+                # Shared with whether the agent had left the formation when it computed them
+                # (the engine's put_all(k, own, left)); the command may change that.
+                own = self.role.shared_errors(k, x), bool(self.role.left[0])
                 self.own[k] = own
                 if self.role.errors_before_command:
-                    self._publish_errors(k, own)
+                    self._publish_errors(k, *own)
             if self.inbox.missing(k):
                 self.waiting_for_neighbours = True
                 return
             self.waiting_for_neighbours = False
-            own = self.own.pop(k)
+            own, left = self.own.pop(k)
             self._step(k, t, x, own)
             if not self.role.errors_before_command:
-                self._publish_errors(k, own)
+                self._publish_errors(k, own, left)
             del self.pending[k]
             self.next_step = k + 1
         self.check_finished()
 
-    def _publish_errors(self, k: int, own: np.ndarray) -> None:
-        self.error_pub.publish(self.error_wire.encode(ns_of_step(k, self.period_s), own[0]))
+    def _publish_errors(self, k: int, own: np.ndarray, left: bool) -> None:
+        self.error_pub.publish(self.error_wire.encode(ns_of_step(k, self.period_s), own[0],
+                                                      left))
 
     def _step(self, k: int, t: float, x: np.ndarray, own: np.ndarray) -> None:
         """Command of step k from this agent's errors ``own`` (1, 5, 3) and its inbox."""

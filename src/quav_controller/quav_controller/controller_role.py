@@ -29,6 +29,11 @@ With ``rotor_loss.enabled``, an agent whose diagnosis isolates a rotor below
 (quav_controller.reduced_attitude, holding the measured position of that step): its command
 is ``B f`` of that controller's rotor thrusts, and its formation controller's command is no
 longer used. ``flight_mode`` (0: the formation controller, 1: three rotors) says which flies.
+With ``rotor_loss.leave_consensus`` (the default) such an agent also leaves the formation:
+``left`` says so, and is shared with the errors from that step on (the engine's
+``inbox.put_all(k, own, left)``, a controller node's flag in its error message); each neighbour
+then takes it out of its consensus (quav_controller.neighbour_inbox), with X1, X2 over the
+neighbours still in.
 """
 
 import numpy as np
@@ -75,8 +80,6 @@ class ControllerRole:
                               '(FormationControllerBase has them; docs/plugins.md)')
         if self.network:
             self.inbox = NetworkInbox(scenario, self.indices, streams)
-            weights = scenario.controller.formation
-            self._omegas = (weights.omega1, weights.omega2, weights.omega3, weights.omega4)
             # Errors needed by a neighbour in the same step (an outgoing link of delay 0)
             # go out before the command in the distributed system.
             outgoing = [lk for lk in network_links(scenario, tuple(range(scenario.n_agents)))
@@ -87,6 +90,8 @@ class ControllerRole:
                                         scenario.timing.neighbour_delay_steps)
             self.errors_before_command = scenario.timing.neighbour_delay_steps == 0
         self._checked: tuple = (None, None)
+        weights = scenario.controller.formation
+        self._omegas = (weights.omega1, weights.omega2, weights.omega3, weights.omega4)
         # The rotors of these agents (each its own where agents differ: agent_vehicles).
         *geometry, motor_time_constant_s = rotor_constants(agent_rotors(scenario, self.indices))
         self.allocator = (PriorityAllocator(*geometry, airmode=scenario.allocation.airmode)
@@ -109,8 +114,16 @@ class ControllerRole:
                                        / scenario.allocation.diagnosis_blend_s)
         # rotor_loss: the agents flying on three rotors (row -> ReducedAttitudeController).
         self.flight_mode = np.zeros(m, dtype=np.int64)
+        self.left = np.zeros(m, dtype=bool)
         self._three_rotor: dict = {}
         self._rotor_loss = scenario.rotor_loss if scenario.rotor_loss.enabled else None
+        self._leave = self._rotor_loss is not None and self._rotor_loss.leave_consensus
+        if self._leave and not hasattr(ctrl, 'sync_weights'):
+            raise ConfigError('controller.type', kind or scenario.controller.type,
+                              'a controller with sync_weights (m, 2) for '
+                              'rotor_loss.leave_consensus: the weights of a receiver change '
+                              'when a neighbour leaves (FormationControllerBase has them; '
+                              'docs/plugins.md)')
         if self._rotor_loss is not None:
             self._bodies = agent_bodies(scenario, self.indices, believed=True).per_agent(m)
             self._rotors = agent_rotors(scenario, self.indices)
@@ -158,6 +171,16 @@ class ControllerRole:
             sync = self.controller.sync_weights
             sync[:, 0] = w1 + w2 * self.inbox.degree
             sync[:, 1] = w3 + w4 * self.inbox.degree
+        else:
+            out = self.inbox.left_slots(k)
+            if out is not None and hasattr(self.controller, 'sync_weights'):
+                # The receivers with a neighbour out: X1, X2 over those still in (the others
+                # keep the weights they were built with, bit for bit).
+                rows = out.any(axis=1)
+                w1, w2, w3, w4 = self._omegas
+                sync, degree = self.controller.sync_weights, self.inbox.degree[rows]
+                sync[rows, 0] = w1 + w2 * degree
+                sync[rows, 1] = w3 + w4 * degree
         demanded = self._step(k * self.period_s, state, own, nsum)
         if self.allocator is None and not self._feedback:
             return demanded
@@ -190,6 +213,7 @@ class ControllerRole:
             rotor = int(np.argmin(np.where(failed[i], diag.effectiveness[i], np.inf)))
             self._three_rotor[int(i)] = self._three_rotor_controller(int(i), rotor, state[i])
             self.flight_mode[i] = 1
+            self.left[i] = self._leave
             if hasattr(self.controller, 'retired'):
                 self.controller.retired = self.flight_mode != 0
 

@@ -7,6 +7,15 @@ j -> i, docs/design.md 2.2 and 3.4). Errors that did not arrive (before step ``d
 nothing to the sum ``sum_j L_ij e_j`` (eq 22 over the neighbours heard), which is the paper's
 exchange with zeros before step d. The sum adds the neighbours in ascending index order, the
 same floating-point operations in every host.
+
+An agent that leaves the formation (lost: it flies on three rotors, quav_controller.controller_role)
+says so with its errors: ``put(..., left=True)`` from the step it left on. A receiver takes it
+out of its consensus from the step whose errors of ``k - d_ij`` carry the flag: the sum skips
+it and ``degree`` (the weights of the neighbours still in, for X1 = omega1 + omega2 deg and
+X2 = omega3 + omega4 deg, eqs 22, 35) drops its weight, the drop renormalisation of the network
+model (docs/design.md 4.9). Every host decides alike: it holds the errors of ``k - d_ij`` before
+it computes step k. A sender can also be taken out from a step on by ``leave(sender, step)``
+(a controller node that died, ``gone``: the simulator's notice; no step waits for it then).
 """
 
 import numpy as np
@@ -15,6 +24,9 @@ from quav_controller.interface import ERROR_ROWS
 from quav_core.errors import ConfigError
 from quav_core.graph import laplacian
 from quav_core.jit import kernel
+
+# ``left_from`` of a sender still in the formation.
+NEVER = np.iinfo(np.int64).max
 
 
 class NeighbourInbox:
@@ -62,14 +74,38 @@ class NeighbourInbox:
         self.errors = np.zeros((self.depth, n, ERROR_ROWS, 3))
         self.stamp = np.full((self.depth, n), -1, dtype=np.int64)
         self._sums = np.zeros((m, ERROR_ROWS, 3))
+        self.left_from = np.full(n, NEVER, dtype=np.int64)
+        self.gone_from = np.full(n, NEVER, dtype=np.int64)
+        # The degree over every neighbour (the graph's), and over those still in.
+        self.full_degree = -np.sum(self.weight, axis=1)
+        self.degree = self.full_degree.copy()
+        self._live = np.arange(width)[None, :] < self.count[:, None]
 
-    def put(self, sender: int, step: int, errors: np.ndarray) -> None:
-        """The errors ``(5, 3)`` ``sender`` shared for ``step``."""
+    def put(self, sender: int, step: int, errors: np.ndarray, left: bool = False) -> None:
+        """The errors ``(5, 3)`` ``sender`` shared for ``step``; ``left``: it has left the
+        formation (module docstring)."""
         store_errors(self.errors, self.stamp, step, errors, sender)
+        if left:
+            self.leave(sender, step)
 
-    def put_all(self, step: int, errors: np.ndarray) -> None:
-        """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange)."""
+    def put_all(self, step: int, errors: np.ndarray, left=None) -> None:
+        """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange);
+        ``left`` ``(n,)`` bool: the agents that have left the formation (or None)."""
         store_errors(self.errors, self.stamp, step, errors)
+        if left is not None and left.any():
+            mark_left(self.left_from, step, left)
+
+    def leave(self, sender: int, step: int, gone: bool = False) -> None:
+        """Take ``sender`` out of the receivers' consensus from its errors of ``step`` on;
+        ``gone``: it sends nothing from then on (its node died), so no step waits for it."""
+        self.left_from[sender] = min(int(self.left_from[sender]), step)
+        if gone:
+            self.gone_from[sender] = min(int(self.gone_from[sender]), step)
+
+    def left_slots(self, step: int) -> np.ndarray | None:
+        """``(m, width)`` bool: the slots whose sender has left by the errors a receiver uses
+        at ``step``; None while every sender is in."""
+        return left_slots(self.left_from, step, self.index, self.delay, self._live)
 
     def has(self, sender: int, step: int) -> bool:
         """True when ``sender``'s errors of ``step`` are held."""
@@ -84,7 +120,7 @@ class NeighbourInbox:
             raise ValueError(f'agent {sender} is not a neighbour of agent '
                              f'{self.receivers[receiver]}')
         used = step - int(self.delay[receiver, slots[0]])
-        if not self.has(sender, used):
+        if not self.has(sender, used) or used >= self.left_from[sender]:
             return None
         return self.errors[used % self.depth, sender].copy()
 
@@ -100,18 +136,23 @@ class NeighbourInbox:
         """Senders whose errors the receivers need for ``step`` and that have not arrived."""
         out = []
         depth, stamp = self.depth, self.stamp
+        gone_from = self.gone_from
         for j, d in self._edges:
             s = step - d
-            if s >= 0 and stamp[s % depth, j] != s and j not in out:
+            if 0 <= s < gone_from[j] and stamp[s % depth, j] != s and j not in out:
                 out.append(j)
         return out
 
     def sums(self, step: int) -> np.ndarray:
-        """``(m, 5, 3)``: ``sum_j L_ij e_j(step - d_ij)`` over the neighbours j heard.
+        """``(m, 5, 3)``: ``sum_j L_ij e_j(step - d_ij)`` over the neighbours j heard and
+        still in the formation; sets ``degree``.
 
         The array is reused at the next call."""
         _inbox_sums(self.errors, self.stamp, step, self.index, self.weight, self.delay,
-                    self.count, self._sums)
+                    self.count, self.left_from, self._sums)
+        left = self.left_slots(step)
+        if left is not None:
+            self.degree[...] = -np.sum(np.where(left, 0.0, self.weight), axis=1)
         return self._sums
 
 
@@ -134,10 +175,24 @@ def store_errors(ring: np.ndarray, stamp: np.ndarray, step: int, errors,
         stamp[slot, sender] = step
 
 
+def mark_left(left_from: np.ndarray, step: int, left: np.ndarray) -> None:
+    """``left_from[j] = min(left_from[j], step)`` for every agent j with ``left[j]``."""
+    left_from[left] = np.minimum(left_from[left], step)
+
+
+def left_slots(left_from: np.ndarray, step: int, index: np.ndarray, delay: np.ndarray,
+               live: np.ndarray) -> np.ndarray | None:
+    """``(m, width)`` bool: the live slots (``live``) of senders ``index`` whose errors of
+    ``step - delay`` come after they left (``left_from``); None while nobody has left."""
+    if left_from.min() == NEVER:
+        return None
+    return live & (step - delay >= left_from[index])
+
+
 @kernel
-def _inbox_sums(errors, stamp, step, index, weight, delay, count, acc):
+def _inbox_sums(errors, stamp, step, index, weight, delay, count, left_from, acc):
     """``acc_r = (((0 + w_r0 e_r0) + w_r1 e_r1) + ...)`` over the neighbours whose errors of
-    ``step - d`` are held."""
+    ``step - d`` are held and that had not left the formation by then."""
     depth = errors.shape[0]
     for r in range(index.shape[0]):
         for row in range(acc.shape[1]):
@@ -149,7 +204,7 @@ def _inbox_sums(errors, stamp, step, index, weight, delay, count, acc):
                 continue
             j = index[r, slot]
             b = s % depth
-            if stamp[b, j] != s:
+            if stamp[b, j] != s or s >= left_from[j]:
                 continue
             w = weight[r, slot]
             for row in range(acc.shape[1]):

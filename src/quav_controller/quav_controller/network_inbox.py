@@ -18,6 +18,11 @@ edge's delay plus its jitter). Without fresh data the policy ``network.missing_d
 newest errors it has, whatever their age (nothing if it never heard the neighbour), ``drop``
 leaves the edge out: the sum and the degree that makes X1 = omega1 + omega2 deg and
 X2 = omega3 + omega4 deg (eqs 22, 35) count only the fresh edges.
+
+A sender that has left the formation (quav_controller.neighbour_inbox) is out of the graph for a
+receiver from the step whose errors of ``k - d_ij`` carry the flag, whatever the policy: neither
+in the sum nor in the degree. The flag is taken when the sample is put (every host puts every
+sample), not when the link model delivers it.
 """
 
 from collections import deque
@@ -27,7 +32,7 @@ import numpy as np
 
 from quav_controller.fleet_exchange import FleetExchange
 from quav_controller.interface import ERROR_ROWS
-from quav_controller.neighbour_inbox import store_errors
+from quav_controller.neighbour_inbox import left_slots, mark_left, NEVER, store_errors
 from quav_controller.network_model import Link, LinkModel
 from quav_core.config import Scenario
 
@@ -158,6 +163,8 @@ class NetworkInbox:
         self.stale = np.zeros((m, width), dtype=np.int64)
         self.age_steps = np.full((m, width), np.nan)
         self.degree = np.zeros(m)
+        self.left_from = np.full(n, NEVER, dtype=np.int64)
+        self.gone_from = np.full(n, NEVER, dtype=np.int64)
         self._sums = np.zeros((m, ERROR_ROWS, 3))
         self._last_step: int | None = None
         self._slot_of = {e: (r, s) for r in range(m) for s in range(int(self.count[r]))
@@ -188,20 +195,26 @@ class NetworkInbox:
                     self._seq += 1
         self.last_put[j] = step
 
-    def put(self, sender: int, step: int, errors: np.ndarray) -> None:
-        """The errors ``(5, 3)`` ``sender`` shared for ``step`` (steps of a sender in order)."""
+    def put(self, sender: int, step: int, errors: np.ndarray, left: bool = False) -> None:
+        """The errors ``(5, 3)`` ``sender`` shared for ``step`` (steps of a sender in order);
+        ``left``: it has left the formation."""
         self._leave_fleet()
         if sender not in self.last_put or step <= self.last_put[sender]:
             raise ValueError(f'errors of {sender} for step {step}: not a sender here, or not '
                              'after its last step')
         store_errors(self.errors, self.stamp, step, errors, sender)
+        if left:
+            self.leave(sender, step)
         self._send(sender, step)
 
-    def put_all(self, step: int, errors: np.ndarray) -> None:
-        """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange). From step
-        0 on, one step after the other, every link is stepped at once (``FleetExchange``);
-        otherwise link by link, with the same decisions."""
+    def put_all(self, step: int, errors: np.ndarray, left=None) -> None:
+        """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange); ``left``
+        ``(n,)`` bool: the agents that have left the formation (or None). From step 0 on, one
+        step after the other, every link is stepped at once (``FleetExchange``); otherwise
+        link by link, with the same decisions."""
         store_errors(self.errors, self.stamp, step, errors)
+        if left is not None and left.any():
+            mark_left(self.left_from, step, left)
         fleet = self._fleet
         if fleet is None and step == 0 and all(v < 0 for v in self.last_put.values()):
             fleet = self._fleet = FleetExchange(self)
@@ -220,6 +233,19 @@ class NetworkInbox:
         if fleet is None:
             return
         fleet.hand_over()
+
+    def leave(self, sender: int, step: int, gone: bool = False) -> None:
+        """Take ``sender`` out of the receivers' graph from its errors of ``step`` on;
+        ``gone``: it sends nothing from then on, so no step waits for it."""
+        self.left_from[sender] = min(int(self.left_from[sender]), step)
+        if gone:
+            self.gone_from[sender] = min(int(self.gone_from[sender]), step)
+
+    def left_slots(self, step: int) -> np.ndarray | None:
+        """``(m, width)`` bool: the slots whose sender has left by its errors of
+        ``step - d_ij``; None while every sender is in."""
+        return left_slots(self.left_from, step, self.index, self._delay[self._edge_safe],
+                          self._live)
 
     def has(self, sender: int, step: int) -> bool:
         """True when ``sender``'s errors of ``step`` were handed to the inbox."""
@@ -240,7 +266,7 @@ class NetworkInbox:
         """Senders whose samples up to ``step - d_ij`` (any of which may have arrived by
         ``step``) are not all in."""
         fleet = self._fleet
-        return [j for j in self.senders if step - self._d_min[j] >= 0 and
+        return [j for j in self.senders if 0 <= step - self._d_min[j] < self.gone_from[j] and
                 (fleet.last_step if fleet is not None else self.last_put[j])
                 < step - self._d_min[j]]
 
@@ -296,13 +322,17 @@ class NetworkInbox:
         used_step = self._current_step[edge]
         age = step - used_step
         present = self._present
+        left = self.left_slots(step)
+        if left is not None:
+            present = present & ~left
         heard = used_step >= 0
         fresh = heard & (age <= self._max_age_slot) & present
         self.stale += present & ~fresh
         use = present & heard if self.policy == 'hold' else fresh
         self.age_steps[...] = np.where(use, age, np.nan)
         self.degree[...] = (np.sum(self._weight * fresh, axis=1) if self.policy == 'drop'
-                            else self._present_degree)
+                            else self._present_degree if left is None
+                            else np.sum(self._weight * present, axis=1))
         w = np.where(use, self._minus_weight, 0.0)
         acc = self._sums
         acc[:] = 0.0

@@ -564,6 +564,9 @@ class RotorLoss:
     position_integral_s3: float = spec(0.3, check='nonnegative', unit='1/s^3')
     # The largest tilt of the wanted primary axis from the vertical.
     max_tilt_rad: float = spec(0.25, check='positive', unit='rad')
+    # An agent on three rotors leaves the formation: its neighbours take it out of their
+    # consensus (quav_controller.neighbour_inbox).
+    leave_consensus: bool = spec(True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -672,6 +675,10 @@ class Distributed:
     busy_wait_s: float = spec(0.0, check='nonnegative', unit='s (wall)')
     off_path_batch_s: float = spec(0.005, check='nonnegative', unit='s (wall)')
     cpu_scheduling: Literal['batch', 'normal'] = spec('batch')
+    # An agent whose nodes stop answering (dead, or silent past lockstep_timeout_s): 'stop'
+    # ends the run (exit 1), 'continue' takes it out of the simulation and of its neighbours'
+    # consensus and flies on (/formation/lost says who, when and why).
+    on_agent_loss: Literal['stop', 'continue'] = spec('stop')
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -26,6 +26,29 @@ def is_connected(adjacency: np.ndarray) -> bool:
     return len(seen) == n
 
 
+def components(adjacency: np.ndarray, keep=None) -> list[list[int]]:
+    """The connected parts of the graph over the nodes ``keep`` (bool (n,); default all):
+    lists of node indices, each ascending, in the order of their first node."""
+    c = np.asarray(adjacency) > 0
+    n = c.shape[0]
+    keep = np.ones(n, dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+    seen = ~keep
+    parts = []
+    for start in range(n):
+        if seen[start]:
+            continue
+        seen[start] = True
+        part, frontier = [start], [start]
+        while frontier:
+            i = frontier.pop()
+            for j in np.flatnonzero(c[i] & ~seen):
+                seen[j] = True
+                part.append(int(j))
+                frontier.append(int(j))
+        parts.append(sorted(part))
+    return parts
+
+
 @dataclass(frozen=True)
 class CommunicationGraph:
     """Who talks to whom, and with what weight.

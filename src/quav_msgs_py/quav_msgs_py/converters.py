@@ -12,7 +12,8 @@ Field meanings (also in the README's topic table):
 - ``geometry_msgs/WrenchStamped`` command: force = [0, 0, T] [N; body], torque = M [N m; body].
 - ``sensor_msgs/JointState`` formation error: one "joint" per degree of freedom
   ``x y z roll pitch yaw``; position = e1 [m] and e3 [rad], velocity = e1' [m/s] and e3'
-  [rad/s], effort = e1'' [m/s^2] for x y z (0 for the angles).
+  [rad/s], effort = e1'' [m/s^2] for x y z; the roll joint's effort is 1 once the agent has
+  left the formation (lost: it flies on three rotors) and 0 before, pitch and yaw efforts 0.
 
 The nodes publish and take the control-loop and telemetry messages serialized: the ``*Wire``
 encoders and ``decode_*`` functions below give the same messages through
@@ -26,7 +27,7 @@ import struct
 import numpy as np
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -143,14 +144,15 @@ def wrench_to_command(msg: WrenchStamped) -> tuple[float, np.ndarray]:
     return msg.wrench.force.z, np.array([t.x, t.y, t.z])
 
 
-def errors_to_joint_state(stamp: Time, errors: np.ndarray) -> JointState:
-    """Shared errors (5, 3) [e1, e1', e1'', e3, e3'] as JointState (see module docstring)."""
+def errors_to_joint_state(stamp: Time, errors: np.ndarray, left: bool = False) -> JointState:
+    """Shared errors (5, 3) [e1, e1', e1'', e3, e3'] as JointState; ``left``: the agent has
+    left the formation (see module docstring)."""
     msg = JointState()
     msg.header.stamp = stamp
     msg.name = ERROR_JOINTS
     msg.position = [float(v) for v in np.concatenate((errors[0], errors[3]))]
     msg.velocity = [float(v) for v in np.concatenate((errors[1], errors[4]))]
-    msg.effort = [float(v) for v in errors[2]] + [0.0, 0.0, 0.0]
+    msg.effort = [float(v) for v in errors[2]] + [1.0 if left else 0.0, 0.0, 0.0]
     return msg
 
 
@@ -199,6 +201,27 @@ def status_values(msg: DiagnosticStatus) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.values}
 
 
+def lost_agents_array(stamp: Time, lost: list[dict]) -> DiagnosticArray:
+    """``/formation/lost``: one ERROR status per agent lost so far (``lost``: dicts of
+    ``agent``, ``step``, ``t_s``, ``why``), name ``<agent>: lost``, message the reason,
+    hardware_id the agent, values step and t_s."""
+    array = DiagnosticArray()
+    array.header.stamp = stamp
+    array.status = [status(f'{e["agent"]}: lost', DiagnosticStatus.ERROR, e['why'], e['agent'],
+                           {'step': int(e['step']), 't_s': float(e['t_s'])}) for e in lost]
+    return array
+
+
+def lost_agents_of(msg) -> list[dict]:
+    """The entries of a ``/formation/lost`` DiagnosticArray (``lost_agents_array``)."""
+    out = []
+    for st in msg.status:
+        values = status_values(st)
+        out.append({'agent': st.hardware_id, 'step': int(values['step']),
+                    't_s': float(values['t_s']), 'why': st.message})
+    return out
+
+
 # -- the control loop's serialized form (quav_msgs_py.cdr_codec): same messages, no objects ----
 
 class StateWire:
@@ -222,7 +245,7 @@ _POSE = struct.Struct('<7d')            # position xyz, orientation xyzw
 _TWIST = struct.Struct('<6d')           # linear xyz, angular xyz
 _TWIST_AT = 8 * cdr.ODOM_LINEAR.start   # bytes from the pose to the twist
 _WRENCH = struct.Struct('<6d')
-_SIX, _THREE = struct.Struct('<6d'), struct.Struct('<3d')
+_SIX, _THREE, _ONE = struct.Struct('<6d'), struct.Struct('<3d'), struct.Struct('<d')
 
 
 def decode_state(data: bytes) -> tuple[int, np.ndarray]:
@@ -276,24 +299,28 @@ class ErrorsWire:
     def __init__(self):
         self._enc = cdr.JointStateEncoder('', ERROR_JOINTS, (6, 6, 6))
 
-    def encode(self, stamp_ns: int, errors: np.ndarray) -> bytes:
-        """The sample of ``errors`` [e1, e1', e1'', e3, e3']."""
+    def encode(self, stamp_ns: int, errors: np.ndarray, left: bool = False) -> bytes:
+        """The sample of ``errors`` [e1, e1', e1'', e3, e3'] (``left``: the agent has left the
+        formation)."""
         enc = self._enc
         enc.position[:3], enc.position[3:] = errors[0], errors[3]
         enc.velocity[:3], enc.velocity[3:] = errors[1], errors[4]
         enc.effort[:3] = errors[2]
+        enc.effort[3] = 1.0 if left else 0.0
         return enc.encode(stamp_ns)
 
 
-def decode_errors(data: bytes) -> tuple[int, np.ndarray]:
-    """(stamp [ns], errors (5, 3)) of a serialized formation-error JointState sample."""
+def decode_errors(data: bytes) -> tuple[int, np.ndarray, bool]:
+    """(stamp [ns], errors (5, 3), left the formation) of a serialized formation-error
+    JointState sample (a sample with three efforts only: not left)."""
     stamp_ns, ((pos_at, n_pos), (vel_at, n_vel), (eff_at, n_eff)) = \
         cdr.joint_state_doubles_at(data)
     if n_pos < 6 or n_vel < 6 or n_eff < 3:
         raise cdr.CdrError('formation error needs 6 positions, 6 velocities, 3 efforts')
     p, v = _SIX.unpack_from(data, pos_at), _SIX.unpack_from(data, vel_at)
+    left = n_eff >= 4 and _ONE.unpack_from(data, eff_at + 24)[0] != 0.0
     return stamp_ns, np.array((p[0:3], v[0:3], _THREE.unpack_from(data, eff_at), p[3:6],
-                               v[3:6]))
+                               v[3:6])), left
 
 
 class NamedValuesWire:

@@ -30,6 +30,8 @@ DIAGNOSTICS = '/diagnostics'          # diagnostic_msgs/DiagnosticArray, on chan
 RUN_STATUS = '/quav_sim/run_status'   # diagnostic_msgs/DiagnosticStatus, on change, latched
 READY = '/quav_sim/ready'             # std_msgs/String, once per node, latched
 MARKERS = '/formation/markers'        # visualization_msgs/MarkerArray, telemetry rate, simulator
+FORMATION_LOST = '/formation/lost'    # diagnostic_msgs/DiagnosticArray, on change, latched,
+                                      #   simulator: every agent lost so far (on_agent_loss)
 RECORDER_PROGRESS = '/recorder/progress'  # std_msgs/Header, recorder: the sim time up to which
                                       #   it has taken every sample (the simulator bounds its lag)
 

@@ -34,27 +34,31 @@ def _spec(name: str, cls: type, qos: QoSProfile, stamped: bool = True) -> TopicS
 RECORD_MODES = ('', 'telemetry', 'all')
 
 
-def recorded_topic_names(agents: tuple[str, ...], mode: str, diagnosis: bool = False
-                         ) -> set[str]:
+def recorded_topic_names(agents: tuple[str, ...], mode: str, diagnosis: bool = False,
+                         agent_loss: bool = False) -> set[str]:
     """Names of the topics a recorder of ``mode`` (RECORD_MODES) subscribes to (``diagnosis``:
-    with the detectors' fault_diagnosis)."""
+    with the detectors' fault_diagnosis; ``agent_loss``: with /formation/lost)."""
     if mode not in RECORD_MODES:
         raise ValueError(f'record mode: got {mode!r}, expected one of '
                          + ', '.join(repr(m) for m in RECORD_MODES))
     if not mode:
         return set()
-    return {spec.name for spec in recorded_topics(agents, mode == 'all', diagnosis)}
+    return {spec.name for spec in recorded_topics(agents, mode == 'all', diagnosis,
+                                                  agent_loss)}
 
 
 def recorded_topics(agents: tuple[str, ...], record_all: bool = False,
-                    diagnosis: bool = False) -> list[TopicSpec]:
+                    diagnosis: bool = False, agent_loss: bool = False) -> list[TopicSpec]:
     """Telemetry, alarms, diagnostics, ground truth, the formation's markers and clock; with
     ``record_all`` also the full-rate control-loop topics; with ``diagnosis``
-    (detector.diagnosis) the detectors' fault_diagnosis."""
+    (detector.diagnosis) the detectors' fault_diagnosis; with ``agent_loss``
+    (distributed.on_agent_loss continue) the simulator's /formation/lost."""
     specs = [_spec(names.CLOCK, Clock, TELEMETRY_QOS),
              _spec(names.MARKERS, MarkerArray, TELEMETRY_QOS, stamped=False),
              _spec(names.DIAGNOSTICS, DiagnosticArray, TELEMETRY_QOS),
              _spec(names.RUN_STATUS, DiagnosticStatus, LATCHED_QOS, stamped=False)]
+    if agent_loss:
+        specs.append(_spec(names.FORMATION_LOST, DiagnosticArray, LATCHED_QOS, stamped=False))
     for agent in agents:
         topic = lambda t: names.agent_topic(agent, t)  # noqa: E731
         specs += [_spec(topic(names.RESIDUAL), JointState, TELEMETRY_QOS),

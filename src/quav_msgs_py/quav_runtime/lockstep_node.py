@@ -28,7 +28,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from quav_msgs_py import names
 from quav_core.config import load_scenario, resolve_delay, Scenario
 from quav_msgs_py.cdr_codec import CdrError
-from quav_msgs_py.converters import decode_state, status, status_values, step_of_ns, time_of_ns
+from quav_msgs_py.converters import (decode_state, lost_agents_of, status, status_values,
+                                     step_of_ns, time_of_ns)
 from quav_core import jit
 from quav_core.errors import QuavError
 from quav_core.trace_store import ChunkBuffer, RawTraceWriter
@@ -224,6 +225,7 @@ class LockstepNode(Node):
         scenario = resolve_delay(load_scenario(path), distributed=True)
         self._agent_names = scenario.agent_names
         self._diagnosis = scenario.detector.diagnosis.enabled
+        self._agent_loss = scenario.distributed.on_agent_loss == 'continue'
         self.busy_wait_s = scenario.distributed.busy_wait_s
         dist = scenario.distributed
         # The simulator fails a step that waits lockstep_timeout_s and says so at once: a
@@ -268,7 +270,8 @@ class LockstepNode(Node):
                 return [f'{names.RUN_STATUS} (whether the run records)']
             self.record_mode = ''         # a node that does not follow the run: no recorder
         recorded = recorded_topic_names(self._agent_names, self.record_mode,
-                                        getattr(self, '_diagnosis', False))
+                                        getattr(self, '_diagnosis', False),
+                                        getattr(self, '_agent_loss', False))
         required, covered = [], set()
         for endpoint, count, what in self._expected:
             publisher = getattr(endpoint, 'publisher', endpoint)    # a hand-off publisher's
@@ -301,6 +304,18 @@ class LockstepNode(Node):
         if watch_simulator:
             self.heard_simulator_s = self._created_s = time.monotonic()
             self._lost_timer = self.create_timer(0.5, self._watch_simulator)
+
+    def follow_losses(self, on_lost) -> None:
+        """Call ``on_lost(entry)`` once per agent the simulator announces lost on the latched
+        /formation/lost (distributed.on_agent_loss continue; entries: ``lost_agents_of``)."""
+        self._lost_heard: set[str] = set()
+
+        def heard(msg) -> None:
+            for entry in lost_agents_of(msg):
+                if entry['agent'] not in self._lost_heard:
+                    self._lost_heard.add(entry['agent'])
+                    on_lost(entry)
+        self.create_subscription(DiagnosticArray, names.FORMATION_LOST, heard, LATCHED_QOS)
 
     def _watch_simulator(self) -> None:
         if self.finished:

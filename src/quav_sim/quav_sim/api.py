@@ -280,8 +280,8 @@ def analyze_bag(bag: str | os.PathLike, *, windows=None) -> Result:
     scenario when the bag has it (``extra['completeness']``: the whole report, per topic).
     ``windows``: as ``run``. A bag that does not read raises ConfigError naming it."""
     from quav_core.errors import QuavError
-    from quav_sim.record.bag_analysis import (formation_shape_error_m, summary_from_run,
-                                              trace_from_run)
+    from quav_sim.record.bag_analysis import (formation_shape_error_m, lost_times_s,
+                                              summary_from_run, trace_from_run)
     from quav_sim.record.bag_completeness import bag_completeness
     from quav_sim.record.bag_reader import read_run
     from quav_sim.run.metrics import window_stats
@@ -299,7 +299,7 @@ def analyze_bag(bag: str | os.PathLike, *, windows=None) -> Result:
     scenario = _config.scenario_from_dict(raw) if raw else None
     adjacency = (np.asarray(raw['graph']['adjacency']) if raw
                  else np.ones((len(agents), len(agents))) - np.eye(len(agents)))
-    shape_err = formation_shape_error_m(trace, adjacency)
+    shape_err = formation_shape_error_m(trace, adjacency, lost_times_s(data)[1])
     summary['formation_shape_error'] = {}
     for window in windows:
         stats = window_stats(trace['t_s'], shape_err[:, None], window)

@@ -16,8 +16,9 @@ import math
 import numpy as np
 import yaml
 
+from quav_core.graph import components
 from quav_sim.record.bag_reader import RunData
-from quav_sim.run.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S, summarize
+from quav_sim.run.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S, StreamingSummary
 from quav_sim.run.provenance import scenario_label
 
 _NS = 1e9
@@ -30,8 +31,11 @@ def _keys(t_s: np.ndarray) -> np.ndarray:
 def trace_from_run(data: RunData) -> dict[str, np.ndarray]:
     """A trace (the in-process layout, at the telemetry samples) from a bag's arrays."""
     agents = data.agent_names
+    lost = {e['agent'] for e in data.lost}
     common = None
     for name in agents:
+        if name in lost and len(lost) < len(agents):
+            continue            # its telemetry stops when it is lost (lost_times_s)
         a = data.agents[name]
         for series in (a.telemetry, a.residual, a.reference):
             keys = _keys(series.arrays()[0])
@@ -52,8 +56,9 @@ def trace_from_run(data: RunData) -> dict[str, np.ndarray]:
         a = data.agents[name]
 
         def at(series):
+            # A lost agent's last sample holds after its loss (not scored: lost_times_s).
             ts, vals = series.arrays()
-            idx = np.searchsorted(_keys(ts), common)
+            idx = np.minimum(np.searchsorted(_keys(ts), common), len(ts) - 1)
             return vals[idx]
         tel, res, ref = at(a.telemetry), at(a.residual), at(a.reference)
         f = a.telemetry.fields.index
@@ -79,6 +84,20 @@ def trace_from_run(data: RunData) -> dict[str, np.ndarray]:
         if detected is not None:
             trace['alarm'][:, i] = t >= detected - 1e-9
     return trace
+
+
+def lost_times_s(data: RunData) -> tuple[np.ndarray, np.ndarray]:
+    """Per agent (``data.agent_names``): when the simulator lost it (inf: never) and from
+    when its errors are no longer scored (its telemetry's end, or the loss: the earlier)."""
+    agents = data.agent_names
+    said, scored = np.full(len(agents), np.inf), np.full(len(agents), np.inf)
+    for e in data.lost:
+        if e['agent'] in agents:
+            i = agents.index(e['agent'])
+            ts = data.agents[e['agent']].telemetry.arrays()[0]
+            said[i] = e['t_s']
+            scored[i] = min(e['t_s'], float(ts[-1]) + 1e-6) if ts.size else e['t_s']
+    return said, scored
 
 
 def detected_s(data: RunData, agent: str) -> float | None:
@@ -136,7 +155,14 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
     agents = data.agent_names
     trace = trace_from_run(data)
     onsets = [fault_onset_s(data, a) for a in agents]
-    per_agent = summarize(trace, agents, onsets, windows)
+    said, scored = lost_times_s(data)
+    summary = StreamingSummary(agents, onsets, windows)
+    for e in data.lost:
+        if e['agent'] in agents:
+            i = agents.index(e['agent'])
+            summary.mark_lost(i, said[i], e['why'], removed_s=scored[i])
+    summary.add(trace)
+    per_agent = summary.result()
     for name, onset in zip(agents, onsets):
         detected = detected_s(data, name)
         per_agent[name]['detected_s'] = detected
@@ -179,12 +205,19 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
     adjacency = (scenario.get('graph') or {}).get('adjacency')
     if adjacency is not None:
         late = trace['t_s'] >= SHAPE_AFTER_S - 1e-9
-        shape = formation_shape_error_m({k: v[late] for k, v in trace.items()
-                                         if k in ('pos_w_m', 'pos_ref_w_m')}, adjacency)
+        edge_err = formation_edge_errors_m({k: v[late] for k, v in trace.items()
+                                            if k in ('pos_w_m', 'pos_ref_w_m')}, adjacency,
+                                           trace['t_s'][late], scored)
         out['formation'] = {'shape_after_s': SHAPE_AFTER_S,
-                            'shape_rms_m': float(np.sqrt(np.mean(shape ** 2))) if shape.size
-                            else None,
-                            'shape_max_m': None}
+                            'shape_rms_m': float(np.sqrt(np.mean(edge_err ** 2)))
+                            if edge_err.size else None,
+                            'shape_max_m': None,
+                            'lost': [{'agent': e['agent'], 't_s': e['t_s'], 'why': e['why']}
+                                     for e in data.lost]}
+        if data.lost:
+            keep = np.isinf(said)
+            out['formation']['parts'] = [[agents[i] for i in part]
+                                         for part in components(adjacency, keep)]
     edges = network_edges(data)
     if edges:
         out['network'] = {'edges': edges}
@@ -208,13 +241,38 @@ def network_edges(data: RunData) -> dict:
     return out
 
 
-def formation_shape_error_m(trace: dict, adjacency: np.ndarray) -> np.ndarray:
-    """Per sample, RMS over graph edges of | (p_i - p_j) - (p_i,ref - p_j,ref) | [m], (T,)."""
+def formation_shape_error_m(trace: dict, adjacency: np.ndarray,
+                            lost_t: np.ndarray | None = None) -> np.ndarray:
+    """Per sample, RMS over graph edges of | (p_i - p_j) - (p_i,ref - p_j,ref) | [m], (T,);
+    with ``lost_t`` (when each agent left the formation, inf: never) over the edges whose
+    agents are both in (NaN where none is)."""
     adj = np.asarray(adjacency)
     i_idx, j_idx = np.nonzero(np.triu(adj) > 0)
     rel = trace['pos_w_m'][:, i_idx] - trace['pos_w_m'][:, j_idx]
     rel_ref = trace['pos_ref_w_m'][:, i_idx] - trace['pos_ref_w_m'][:, j_idx]
-    return np.sqrt(np.mean(np.sum((rel - rel_ref) ** 2, axis=-1), axis=1))
+    sq = np.sum((rel - rel_ref) ** 2, axis=-1)
+    if lost_t is None or not np.isfinite(lost_t).any():
+        return np.sqrt(np.mean(sq, axis=1))
+    t = trace['t_s'][:, None]
+    both_in = (t < lost_t[i_idx][None, :] - 1e-9) & (t < lost_t[j_idx][None, :] - 1e-9)
+    count = both_in.sum(axis=1)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return np.sqrt(np.where(both_in, sq, 0.0).sum(axis=1) / count)
+
+
+def formation_edge_errors_m(trace: dict, adjacency, t_s: np.ndarray,
+                            lost_t: np.ndarray) -> np.ndarray:
+    """| (p_i - p_j) - (p_i,ref - p_j,ref) | [m] of every graph edge (i < j) at every sample
+    ``t_s`` while both its agents are in the formation (``lost_t``: when each was lost, inf:
+    never), flat."""
+    adj = np.asarray(adjacency)
+    i_idx, j_idx = np.nonzero(np.triu(adj) > 0)
+    rel = trace['pos_w_m'][:, i_idx] - trace['pos_w_m'][:, j_idx]
+    rel_ref = trace['pos_ref_w_m'][:, i_idx] - trace['pos_ref_w_m'][:, j_idx]
+    err = np.linalg.norm(rel - rel_ref, axis=-1)
+    both_in = ((t_s[:, None] < lost_t[i_idx][None, :] - 1e-9)
+               & (t_s[:, None] < lost_t[j_idx][None, :] - 1e-9))
+    return err[both_in]
 
 
 def dumps(summary: dict) -> str:

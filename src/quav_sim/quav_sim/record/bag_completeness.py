@@ -8,8 +8,10 @@ run status's ``steps_done``; for a run stopped before its end, the newest step i
 a writer may also lack the samples of the last step or two, which it never got to publish). A bag written by a complete run holds every one of them
 (``quav_sim.record.recorder_node``); where a sample is missing anyway (a process killed, a bag cut
 short), this says which topic lacks how many and the first steps missing. Events (alarms,
-fault truth, diagnostics, run status) have no expected count. Uses rosbags only: the log time
-of a stamped topic is its header stamp, so nothing is decoded but the run status.
+fault truth, diagnostics, run status) have no expected count. An agent the simulator lost
+(/formation/lost, distributed.on_agent_loss continue) publishes on its topics, ground truth
+aside, only before the step it was lost at (its nodes stopped). Uses rosbags only: the log time
+of a stamped topic is its header stamp, so nothing is decoded but the run status and the losses.
 """
 
 import os
@@ -22,6 +24,7 @@ from rosbags.highlevel import AnyReader
 
 from quav_msgs_py import names
 from quav_core.errors import QuavError
+from quav_msgs_py.converters import lost_agents_of
 from quav_sim.record.bag_reader import bag_custom_data, TYPESTORE
 
 # Steps between two samples, by the topic's last name part: 'control', 'telemetry', 'clock'.
@@ -66,11 +69,14 @@ class TopicCompleteness:
 
 
 def check(log_times_ns: dict[str, np.ndarray], steps_done: int, period_s: float,
-          every: dict[str, int]) -> list[TopicCompleteness]:
+          every: dict[str, int], lost_at: dict[str, int] | None = None
+          ) -> list[TopicCompleteness]:
     """Completeness of every periodic topic of ``log_times_ns`` (topic -> log times [ns]).
 
-    ``every``: steps between two samples per rate ('control', 'telemetry', 'clock'). A topic
-    may hold more samples than expected (a residual published when an alarm is raised).
+    ``every``: steps between two samples per rate ('control', 'telemetry', 'clock');
+    ``lost_at``: the step each lost agent was lost at (its topics but ground truth end
+    before it). A topic may hold more samples than expected (a residual published when an
+    alarm is raised).
     """
     out = []
     for topic in sorted(log_times_ns):
@@ -78,7 +84,11 @@ def check(log_times_ns: dict[str, np.ndarray], steps_done: int, period_s: float,
         if rate is None:
             continue
         t_ns = np.asarray(log_times_ns[topic], dtype=np.int64)
-        expected_steps = np.arange(0, steps_done, every[rate], dtype=np.int64)
+        end = steps_done
+        agent, _, leaf = topic.strip('/').partition('/')
+        if lost_at and agent in lost_at and leaf != names.GROUND_TRUTH:
+            end = min(end, lost_at[agent])
+        expected_steps = np.arange(0, end, every[rate], dtype=np.int64)
         if topic in _UNSTAMPED:
             missing = max(0, expected_steps.size - t_ns.size)
             out.append(TopicCompleteness(topic, rate, int(t_ns.size), int(expected_steps.size),
@@ -113,7 +123,7 @@ def bag_completeness(bag: str) -> dict:
         raise QuavError(f'{bag}: no metadata.yaml (its recorder was killed: run '
                         'scripts/reindex_bag.py first)')
     times: dict[str, list[int]] = {}
-    status = None
+    status = lost = None
     with AnyReader([path], default_typestore=TYPESTORE) as reader:
         for conn in reader.connections:
             times.setdefault(conn.topic, [])
@@ -121,6 +131,8 @@ def bag_completeness(bag: str) -> dict:
             times[conn.topic].append(timestamp)
             if conn.topic == names.RUN_STATUS:
                 status = reader.deserialize(raw, conn.msgtype)
+            elif conn.topic == names.FORMATION_LOST:
+                lost = reader.deserialize(raw, conn.msgtype)
     custom = bag_custom_data(bag)
     if not custom.get('scenario'):
         raise QuavError(f'{bag}: no scenario in its metadata (not written by run_formation.py)')
@@ -139,7 +151,9 @@ def bag_completeness(bag: str) -> dict:
                   if v.size and topic_rate(t) and t not in _UNSTAMPED]
         steps_done = int(round(max(newest) / (period_s * 1e9))) + 1 if newest else 0
         phase = 'stopped'
-    topics = check(log_times, steps_done, period_s, every)
+    lost_at = ({e['agent']: e['step'] for e in lost_agents_of(lost)} if lost is not None
+               else None)
+    topics = check(log_times, steps_done, period_s, every, lost_at)
     missing = sum(t.missing for t in topics)
     return {'steps_done': steps_done, 'phase': phase, 'complete': missing == 0,
             'missing_total': missing, 'topics': {t.topic: t.as_dict() for t in topics}}

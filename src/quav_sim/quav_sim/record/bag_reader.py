@@ -14,7 +14,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
 from quav_msgs_py import names
-from quav_msgs_py.converters import CONTROLLER_FIELDS, FAULT_FIELDS, RESIDUAL_FIELDS
+from quav_msgs_py.converters import (CONTROLLER_FIELDS, FAULT_FIELDS, lost_agents_of,
+                                     RESIDUAL_FIELDS)
 from quav_core.errors import QuavError
 from quav_core.rigid_body import quat_xyzw_to_euler
 
@@ -95,6 +96,8 @@ class RunData:
     clock_s: np.ndarray
     counts: dict[str, int]
     custom: dict[str, str]
+    # The agents the simulator lost (/formation/lost, its last message): agent, step, t_s, why.
+    lost: list[dict] = field(default_factory=list)
 
     @property
     def agent_names(self) -> tuple[str, ...]:
@@ -116,6 +119,7 @@ def read_run(bag: str) -> RunData:
     run_status: dict[str, str] = {}
     clock: list[float] = []
     counts: dict[str, int] = {}
+    lost: list[dict] = []
 
     def agent(topic: str) -> tuple[str, str]:
         parts = topic.strip('/').split('/')
@@ -134,6 +138,9 @@ def read_run(bag: str) -> RunData:
             run_status['message'] = msg.message
             continue
         if topic == names.DIAGNOSTICS:
+            continue
+        if topic == names.FORMATION_LOST:
+            lost = lost_agents_of(msg)
             continue
         name, kind = agent(topic)
         if not name:
@@ -171,4 +178,4 @@ def read_run(bag: str) -> RunData:
             data.command.t_s.append(_stamp_s(msg.header.stamp))
             data.command.rows.append([w.force.z, w.torque.x, w.torque.y, w.torque.z])
     return RunData(agents=agents, run_status=run_status, clock_s=np.asarray(clock),
-                   counts=counts, custom=bag_custom_data(bag))
+                   counts=counts, custom=bag_custom_data(bag), lost=lost)

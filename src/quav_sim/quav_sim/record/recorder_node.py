@@ -67,7 +67,8 @@ class RecorderNode(LockstepNode):
             raise ValueError('parameter bag_dir is not set')
         record_all = self.get_parameter('record_all').value
         self.record_mode = 'all' if record_all else 'telemetry'
-        self.topics = recorded_topics(sc.agent_names, record_all, sc.detector.diagnosis.enabled)
+        self.topics = recorded_topics(sc.agent_names, record_all, sc.detector.diagnosis.enabled,
+                                     sc.distributed.on_agent_loss == 'continue')
         self.period_s = sc.timing.control_period_s
         self.run_writers = {names.node_fqn(None, names.SIMULATOR_NODE)} | {
             names.node_fqn(a, n) for a in sc.agent_names

@@ -71,6 +71,8 @@ class Launch:
     provenance: dict | None = None  # what produced the run (quav_sim.run.provenance): the bag's
     children: list[Child] = field(default_factory=list)
     teardown_killed: set = field(default_factory=set)     # labels killed by _hung_in_teardown
+    # on_agent_loss continue: processes of agents' nodes that died (label -> what happened)
+    agent_processes_lost: dict = field(default_factory=dict)
     interrupted: str | None = None
     failure: str | None = None
     noticed_monotonic_s: float | None = None
@@ -241,6 +243,21 @@ class Launch:
             with open(path, 'w', encoding='utf-8') as log:
                 log.write(f'exit code {done.returncode}\n{done.stdout or ""}{done.stderr or ""}')
 
+    def _note_lost_agent_processes(self, dead: list[Child]) -> list[Child]:
+        """on_agent_loss continue: a dead process that hosts agents' nodes only does not end
+        the run (the simulator loses its agents after lockstep_timeout_s); said once on
+        stderr. Returns the others."""
+        rest = []
+        for c in dead:
+            if all('/' in spec and spec != names.RECORDER_NODE for spec in c.nodes):
+                self.agent_processes_lost[c.label] = c.failure(' before the run ended')
+                sys.stderr.write(f'run_formation.py: {self.agent_processes_lost[c.label]}; '
+                                 'the run goes on without its agents (on_agent_loss '
+                                 'continue)\n')
+            else:
+                rest.append(c)
+        return rest
+
     def _lost_simulator(self, child: Child) -> bool:
         """True when ``child`` ended because its nodes lost the simulator (their meta)."""
         for spec in child.nodes:
@@ -286,7 +303,10 @@ class Launch:
             if all(c.proc.poll() is not None for c in self.children):
                 break
             dead = [c for c in self.children if c.proc.poll() not in (None, 0)
-                    and not self._lost_simulator(c)]
+                    and not self._lost_simulator(c)
+                    and c.label not in self.agent_processes_lost]
+            if self.scenario.distributed.on_agent_loss == 'continue':
+                dead = self._note_lost_agent_processes(dead)
             if dead:
                 self.failure = dead[0].failure()
                 break
@@ -350,7 +370,10 @@ class Launch:
                 break
             if self._hung_in_teardown(sim):
                 break
-            dead = [c for c in self.children if c is not sim and c.proc.poll() not in (None, 0)]
+            dead = [c for c in self.children if c is not sim and c.proc.poll() not in (None, 0)
+                    and c.label not in self.agent_processes_lost]
+            if self.scenario.distributed.on_agent_loss == 'continue':
+                dead = self._note_lost_agent_processes(dead)
             if dead:
                 self.failure = dead[0].failure(' before the run ended')
                 self.noticed_monotonic_s = time.monotonic()
@@ -505,6 +528,8 @@ class Launch:
                  'missing_trace_parts': missing, 'failure': self.failure,
                  'failure_noticed_monotonic_s': self.noticed_monotonic_s,
                  'interrupted': self.interrupted, **summary_extra(sc, summary)}
+        if self.agent_processes_lost:
+            extra['lost_processes'] = dict(self.agent_processes_lost)
         if sim is not None and steps > 1:
             step_wall = sim.read(trace_layout.STEP_WALL, 1, steps)
             extra['step_wall_p50_ms'] = float(np.percentile(step_wall, 50) * 1e3)

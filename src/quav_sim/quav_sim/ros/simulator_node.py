@@ -3,7 +3,11 @@
 Lockstep (docs/design.md 2.2): publish ``/<agent>/state`` for step k, integrate to k + 1 only when
 every controller's ``/<agent>/command`` stamped k has arrived and no detector lags more than
 ``distributed.detector_max_lag_steps``. A node that keeps the step waiting longer than
-``distributed.lockstep_timeout_s`` ends the run with an error naming it. ``/<agent>/state`` is
+``distributed.lockstep_timeout_s`` ends the run with an error naming it, or, with
+``distributed.on_agent_loss: continue``, loses the agents whose nodes are late: they leave the
+simulation (quav_sim.world.simulator_role ``lose``), the lockstep stops waiting for them and the
+latched ``/formation/lost`` (every agent lost so far, with the step and why) tells their
+neighbours to take them out of their consensus and their own nodes to stop. ``/<agent>/state`` is
 the measured state (the simulator role adds the scenario's sensor errors); the true state goes
 to ``/<agent>/ground_truth`` at the telemetry rate. Also publishes ``/clock``, the true fault
 factors ``/<agent>/fault_truth`` (latched, on change) and the latched
@@ -14,7 +18,7 @@ import os
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -27,9 +31,9 @@ from visualization_msgs.msg import MarkerArray
 
 from quav_msgs_py import names
 from quav_msgs_py import cdr_codec
-from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, named_values, ns_of_step,
-                                     odometry_fields, stamp_of_step, StateWire, status,
-                                     status_values, step_of_ns, time_of_ns)
+from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, lost_agents_array,
+                                     named_values, ns_of_step, odometry_fields, stamp_of_step,
+                                     StateWire, status, status_values, step_of_ns, time_of_ns)
 from quav_core.agent_vehicles import agent_rotors
 from quav_core.errors import DivergenceError, QuavError
 from quav_core import trace_layout
@@ -117,6 +121,12 @@ class SimulatorNode(LockstepNode):
                                                       for lk in self._links],
                                         agent_rotors(sc).arm_length_m)
         self.status_pub = self.create_publisher(DiagnosticStatus, names.RUN_STATUS, LATCHED_QOS)
+        # distributed.on_agent_loss continue: the agents lost so far (``_lose``).
+        self.continue_on_loss = dist.on_agent_loss == 'continue'
+        self.lost = np.zeros(n, dtype=bool)
+        self.lost_agents: list[dict] = []
+        self.lost_pub = (self.create_publisher(DiagnosticArray, names.FORMATION_LOST,
+                                               LATCHED_QOS) if self.continue_on_loss else None)
         self.command_subs = []
         for i, agent in enumerate(self.agents):
             self.command_subs.append(self.create_handoff_subscription(
@@ -200,7 +210,7 @@ class SimulatorNode(LockstepNode):
         command from the controller itself ends the run as diverged (the guard) and is never
         integrated either.
         """
-        if self.phase != 'running':
+        if self.phase != 'running' or self.lost[i]:
             return
         topic = names.agent_topic(self.agents[i], names.COMMAND)
         try:
@@ -233,7 +243,7 @@ class SimulatorNode(LockstepNode):
             return
         if step > self.detector_step[i]:
             self.detector_step[i] = step
-            self.slowest_detector_step = int(self.detector_step.min())
+            self._update_slowest_detector()
         if self.phase == 'running':
             self._try_advance()
 
@@ -246,6 +256,10 @@ class SimulatorNode(LockstepNode):
         self.recorder_step = max(self.recorder_step, step)
         if self.phase == 'running':
             self._try_advance()
+
+    def _update_slowest_detector(self) -> None:
+        live = self.detector_step[~self.lost]
+        self.slowest_detector_step = int(live.min()) if live.size else self.k
 
     def needs_quiet(self) -> bool:
         return self.waiting_for_detectors or self.waiting_for_recorder
@@ -271,8 +285,8 @@ class SimulatorNode(LockstepNode):
         self.trace.arrays[trace_layout.STEP_WALL][r] = now - self.step_wall
         self.step_wall = now
         role.integrate()
-        self.received[:] = False
-        self.received_count = 0
+        self.received[:] = self.lost          # a lost agent's command is not waited for
+        self.received_count = int(self.lost.sum())
         self.k += 1
         if self.k == self.steps:
             self._end('complete')
@@ -295,8 +309,9 @@ class SimulatorNode(LockstepNode):
         self.last_stamp_ns = stamp_ns
         quats, body_vels = odometry_fields(state)
         for i, wire in enumerate(self.state_wires):
-            self.state_pubs[i].publish(wire.encode(stamp_ns, state[i], quats[i],
-                                                   body_vels[i]))
+            if not self.lost[i]:
+                self.state_pubs[i].publish(wire.encode(stamp_ns, state[i], quats[i],
+                                                       body_vels[i]))
         if self._network is not None:
             # Whether the sample each link carries at this step arrives (the controllers' own
             # network model, same seed: it is deterministic).
@@ -344,11 +359,52 @@ class SimulatorNode(LockstepNode):
                     for a, got in zip(self.agents, self.received) if not got]
             late += [names.node_fqn(a, names.DETECTOR_NODE)
                      for a, s in zip(self.agents, self.detector_step) if self.k - s > self.max_lag]
+            if self.continue_on_loss and not self.waiting_for_recorder:
+                self._lose_late_agents(now, t)
+                return
             if self.waiting_for_recorder:
                 late.append(f'{names.node_fqn(None, names.RECORDER_NODE)} (it has taken the '
                             f'samples up to step {self.recorder_step})')
             self._end('failed', what=f'step {self.k} (t = {t:.3f} s) waited more than '
                       f'{self.timeout_s:g} s for: ' + ', '.join(late))
+
+    def _lose_late_agents(self, now: float, t: float) -> None:
+        """on_agent_loss continue: every agent whose controller has not sent the command of
+        this step, or whose detector lags past its bound, is lost from this step on."""
+        for i, agent in enumerate(self.agents):
+            if self.lost[i]:
+                continue
+            silent = []
+            if not self.received[i]:
+                silent.append(names.node_fqn(agent, names.CONTROLLER_NODE))
+            if self.k - self.detector_step[i] > self.max_lag:
+                silent.append(names.node_fqn(agent, names.DETECTOR_NODE))
+            if silent:
+                self._lose(i, ' and '.join(silent) + f' silent for {self.timeout_s:g} s '
+                           f'(step {self.k}, t = {t:.3f} s)')
+        if self.lost.all():
+            self._end('failed', what='every agent lost: ' + '; '.join(
+                f'{e["agent"]}: {e["why"]}' for e in self.lost_agents))
+            return
+        self.step_wall = now
+        self._update_slowest_detector()
+        self._try_advance()
+
+    def _lose(self, i: int, why: str) -> None:
+        """Take agent ``i`` out from the current step on and announce it (/formation/lost)."""
+        self.lost[i] = True
+        self.role.lose(i)
+        if not self.received[i]:
+            self.received[i] = True
+            self.received_count += 1
+        self.thrust[i], self.torque[i] = 0.0, 0.0
+        entry = {'agent': self.agents[i], 'step': self.k, 't_s': self.k * self.period_s,
+                 'why': why}
+        self.lost_agents.append(entry)
+        self.get_logger().warning(f'{self.agents[i]} lost at t = {entry["t_s"]:.3f} s: {why}; '
+                                  'the run goes on without it (on_agent_loss continue)')
+        self.lost_pub.publish(lost_agents_array(stamp_of_step(self.k, self.period_s),
+                                                self.lost_agents))
 
     def _write_progress(self, now: float) -> None:
         path = self.get_parameter('progress_file').value
@@ -362,6 +418,8 @@ class SimulatorNode(LockstepNode):
     def _publish_status(self, phase: str, extra: dict | None = None) -> None:
         values = {'steps_done': self.k, 't_s': self.k * self.period_s, 'steps': self.steps,
                   'run_id': self.run_id, 'record': self.record_mode}
+        if self.lost_agents:
+            values['lost_agents'] = ' '.join(e['agent'] for e in self.lost_agents)
         values.update({f'rejected_{kind}': n for kind, n in self.rejections.counts.items()})
         if self.run_wall_start is not None:
             values['wall_s'] = time.monotonic() - self.run_wall_start
@@ -393,7 +451,7 @@ class SimulatorNode(LockstepNode):
     def on_shutdown(self) -> None:
         wall = 0.0 if self.run_wall_start is None else time.monotonic() - self.run_wall_start
         meta = {'phase': self.phase, 'steps_done': self.k, 'wall_s': wall,
-                'failure': self.failure}
+                'failure': self.failure, 'lost': self.lost_agents}
         self.close_trace(meta)
 
 

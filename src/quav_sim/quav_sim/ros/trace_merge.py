@@ -2,7 +2,9 @@
 of its role (quav_core.trace_store.RawTrace, one directory per node); merged chunk by chunk
 into the rows of the in-process engine's layout (quav_core.trace_layout), the summary's metrics
 computed online. Memory does not grow with the run's length. A node that died gives the
-complete chunks it wrote; a simulator that died leaves the states its controllers received.
+complete chunks it wrote; a simulator that died leaves the states its controllers received. The
+nodes of an agent the simulator lost (its meta ``lost``) stop early: their fields are zero from
+then on.
 """
 
 from dataclasses import dataclass
@@ -65,13 +67,19 @@ def merge_trace_parts(sc: Scenario, trace_dir: str, windows, trace_every: int = 
                 missing.append(names.node_fqn(agent, node))
             else:
                 agent_parts[(i, role)] = part
+    # The agents the simulator lost (distributed.on_agent_loss continue): their nodes
+    # stopped early, and count neither for the steps reached nor for the shape error from then on.
+    lost = (sim.meta or {}).get('lost') or [] if sim is not None else []
+    lost_index = {sc.agent_index(e['agent']) for e in lost}
     # The steps every node that ended in order reached; a node that died (no meta.json)
     # gives the complete chunks it wrote, the rest of its fields stay zero.
-    ended = [p for p in agent_parts.values() if p.meta is not None]
+    ended = [p for (i, _), p in agent_parts.items() if p.meta is not None
+             and i not in lost_index]
     for (i, role), part in agent_parts.items():
         if part.meta is None:
             missing.append(names.node_fqn(sc.agent_names[i], role_node[role]))
-    reached = ([p.rows for p in ended or agent_parts.values()]
+    reached = ([p.rows for p in ended or [p for (i, _), p in agent_parts.items()
+                                          if i not in lost_index]]
                + ([sim.rows] if sim is not None else []))
     steps = min(reached) if reached else 0
     period = sc.timing.control_period_s
@@ -79,6 +87,12 @@ def merge_trace_parts(sc: Scenario, trace_dir: str, windows, trace_every: int = 
     shapes = trace_layout.row_shapes(n, layout_fields)
     memory = MemorySink(shapes) if keep_trace else None
     summary = summary_for(sc, windows)
+    for e in lost:
+        # Scored up to the first row its nodes did not write (a killed node's last chunk).
+        i = sc.agent_index(e['agent'])
+        rows = [p.rows for (a, _), p in agent_parts.items() if a == i]
+        summary.mark_lost(i, float(e['t_s']), e['why'],
+                          removed_s=min([float(e['t_s'])] + [r * period for r in rows]))
     sinks = [summary] + [every_nth(s, trace_every) for s in (trace_sink, memory)
                          if s is not None]
     rows = ChunkBuffer(shapes, sinks, chunk_rows=CHUNK_ROWS)

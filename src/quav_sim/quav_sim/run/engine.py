@@ -71,7 +71,9 @@ def summary_for(scenario: Scenario, windows=DEFAULT_WINDOWS_S,
     return StreamingSummary(scenario.agent_names, fault_onsets_s(scenario), windows,
                             adjacency=np.asarray(scenario.graph.adjacency),
                             shape_after_s=shape_after_s,
-                            actuator_names=actuator_names(scenario.rotors.enabled))
+                            actuator_names=actuator_names(scenario.rotors.enabled),
+                            three_rotors_leave=(scenario.rotor_loss.enabled
+                                                and scenario.rotor_loss.leave_consensus))
 
 
 def summary_extra(scenario: Scenario, summary: StreamingSummary) -> dict:
@@ -159,7 +161,7 @@ class InProcessEngine:
                 # arrays from outside).
                 x = sim.observe_arrays(k, ctrl.reference_w_m(k))
                 own = ctrl.shared_errors_arrays(k, x)
-                inbox.put_all(k, own)
+                inbox.put_all(k, own, ctrl.left)
                 cmd = ctrl.command_arrays(k, x, own)
                 sim.accept_arrays(k, cmd.thrust_n, cmd.torque_b_nm)
                 sample = det.step_arrays(k, x, cmd.thrust_n, cmd.torque_b_nm)

@@ -5,6 +5,7 @@ Works on plain arrays (the in-process trace, or arrays read from a bag), never o
 
 import numpy as np
 
+from quav_core.graph import components
 from quav_core.rigid_body import wrap_angle
 
 DEFAULT_WINDOWS_S: tuple[tuple[float, float], ...] = (
@@ -91,8 +92,18 @@ class StreamingSummary:
                  windows: tuple[tuple[float, float], ...] = DEFAULT_WINDOWS_S,
                  adjacency: np.ndarray | None = None, shape_after_s: float = SHAPE_AFTER_S,
                  actuator_names: tuple[str, ...] = ('actuator 1', 'actuator 2', 'actuator 3',
-                                                    'actuator 4')):
+                                                    'actuator 4'),
+                 three_rotors_leave: bool = False):
         n = len(agent_names)
+        # Agents lost to the formation: when (sim time of the first row out) and why; an
+        # agent on three rotors is one with ``three_rotors_leave`` (rotor_loss.leave_consensus),
+        # a dead controller node one the launcher marks (``mark_lost``). The shape error then
+        # counts only the edges between agents still in.
+        self._adjacency = None if adjacency is None else np.asarray(adjacency)
+        self._three_rotors_leave = three_rotors_leave
+        self._lost_t = np.full(n, np.inf)
+        self._lost_why: list[str | None] = [None] * n
+        self._lost_said_t = np.full(n, np.inf)      # the time each loss was reported for
         self.actuator_names = tuple(actuator_names)
         # The formation shape error: edges (i < j) of ``adjacency``, after ``shape_after_s``.
         self._pairs = (None if adjacency is None else
@@ -104,7 +115,10 @@ class StreamingSummary:
         self.onsets_s = list(onsets_s)
         self.windows = tuple(windows)
         w = len(self.windows)
-        self._count = np.zeros(w, dtype=np.int64)
+        self._count = np.zeros((w, n), dtype=np.int64)
+        # Agents taken out of the simulation (``mark_lost(..., removed=True)``): their rows
+        # from then on are not scored (they stand still, their nodes stopped).
+        self._removed_t = np.full(n, np.inf)
         self._pos_sq, self._att_sq = np.zeros((w, n)), np.zeros((w, n))
         self._pos_max, self._att_max = np.full((w, n), -np.inf), np.full((w, n), -np.inf)
         self._detected: list[float | None] = [None] * n
@@ -133,9 +147,22 @@ class StreamingSummary:
         pos_err = np.linalg.norm(chunk['pos_w_m'][:rows] - chunk['pos_ref_w_m'][:rows], axis=-1)
         att_err = np.linalg.norm(wrap_angle(chunk['euler_rad'][:rows]
                                             - chunk['euler_ref_rad'][:rows]), axis=-1)
+        removed = np.isfinite(self._removed_t).any()
+        scored = (t[:, None] < self._removed_t[None, :] - 1e-9) if removed else None
         for w, (lo, hi) in enumerate(self.windows):
             mask = (t >= lo - 1e-9) & (t < hi - 1e-9)
             if not mask.any():
+                continue
+            if removed:
+                # Per agent: the rows of the window before it was taken out.
+                m = mask[:, None] & scored
+                self._count[w] += np.count_nonzero(m, axis=0)
+                self._pos_sq[w] += np.sum(np.where(m, pos_err ** 2, 0.0), axis=0)
+                self._att_sq[w] += np.sum(np.where(m, att_err ** 2, 0.0), axis=0)
+                self._pos_max[w] = np.maximum(self._pos_max[w],
+                                              np.max(np.where(m, pos_err, -np.inf), axis=0))
+                self._att_max[w] = np.maximum(self._att_max[w],
+                                              np.max(np.where(m, att_err, -np.inf), axis=0))
                 continue
             self._count[w] += int(np.count_nonzero(mask))
             sel_pos, sel_att = pos_err[mask], att_err[mask]
@@ -145,9 +172,13 @@ class StreamingSummary:
             self._att_max[w] = np.maximum(self._att_max[w], sel_att.max(axis=0))
         if np.isfinite(self._onset_t).any():
             post = t[:, None] >= self._onset_t[None, :]
+            if removed:
+                post &= scored
             self._post_sq += np.sum(np.where(post, pos_err ** 2, 0.0), axis=0)
             self._post_count += np.count_nonzero(post, axis=0)
             after = t[:, None] >= self._onset_t[None, :] + RECOVERY_AFTER_S
+            if removed:
+                after &= scored
             self._post_max = np.maximum(self._post_max,
                                         np.max(np.where(after, pos_err, -np.inf), axis=0))
         alarm = chunk['alarm'][:rows]
@@ -166,15 +197,27 @@ class StreamingSummary:
             self._add_diagnosis(t, chunk, rows)
         if 'flight_mode' in chunk:
             self._add_three_rotors(t, chunk, rows)
+            if self._three_rotors_leave:
+                for i in np.flatnonzero(np.isinf(self._lost_t)):
+                    on = np.flatnonzero(chunk['flight_mode'][:rows, i] != 0)
+                    if on.size:
+                        self.mark_lost(int(i), float(t[on[0]]), 'flies on three rotors '
+                                       '(a failed rotor, rotor_loss)')
         if self._pairs is not None and len(self._pairs):
             late = t >= self.shape_after_s - 1e-9
             if late.any():
                 i, j = self._pairs[:, 0], self._pairs[:, 1]
                 rel = chunk['pos_w_m'][:rows][late] - chunk['pos_ref_w_m'][:rows][late]
                 err = np.linalg.norm(rel[:, i] - rel[:, j], axis=-1)     # (T, edges)
-                self._shape_sq += float(np.sum(err ** 2))
-                self._shape_count += err.size
-                self._shape_max = max(self._shape_max, float(err.max()))
+                if np.isfinite(self._lost_t).any():
+                    t_late = t[late][:, None]
+                    both_in = ((t_late < self._lost_t[i][None, :] - 1e-9)
+                               & (t_late < self._lost_t[j][None, :] - 1e-9))
+                    err = err[both_in]
+                if err.size:
+                    self._shape_sq += float(np.sum(err ** 2))
+                    self._shape_count += err.size
+                    self._shape_max = max(self._shape_max, float(err.max()))
         if 'neighbour_missed' in chunk:
             age = chunk['neighbour_age_steps'][:rows]
             net = self._network or {'max_age': np.full(age.shape[1:], -np.inf)}
@@ -292,12 +335,13 @@ class StreamingSummary:
                      and detected >= onset - 1e-9 else None)
             per_window = {}
             for w, window in enumerate(self.windows):
-                has = self._count[w] > 0
+                count = self._count[w, i]
+                has = count > 0
                 per_window[window_label(window)] = {
-                    'pos_rms_m': float(np.sqrt(self._pos_sq[w, i] / self._count[w])) if has
+                    'pos_rms_m': float(np.sqrt(self._pos_sq[w, i] / count)) if has
                     else None,
                     'pos_max_m': float(self._pos_max[w, i]) if has else None,
-                    'att_rms_rad': float(np.sqrt(self._att_sq[w, i] / self._count[w])) if has
+                    'att_rms_rad': float(np.sqrt(self._att_sq[w, i] / count)) if has
                     else None,
                     'att_max_rad': float(self._att_max[w, i]) if has else None,
                 }
@@ -345,14 +389,39 @@ class StreamingSummary:
                         if np.isfinite(self._post_max[i]) else None})
         return out
 
+    def mark_lost(self, i: int, t_s: float, why: str, removed_s: float | None = None
+                  ) -> None:
+        """Agent ``i`` lost to the formation from ``t_s`` on (the first report stays); rows
+        from then on leave its edges out of the shape error and, from ``removed_s`` on (it was
+        taken out of the simulation; its nodes' last rows may come earlier), its own errors
+        out of its windows (add the rows after this call)."""
+        if np.isinf(self._lost_t[i]):
+            self._lost_t[i], self._lost_why[i] = t_s, why
+            self._lost_said_t[i] = t_s
+        if removed_s is not None:
+            self._removed_t[i] = min(self._removed_t[i], removed_s)
+            self._lost_t[i] = min(self._lost_t[i], removed_s)
+
     def formation(self) -> dict:
         """The formation shape error: RMS and max over the graph's edges (i, j) of
-        |(x_i - x_i^d) - (x_j - x_j^d)| [m] from ``shape_after_s`` on (None before)."""
+        |(x_i - x_i^d) - (x_j - x_j^d)| [m] from ``shape_after_s`` on (None before), an edge
+        counted while both its agents are in the formation; the agents lost (``lost``: name,
+        ``t_s``, ``why``, in time order) and, when any, the parts of the graph the others
+        form (``parts``: lists of names; more than one: the graph fell apart)."""
         has = self._shape_count > 0
-        return {'shape_after_s': self.shape_after_s,
-                'shape_rms_m': float(np.sqrt(self._shape_sq / self._shape_count)) if has
-                else None,
-                'shape_max_m': self._shape_max if has else None}
+        out = {'shape_after_s': self.shape_after_s,
+               'shape_rms_m': float(np.sqrt(self._shape_sq / self._shape_count)) if has
+               else None,
+               'shape_max_m': self._shape_max if has else None}
+        lost = np.flatnonzero(np.isfinite(self._lost_t))
+        out['lost'] = [{'agent': self.agent_names[i], 't_s': float(self._lost_said_t[i]),
+                        'why': self._lost_why[i]}
+                       for i in sorted(lost, key=lambda i: self._lost_said_t[i])]
+        if lost.size and self._adjacency is not None:
+            keep = np.isinf(self._lost_t)
+            out['parts'] = [[self.agent_names[i] for i in part]
+                            for part in components(self._adjacency, keep)]
+        return out
 
     def network(self, adjacency_union: np.ndarray) -> dict | None:
         """Per directed edge ``'sender->receiver'``: samples lost, steps without fresh data and

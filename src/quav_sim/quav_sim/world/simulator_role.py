@@ -7,6 +7,10 @@ factors of t_k come into force, the sensor errors of step k are drawn), the comm
 arrive, ``accept(k, thrust, torque)`` (the guard checks them), ``record(...)``, then
 ``integrate()`` to x_{k+1} with the accepted commands, through the actuator limits, the rotor
 model and the air loads when the scenario has them (quav_sim.world.conditions).
+
+``lose(i)`` takes agent i out of the simulation (its controller node stopped answering,
+distributed.on_agent_loss continue): from then on it stays where it was, at rest, the guard no
+longer checks it and its commands are not used.
 """
 
 import numpy as np
@@ -48,6 +52,24 @@ class SimulatorRole:
         self.factors = self.faults.factors(0.0)
         # A batch of runs (quav_sim.study.batch) collects divergences per run instead of raising.
         self.divergence: DivergenceCollector | None = None
+        # Agents taken out (``lose``): their rows of ``state`` stay ``_frozen``'s.
+        self.lost = np.zeros(len(self.agent_names), dtype=bool)
+        self._frozen = None
+
+    def lose(self, i: int) -> None:
+        """Take agent ``i`` out of the simulation from now on (module docstring)."""
+        if self.lost[i]:
+            return
+        self.lost[i] = True
+        if self._frozen is None:
+            self._frozen = self.state.copy()
+        self._frozen[i] = self.state[i]
+        self._frozen[i, VEL] = 0.0
+        self._frozen[i, OMEGA] = 0.0
+        self.state = self.state.copy()
+        self.state[i] = self._frozen[i]
+        self._live = np.flatnonzero(~self.lost)
+        self._live_names = tuple(self.agent_names[j] for j in self._live)
 
     def observe(self, k: int, pos_ref_w_m: np.ndarray | None = None) -> np.ndarray:
         """The measured states ``(n, 12)`` of step k (the true states, ``state``, when the
@@ -66,7 +88,11 @@ class SimulatorRole:
         """``observe`` with reference positions that are C-contiguous float64 ``(n, 3)``
         already (the in-process engine's, computed by its controller role)."""
         t = k * self.period_s
-        if self.divergence is None:
+        if self._frozen is not None:
+            live = self._live
+            check_state_arrays(self._live_names, t, np.ascontiguousarray(self.state[live]),
+                               np.ascontiguousarray(pos_ref_w_m[live]), self.scenario.guard)
+        elif self.divergence is None:
             check_state_arrays(self.agent_names, t, self.state, pos_ref_w_m,
                                self.scenario.guard)
         else:
@@ -91,7 +117,12 @@ class SimulatorRole:
     def accept_arrays(self, k: int, thrust_n: np.ndarray, torque_b_nm: np.ndarray) -> None:
         """``accept`` for commands that are C-contiguous float64 of their shapes already (a
         controller role's: the in-process engine's path)."""
-        if self.divergence is None:
+        if self._frozen is not None:
+            live = self._live
+            check_command_arrays(self._live_names, k * self.period_s,
+                                 np.ascontiguousarray(thrust_n[live]),
+                                 np.ascontiguousarray(torque_b_nm[live]), self.scenario.guard)
+        elif self.divergence is None:
             check_command_arrays(self.agent_names, k * self.period_s, thrust_n, torque_b_nm,
                                  self.scenario.guard)
         else:
@@ -112,6 +143,8 @@ class SimulatorRole:
         self.state = self.plant.step_arrays(self.state, thrust, torque, self.factors,
                                             self.period_s, self.substeps,
                                             None if self.air is None else self._air)
+        if self._frozen is not None:
+            self.state[self.lost] = self._frozen[self.lost]
         return self.state
 
     def record(self, rows: dict, r: int, k: int) -> None:
