@@ -119,3 +119,6 @@ distributed:
                                 #   for the running one's time slice instead of preempting
                                 #   it: fewer context switches when nodes outnumber cores);
                                 #   normal: the default policy (SCHED_OTHER)
+  on_agent_loss: stop           # an agent whose nodes die or stay silent lockstep_timeout_s:
+                                #   stop ends the run (exit 1); continue takes it out
+                                #   (/formation/lost) and the others fly on

@@ -143,3 +143,5 @@ allocation:
   use_diagnosis: true
 rotor_loss:
   enabled: true                 # hold where the failure was diagnosed, spinning on three rotors
+  leave_consensus: true         # and leave the formation: the neighbours take it out of their
+                                #   consensus (the default)

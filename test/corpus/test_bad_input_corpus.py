@@ -293,6 +293,11 @@ CONFIG_CASES = [
          {'rotor_loss': Add({'failed_below': 1.5})}),
     Case('rotor_loss_negative_weight', 'rotor_loss.lqr_weights',
          {'rotor_loss': Add({'lqr_weights': [1.0, -100.0, 1.0]})}),
+    Case('rotor_loss_leave_consensus_not_a_bool', 'rotor_loss.leave_consensus',
+         {'rotor_loss': Add({'leave_consensus': 'sometimes'})}),
+    # A lost agent in the distributed system.
+    Case('unknown_on_agent_loss', 'distributed.on_agent_loss',
+         {'distributed.on_agent_loss': 'retry'}),
     Case('rotor_loss_unknown_key', 'rotor_loss',
          {'rotor_loss': Add({'enabled': False, 'hold_point': [0, 0, 1]})}),
     # An agent's own vehicle (agents[k].vehicle).
@@ -472,6 +477,8 @@ DISTRIBUTED_ONLY = [
     ('--record', ['--record', ROOT]),
     ('--domain-id', ['--domain-id', '999']),
     ('--layout', ['--layout', 'everywhere']),
+    ('--on-agent-loss', ['--in-process', '--on-agent-loss', 'continue']),
+    ('--on-agent-loss', ['--on-agent-loss', 'maybe']),
 ]
 
 

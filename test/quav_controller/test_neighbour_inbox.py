@@ -67,3 +67,61 @@ def test_fleet_and_single_agent_inboxes_give_the_same_sums():
             for j in single.senders:
                 single.put(j, k, e[j])
             np.testing.assert_array_equal(single.sums(k)[0], fleet.sums(k)[i])
+
+
+def test_a_sender_that_left_is_out_from_its_flagged_errors_on():
+    """Agent 0 leaves at step 5 (its errors of step 5 carry the flag): with d = 1 its
+    neighbours 1 and 3 still use its errors of step 4 at step 5, none from step 6 on, and
+    their degree drops to 1; agent 2 (not a neighbour) is untouched."""
+    inbox = NeighbourInbox(RING, tuple(range(4)), 1)
+    np.testing.assert_array_equal(inbox.degree, [2, 2, 2, 2])
+    left = np.array([True, False, False, False])
+    for k in range(8):
+        inbox.put_all(k, errors_of(k), left if k >= 5 else None)
+        sums = inbox.sums(k).copy()
+        if k < 1:
+            continue
+        e = errors_of(k - 1)
+        if k <= 5:
+            assert inbox.left_slots(k) is None or not inbox.left_slots(k).any()
+            np.testing.assert_array_equal(sums[1], (0.0 + -1.0 * e[0]) + -1.0 * e[2])
+            np.testing.assert_array_equal(inbox.degree, [2, 2, 2, 2])
+        else:
+            np.testing.assert_array_equal(sums[1], 0.0 + -1.0 * e[2])
+            np.testing.assert_array_equal(sums[3], 0.0 + -1.0 * e[2])
+            np.testing.assert_array_equal(sums[2], (0.0 + -1.0 * e[1]) + -1.0 * e[3])
+            np.testing.assert_array_equal(inbox.degree, [2, 1, 2, 1])
+            assert inbox.errors_for(1, 0, k) is None
+    assert inbox.left_from[0] == 5
+
+
+def test_one_agent_fed_message_by_message_takes_the_sender_out_at_the_same_step():
+    """A controller node's inbox (one receiver, put per message with the flag) and the
+    fleet's (put_all with the mask) give the same sums and degree, bit for bit."""
+    fleet = NeighbourInbox(RING, tuple(range(4)), 1)
+    node = NeighbourInbox(RING, (1,), 1)
+    for k in range(8):
+        left = np.array([k >= 3, False, False, False])
+        fleet.put_all(k, errors_of(k), left)
+        for j in node.senders:
+            node.put(j, k, errors_of(k)[j], bool(left[j]))
+        np.testing.assert_array_equal(node.sums(k)[0], fleet.sums(k)[1])
+        assert node.degree[0] == fleet.degree[1]
+
+
+def test_a_gone_sender_is_not_waited_for():
+    """leave(..., gone=True) (a dead node, the simulator's notice): no step waits for it, and
+    it is out of the sum from the notice's step on."""
+    inbox = NeighbourInbox(RING, (0,), 1)
+    for k in range(3):
+        inbox.put(1, k, errors_of(k)[1])
+        inbox.put(3, k, errors_of(k)[3])
+    inbox.put(1, 3, errors_of(3)[1])
+    assert inbox.missing(4) == [3]
+    inbox.leave(3, 3, gone=True)
+    assert inbox.missing(4) == []
+    np.testing.assert_array_equal(inbox.sums(4)[0], 0.0 + -1.0 * errors_of(3)[1])
+    assert inbox.degree[0] == 1
+    # Its errors of step 2, used at step 3, are still in.
+    np.testing.assert_array_equal(inbox.sums(3)[0],
+                                  (0.0 + -1.0 * errors_of(2)[1]) + -1.0 * errors_of(2)[3])

@@ -173,3 +173,29 @@ def test_the_fleet_exchange_equals_the_link_by_link_one(paper_raw, case):
     assert early._fleet is None
     assert links.missed.sum() > 0
     assert skipped.missed.sum() > fleet.missed.sum()     # the samples of step 250
+
+
+@pytest.mark.parametrize('policy', ['zero', 'hold', 'drop'])
+def test_a_sender_that_left_is_out_of_the_graph_whatever_the_policy(paper_raw, policy):
+    """quav2 (1) leaves at step 3 (delay 0): from step 3 on quav1's sum has quav4 only and its
+    degree is 1 under every policy (hold keeps no errors of a sender that left); the fleet's
+    inbox (put_all with the mask) takes it out at the same step."""
+    sc = network_scenario(paper_raw, missing_data=policy)
+    node = ControllerRole(sc, (0,)).inbox
+    fleet = ControllerRole(sc, tuple(range(4))).inbox
+    for k in range(6):
+        left = np.array([False, k >= 3, False, False])
+        for j in (1, 3):
+            node.put(j, k, errors_of(k)[j], bool(left[j]))
+        fleet.put_all(k, errors_of(k), left)
+        nsum, fsum = node.sums(k)[0].copy(), fleet.sums(k)[0]
+        np.testing.assert_array_equal(nsum, fsum)
+        assert node.degree[0] == fleet.degree[0]
+        if k >= 3:
+            np.testing.assert_array_equal(nsum, -1.0 * errors_of(k)[3])
+            assert node.degree[0] == 1.0
+        else:
+            np.testing.assert_array_equal(nsum, -1.0 * errors_of(k)[1] + -1.0 * errors_of(k)[3])
+            assert node.degree[0] == 2.0
+    slot_2 = list(node.index[0, :node.count[0]]).index(1)
+    assert node.stale[0, slot_2] == 0          # an edge out of the graph is not stale

@@ -31,3 +31,13 @@ def test_neighbours_and_weights():
     graph = CommunicationGraph(RING4)
     assert graph.neighbours(0) == (1, 3)
     assert graph.neighbour_weights(2) == {1: -1.0, 3: -1.0}
+
+
+def test_components_of_the_graph_without_some_nodes():
+    from quav_core.graph import components
+    assert components(RING4) == [[0, 1, 2, 3]]
+    assert components(RING4, [False, True, True, True]) == [[1, 2, 3]]      # a path: whole
+    assert components(RING4, [False, True, False, True]) == [[1], [3]]      # fell apart
+    path = np.array([[0, 1, 0], [1, 0, 1], [0, 1, 0]])
+    assert components(path, [True, False, True]) == [[0], [2]]
+    assert components(path, [False, False, False]) == []

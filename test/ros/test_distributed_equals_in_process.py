@@ -131,7 +131,8 @@ def test_lossy_network_distributed_equals_in_process(tmp_path):
 def test_flight_on_three_rotors_distributed_equals_in_process(tmp_path):
     """config/rotor_failure.yaml with its failure at 1 s: each controller node's own copy of
     the diagnosis isolates the rotor and switches its agent to three rotors at the step the
-    in-process engine does, and the spin that follows agrees to 1e-9 (per-agent layout)."""
+    in-process engine does, its neighbours take it out of their consensus at the same step,
+    and the spin that follows agrees to 1e-9 (per-agent layout)."""
     files = run_both(tmp_path, 3.0, '--config', 'config/rotor_failure.yaml', '--layout',
                      'per-agent', '--set', 'rotor_faults.0.time_s=1.0')
     (t_in, s_in), (t_ds, s_ds) = files['in-process'], files['distributed']
@@ -141,3 +142,8 @@ def test_flight_on_three_rotors_distributed_equals_in_process(tmp_path):
     three_ds = s_ds['agents']['quav1']['three_rotors']
     assert three_ds['switched_s'] == three_in['switched_s'] < 1.1
     assert three_ds['hold_w_m'] == pytest.approx(three_in['hold_w_m'], abs=1e-9)
+    # It left the formation (rotor_loss.leave_consensus): its neighbours' nodes took it out of
+    # their consensus at the engine's step (their traces above agree), and both summaries say so.
+    assert s_ds['formation']['lost'] == s_in['formation']['lost']
+    assert [e['agent'] for e in s_in['formation']['lost']] == ['quav1']
+    assert s_ds['formation']['parts'] == [['quav2', 'quav3', 'quav4']]

@@ -60,6 +60,45 @@ def test_killed_node_is_noticed_named_and_data_kept(tmp_path, victim):
     assert run.clock_s.size > 10
 
 
+def test_a_killed_agent_is_lost_and_the_others_fly_on(tmp_path):
+    """--on-agent-loss continue: QUAV3's process (its controller and detector, per-agent) is
+    killed mid-run; the simulator loses it after the lockstep timeout, announces it on
+    /formation/lost, its neighbours (QUAV2 and QUAV4, d = 1: they wait for its errors) stop
+    waiting for it, and the run completes with exit 0. The summary, the bag and its analysis
+    say who was lost, when and why."""
+    from quav_sim import api
+    domain = free_domain()
+    run_dir, bag, summary = tmp_path / 'run', tmp_path / 'bag', tmp_path / 's.json'
+    proc = launcher('--duration', '8', '--layout', 'per-agent', '--domain-id', str(domain),
+                    '--run-dir', str(run_dir), '--record', str(bag), '--summary', str(summary),
+                    '--on-agent-loss', 'continue', '--set', 'distributed.lockstep_timeout_s=2.0')
+    wait_for_running(str(run_dir))
+    time.sleep(1.0)
+    os.kill(pid_of(domain, b' quav3/controller '), signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert 'the run goes on without its agents' in err and 'SIGKILL' in err
+    data = json.loads(summary.read_text())
+    assert data['completed'] and data['duration_s'] == pytest.approx(8.0)
+    (lost,) = data['formation']['lost']
+    assert lost['agent'] == 'quav3' and '/quav3/controller silent for 2 s' in lost['why']
+    assert 0.0 < lost['t_s'] < 8.0
+    assert data['formation']['parts'] == [['quav1', 'quav2', 'quav4']]
+    assert 'quav3' in data['lost_processes']
+    for name in ('quav1', 'quav2', 'quav4'):        # the formation of the others holds
+        assert data['agents'][name]['windows']['5-10']['pos_rms_m'] < 0.01
+    assert data['agents']['quav3']['windows']['5-10']['pos_rms_m'] is None
+    assert data['bag']['complete'], data['bag']
+    run = read_run(str(bag))
+    assert [e['agent'] for e in run.lost] == ['quav3']
+    assert run.lost[0]['t_s'] == pytest.approx(lost['t_s'])
+    analysed = api.analyze_bag(bag).summary
+    assert analysed['formation']['lost'][0]['agent'] == 'quav3'
+    assert analysed['formation']['parts'] == [['quav1', 'quav2', 'quav4']]
+    assert analysed['duration_s'] == pytest.approx(8.0)
+    assert node_processes(domain) == []
+
+
 def test_a_stopped_detector_s_losses_are_named_in_the_summary(tmp_path):
     """A detector that stops (SIGSTOP) lets the run go on to its lag bound (500 steps), then
     the lockstep timeout fails it: the bag lacks the detector's residuals of those steps, and

@@ -19,9 +19,14 @@ THREE_ROTORS = ['detector.diagnosis.enabled=true', 'allocation.use_diagnosis=tru
                 f'rotor_faults=[{{agent: quav1, rotor: 1, kind: failed, time_s: {FAILURE_S}}}]']
 
 
+# The formation shape error is taken from just after the switch (the fixture's run is short).
+SHAPE_AFTER_S = FAILURE_S + 0.1
+
+
 @pytest.fixture(scope='module')
 def flown():
-    return InProcessEngine(load_scenario(REALISTIC_YAML, THREE_ROTORS)).run()
+    return InProcessEngine(load_scenario(REALISTIC_YAML, THREE_ROTORS)).run(
+        shape_after_s=SHAPE_AFTER_S)
 
 
 def test_without_it_the_agent_is_lost():
@@ -60,3 +65,23 @@ def test_the_summary_says_when_and_how_far(flown):
     assert three['horizontal_max_m'] == pytest.approx(np.hypot(off[:, 0], off[:, 1]).max())
     assert three['vertical_max_m'] == pytest.approx(np.abs(off[:, 2]).max())
     assert all(agents[name]['three_rotors'] is None for name in ('quav2', 'quav3', 'quav4'))
+
+
+def test_it_leaves_the_formation_and_the_others_close_up(flown):
+    """rotor_loss.leave_consensus (the default): the summary says QUAV1 was lost when it
+    switched, the others stay one connected part, and the shape error over their edges is
+    within twice that of the same run without the failure (the issue's target, here on the
+    fixture's 7.5 s)."""
+    form = summary_dict(flown)['formation']
+    switched = flown.trace['t_s'][np.flatnonzero(flown.trace['flight_mode'][:, 0])[0]]
+    assert switched < SHAPE_AFTER_S
+    assert [e['agent'] for e in form['lost']] == ['quav1']
+    assert form['lost'][0]['t_s'] == pytest.approx(switched)
+    assert 'three rotors' in form['lost'][0]['why']
+    assert form['parts'] == [['quav2', 'quav3', 'quav4']]
+    healthy = [s for s in THREE_ROTORS if not s.startswith('rotor_faults')]
+    free = InProcessEngine(load_scenario(REALISTIC_YAML, healthy)).run(
+        shape_after_s=SHAPE_AFTER_S, keep_trace=False)
+    free_form = summary_dict(free)['formation']
+    assert free_form['lost'] == []
+    assert form['shape_rms_m'] < 2.0 * free_form['shape_rms_m'], (form, free_form)

@@ -70,3 +70,14 @@ def test_format_names_what_is_missing():
     assert 'INCOMPLETE: 5 samples missing' in text
     assert '/quav1/state: 5 of 100 missing (first steps: 0, 1, 2, 3, 4)' in text
     assert '/clock' not in text
+
+
+def test_a_lost_agent_s_topics_end_at_its_loss_its_ground_truth_does_not():
+    times = {'/quav1/state': ns(range(100)), '/quav2/state': ns(range(40)),
+             '/quav2/residual': ns(range(0, 40, 10)), '/quav2/ground_truth': ns(range(0, 100, 10))}
+    report = {t.topic: t for t in check(times, 100, PERIOD_S, EVERY, {'quav2': 40})}
+    assert all(t.missing == 0 for t in report.values()), report
+    assert report['/quav2/state'].expected == 40 and report['/quav2/ground_truth'].expected == 10
+    short = {t.topic: t for t in check(dict(times, **{'/quav2/ground_truth': ns(range(0, 40, 10))}),
+                                       100, PERIOD_S, EVERY, {'quav2': 40})}
+    assert short['/quav2/ground_truth'].missing == 6

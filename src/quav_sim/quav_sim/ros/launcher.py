@@ -36,7 +36,8 @@ from quav_sim.ros.domain_probe import probe_domain, StartInterrupted  # noqa: F4
 from quav_sim.ros.part_transfer import SEND_ACK_WAIT_S
 from quav_sim.ros.trace_merge import merge_trace_parts
 from quav_sim.ros.processes import (_child_setup, check_run_id, Child, DomainLock, node_fqns,
-                                    ParamsDumper, process_groups, select_groups)
+                                    hung_in_teardown, ParamsDumper, process_groups,
+                                    rss_total_mb, select_groups)
 
 GRACE_S = 3.0
 # A process that wrote its statistics (its work done) but is still there this long after is
@@ -243,20 +244,19 @@ class Launch:
             with open(path, 'w', encoding='utf-8') as log:
                 log.write(f'exit code {done.returncode}\n{done.stdout or ""}{done.stderr or ""}')
 
-    def _note_lost_agent_processes(self, dead: list[Child]) -> list[Child]:
-        """on_agent_loss continue: a dead process that hosts agents' nodes only does not end
-        the run (the simulator loses its agents after lockstep_timeout_s); said once on
-        stderr. Returns the others."""
-        rest = []
-        for c in dead:
-            if all('/' in spec and spec != names.RECORDER_NODE for spec in c.nodes):
-                self.agent_processes_lost[c.label] = c.failure(' before the run ended')
-                sys.stderr.write(f'run_formation.py: {self.agent_processes_lost[c.label]}; '
-                                 'the run goes on without its agents (on_agent_loss '
-                                 'continue)\n')
-            else:
-                rest.append(c)
-        return rest
+    def _dead(self, keep=lambda c: True) -> list[Child]:
+        """The children (those ``keep`` says) that ended with an error and end the run: with
+        on_agent_loss continue, a process of agents' nodes only does not (the simulator loses
+        its agents after lockstep_timeout_s); said once on stderr."""
+        dead = [c for c in self.children if c.proc.poll() not in (None, 0) and keep(c)
+                and c.label not in self.agent_processes_lost]
+        if self.scenario.distributed.on_agent_loss != 'continue':
+            return dead
+        for c in (c for c in dead if c.hosts_agents_only):
+            self.agent_processes_lost[c.label] = what = c.failure(' before the run ended')
+            sys.stderr.write(f'run_formation.py: {what}; the run goes on without its agents '
+                             '(on_agent_loss continue)\n')
+        return [c for c in dead if not c.hosts_agents_only]
 
     def _lost_simulator(self, child: Child) -> bool:
         """True when ``child`` ended because its nodes lost the simulator (their meta)."""
@@ -302,11 +302,7 @@ class Launch:
                 return SIGNAL_EXIT_CODE.get(signal.Signals[request], 1), f'stopped by {request}'
             if all(c.proc.poll() is not None for c in self.children):
                 break
-            dead = [c for c in self.children if c.proc.poll() not in (None, 0)
-                    and not self._lost_simulator(c)
-                    and c.label not in self.agent_processes_lost]
-            if self.scenario.distributed.on_agent_loss == 'continue':
-                dead = self._note_lost_agent_processes(dead)
+            dead = self._dead(lambda c: not self._lost_simulator(c))
             if dead:
                 self.failure = dead[0].failure()
                 break
@@ -370,10 +366,7 @@ class Launch:
                 break
             if self._hung_in_teardown(sim):
                 break
-            dead = [c for c in self.children if c is not sim and c.proc.poll() not in (None, 0)
-                    and c.label not in self.agent_processes_lost]
-            if self.scenario.distributed.on_agent_loss == 'continue':
-                dead = self._note_lost_agent_processes(dead)
+            dead = self._dead(lambda c: c is not sim)
             if dead:
                 self.failure = dead[0].failure(' before the run ended')
                 self.noticed_monotonic_s = time.monotonic()
@@ -402,22 +395,9 @@ class Launch:
             self.failure = f'the simulator {sim.describe_exit()}' + (f': {line}' if line else '')
 
     def _hung_in_teardown(self, child: Child) -> bool:
-        """True (and the process killed) when ``child`` finished its work (its process
-        statistics, written last before the ROS teardown, exist) but has not exited within
-        TEARDOWN_S: seen here once in a few hundred runs, the simulator spinning in rclpy's
-        destroy_node. Its results are complete; the run goes on as if it had exited."""
-        path = os.path.join(self.trace_dir, f'process-{child.proc.pid}.json')
-        try:
-            written = os.path.getmtime(path)
-        except OSError:
+        """processes.hung_in_teardown, the killed one remembered."""
+        if not hung_in_teardown(child, self.trace_dir, TEARDOWN_S):
             return False
-        if time.time() - written < TEARDOWN_S:
-            return False
-        sys.stderr.write(f'run_formation.py: process {child.label} (pid {child.proc.pid}) '
-                         f'finished the run but hung {TEARDOWN_S:.0f} s in its ROS teardown; '
-                         'killed (its results are complete)\n')
-        child.proc.kill()
-        child.proc.wait()
         self.teardown_killed.add(child.label)
         return True
 
@@ -427,15 +407,8 @@ class Launch:
         if now - getattr(self, '_rss_sampled_at', 0.0) < 0.5:
             return
         self._rss_sampled_at = now
-        page_mb = os.sysconf('SC_PAGE_SIZE') / 2**20
-        total = 0.0
-        for pid in [os.getpid()] + [c.proc.pid for c in self.children if c.proc.poll() is None]:
-            try:
-                with open(f'/proc/{pid}/statm', encoding='ascii') as stream:
-                    total += int(stream.read().split()[1]) * page_mb
-            except (OSError, ValueError, IndexError):
-                pass
-        self.rss_peak_mb = max(self.rss_peak_mb, total)
+        self.rss_peak_mb = max(self.rss_peak_mb, rss_total_mb(
+            [os.getpid()] + [c.proc.pid for c in self.children if c.proc.poll() is None]))
 
     def stop(self) -> None:
         """SIGINT every live child, SIGKILL what is left after the grace period."""

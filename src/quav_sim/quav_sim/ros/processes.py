@@ -10,7 +10,9 @@ import os
 import random
 import signal
 import subprocess
+import sys
 import tempfile
+import time
 from dataclasses import dataclass
 
 import yaml
@@ -163,6 +165,11 @@ class Child:
     proc: subprocess.Popen
     log_path: str
 
+    @property
+    def hosts_agents_only(self) -> bool:
+        """True when every node of this process is an agent's (controller or detector)."""
+        return all('/' in spec for spec in self.nodes)
+
     def describe_exit(self) -> str:
         """'exited with code 1' or 'was killed by SIGKILL'."""
         code = self.proc.returncode
@@ -187,3 +194,37 @@ class Child:
         except OSError:
             return ''
         return lines[-1] if lines else ''
+
+
+def rss_total_mb(pids: list[int]) -> float:
+    """The resident memory of the processes ``pids`` summed [MiB] (Linux; a process gone is
+    left out)."""
+    page_mb = os.sysconf('SC_PAGE_SIZE') / 2**20
+    total = 0.0
+    for pid in pids:
+        try:
+            with open(f'/proc/{pid}/statm', encoding='ascii') as stream:
+                total += int(stream.read().split()[1]) * page_mb
+        except (OSError, ValueError, IndexError):
+            pass
+    return total
+
+
+def hung_in_teardown(child: Child, trace_dir: str, teardown_s: float) -> bool:
+    """True (and the process killed) when ``child`` finished its work (its process
+    statistics, written last before the ROS teardown, exist in ``trace_dir``) but has not
+    exited within ``teardown_s``: seen here once in a few hundred runs, the simulator spinning
+    in rclpy's destroy_node. Its results are complete; the run goes on as if it had exited."""
+    path = os.path.join(trace_dir, f'process-{child.proc.pid}.json')
+    try:
+        written = os.path.getmtime(path)
+    except OSError:
+        return False
+    if time.time() - written < teardown_s:
+        return False
+    sys.stderr.write(f'run_formation.py: process {child.label} (pid {child.proc.pid}) '
+                     f'finished the run but hung {teardown_s:.0f} s in its ROS teardown; '
+                     'killed (its results are complete)\n')
+    child.proc.kill()
+    child.proc.wait()
+    return True

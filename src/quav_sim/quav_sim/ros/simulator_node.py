@@ -272,7 +272,7 @@ class SimulatorNode(LockstepNode):
                                      and self.k - self.recorder_step > self.recorder_max_lag)
         if self.waiting_for_detectors or self.waiting_for_recorder:
             return
-        k, t = self.k, self.k * self.period_s
+        k = self.k
         role = self.role
         try:
             role.accept(k, self.thrust, self.torque)
