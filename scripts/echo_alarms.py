@@ -7,7 +7,9 @@ Alarm topics are latched (reliable, transient local, depth 1): started before, d
 after an alarm, it prints the current state of each agent, then every change. Without
 --agents it finds every ``/<agent>/fault_alarm`` topic on the domain as it appears. With the
 fault diagnosis on (detector.diagnosis) it prints ``/<agent>/fault_diagnosis`` too: the isolated
-rotor or virtual input and the estimated effectiveness of each. Uses the
+rotor or virtual input and the estimated effectiveness of each. With
+``--on-agent-loss continue`` it prints every agent the simulator loses (``/formation/lost``:
+who, when, why). Uses the
 environment's ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE (set them as the run did; the
 launcher prints the domain in its summary JSON).
 """
@@ -23,18 +25,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='echo_alarms.py', description=__doc__.split('\n\n')[0])
     parser.add_argument('--agents', nargs='*', help='agents to follow (default: discover)')
     parser.add_argument('--count', type=int, default=0,
-                        help='exit after this many alarm and diagnosis messages (default: run '
-                             'until Ctrl-C)')
+                        help='exit after this many alarm, diagnosis and lost-agent messages '
+                             '(default: run until Ctrl-C)')
     parser.add_argument('--timeout', type=float, default=0.0,
                         help='exit with code 1 after this many seconds (default: never)')
     args = parser.parse_args(argv)
 
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticStatus
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.executors import ExternalShutdownException
 
     from quav_msgs_py import names
-    from quav_msgs_py.converters import status_values
+    from quav_msgs_py.converters import lost_agents_of, status_values
     from quav_msgs_py.qos import LATCHED_MANY_QOS
 
     level_names = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
@@ -75,6 +77,17 @@ def main(argv: list[str] | None = None) -> int:
                 DiagnosticStatus, topic, lambda msg, topic=topic: handler(topic, msg),
                 LATCHED_MANY_QOS)  # a deep queue: no transition is overwritten
 
+    lost_seen: set[str] = set()
+
+    def on_lost(msg: DiagnosticArray) -> None:
+        for entry in lost_agents_of(msg):
+            if entry['agent'] not in lost_seen:
+                lost_seen.add(entry['agent'])
+                print(f'{names.FORMATION_LOST}: agent={entry["agent"]} lost at '
+                      f't_s={entry["t_s"]:.3f}: {entry["why"]}', flush=True)
+                received[0] += 1
+
+    node.create_subscription(DiagnosticArray, names.FORMATION_LOST, on_lost, LATCHED_MANY_QOS)
     suffixes = ('/' + names.FAULT_ALARM, '/' + names.FAULT_DIAGNOSIS)
     for agent in args.agents or []:
         subscribe(names.agent_topic(agent, names.FAULT_ALARM))

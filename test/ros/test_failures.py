@@ -69,14 +69,28 @@ def test_a_killed_agent_is_lost_and_the_others_fly_on(tmp_path):
     from quav_sim import api
     domain = free_domain()
     run_dir, bag, summary = tmp_path / 'run', tmp_path / 'bag', tmp_path / 's.json'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    echo = subprocess.Popen([sys.executable, os.path.join(ROOT, 'scripts', 'echo_alarms.py'),
+                             '--agents', 'quav1', '--timeout', '120'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
     proc = launcher('--duration', '8', '--layout', 'per-agent', '--domain-id', str(domain),
                     '--run-dir', str(run_dir), '--record', str(bag), '--summary', str(summary),
                     '--on-agent-loss', 'continue', '--set', 'distributed.lockstep_timeout_s=2.0')
-    wait_for_running(str(run_dir))
-    time.sleep(1.0)
-    os.kill(pid_of(domain, b' quav3/controller '), signal.SIGKILL)
-    _, err = proc.communicate(timeout=120)
+    try:
+        wait_for_running(str(run_dir))
+        time.sleep(1.0)
+        os.kill(pid_of(domain, b' quav3/controller '), signal.SIGKILL)
+        out, err = proc.communicate(timeout=120)
+        echo.send_signal(signal.SIGINT)
+        echoed, _ = echo.communicate(timeout=30)
+    finally:
+        for p in (proc, echo):
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
     assert proc.returncode == 0, err
+    assert 'LOST: quav3 at t = ' in out and 'as one formation: quav1, quav2, quav4' in out
+    assert '/formation/lost: agent=quav3 lost at t_s=' in echoed, echoed
     assert 'the run goes on without its agents' in err and 'SIGKILL' in err
     data = json.loads(summary.read_text())
     assert data['completed'] and data['duration_s'] == pytest.approx(8.0)

@@ -87,3 +87,4 @@ def test_a_lost_agent_s_edges_leave_the_shape_error_and_the_parts_are_named():
     assert out['a']['windows']['30-40']['pos_rms_m'] is None
     assert removed.formation()['parts'] == [['b'], ['d']]      # the ring fell apart
     assert [e['agent'] for e in removed.formation()['lost']] == ['a', 'c']
+

@@ -25,6 +25,7 @@ def format_summary(summary: dict) -> str:
     if summary.get('diverged'):
         d = summary['diverged']
         lines.append(f"DIVERGED: {d['agent']} at t = {d['t_s']:.3f} s: {d['what']}")
+    lines.extend(lost_lines(summary.get('formation') or {}))
     lines.append('')
     lines.append(f"{'agent':<8}{'onset s':>9}{'detected s':>12}{'delay ms':>10}"
                  f"{'false alarms':>14}")
@@ -42,3 +43,17 @@ def format_summary(summary: dict) -> str:
                          f"{_mm(w['pos_max_m']):>12}{_mm(w['att_rms_rad']):>14}"
                          f"{_mm(w['att_max_rad']):>14}")
     return '\n'.join(lines)
+
+
+def lost_lines(formation: dict) -> list[str]:
+    """``LOST: quav3 at t = 2.079 s: why`` per agent lost, then the parts the others form
+    (``the graph fell apart`` when more than one)."""
+    lines = [f"LOST: {e['agent']} at t = {e['t_s']:.3f} s: {e['why']}"
+             for e in formation.get('lost') or ()]
+    parts = formation.get('parts')
+    if parts is not None:
+        named = '; '.join(', '.join(p) for p in parts) or 'none'
+        lines.append((f'the graph fell apart into {len(parts)} parts, each its own '
+                      f'formation: {named}') if len(parts) > 1
+                     else f'the others fly on as one formation: {named}')
+    return lines
