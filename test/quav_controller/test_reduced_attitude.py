@@ -103,3 +103,50 @@ def test_the_schedule_keeps_the_hover_tilt_as_the_spin_builds():
     rate_xy, n_xy, n_z, torque_xy, _ = schedule.at(schedule.hover.omega_b_rad_s[2])
     assert np.allclose(torque_xy, schedule.hover.torque_b_nm[:2], atol=1e-9)
     assert np.allclose(n_xy, schedule.hover.n_b[:2], atol=1e-9)
+
+
+def test_the_goal_of_each_action():
+    from quav_controller.reduced_attitude import goal_point
+    hold = np.array([0.4, 0.1, 1.2])
+    np.testing.assert_array_equal(goal_point(RotorLoss(), hold), hold)
+    np.testing.assert_array_equal(goal_point(RotorLoss(action='land', land_altitude_m=0.2),
+                                             hold), [0.4, 0.1, 0.2])
+    np.testing.assert_array_equal(goal_point(RotorLoss(action='leave',
+                                                       leave_to_w_m=(3.0, -1.0, 2.0)), hold),
+                                  [3.0, -1.0, 2.0])
+
+
+def test_the_reference_goes_to_the_goal_at_the_transit_speed():
+    """land from 1.2 m to 0.2 m at 0.25 m/s: 4 s on the way (the reference 0.25 m/s down),
+    then the goal; the vehicle, from the relaxed hover at the hold point, follows it to
+    within 0.15 m vertically (the position loop, 1.2 rad/s, meets the ramp's start and end as
+    steps of 0.25 m/s in velocity: without the velocity feed-forward the lag would be
+    v / w = 0.21 m) and ends within 0.1 m of the goal."""
+    ctrl = controller(hold=(0.0, 0.0, 1.2), action='land', land_altitude_m=0.2,
+                      transit_speed_m_s=0.25)
+    ref, vel = ctrl.reference_w_m()
+    np.testing.assert_array_equal(ref, [0.0, 0.0, 1.2])
+    np.testing.assert_array_equal(vel, [0.0, 0.0, -0.25])
+    hover = ctrl.schedule.hover
+    state = np.zeros(STATE_SIZE)
+    state[PZ] = 1.2
+    n = hover.n_b
+    state[ROLL], state[PITCH] = np.arctan2(n[1], n[2]), -np.arcsin(n[0])
+    state[P:R + 1] = hover.omega_b_rad_s
+    states, _ = fly(ctrl, state, hover.rotor_thrust_n, 8.0)
+    t = np.arange(1, states.shape[0] + 1) * DT_S
+    z_ref = np.maximum(1.2 - 0.25 * (t - DT_S), 0.2)
+    assert np.abs(states[:, PZ] - z_ref).max() < 0.15
+    assert np.abs(states[-1, PX:PZ + 1] - [0.0, 0.0, 0.2]).max() < 0.1
+    ref, vel = ctrl.reference_w_m()
+    np.testing.assert_array_equal(ref, [0.0, 0.0, 0.2])
+    np.testing.assert_array_equal(vel, 0.0)
+
+
+def test_hold_is_the_point_of_the_switch_throughout():
+    ctrl = controller(hold=(0.3, 0.2, 1.0))
+    for _ in range(3):
+        ctrl.rotor_thrust_n(np.zeros(STATE_SIZE), DT_S)
+        ref, vel = ctrl.reference_w_m()
+        np.testing.assert_array_equal(ref, [0.3, 0.2, 1.0])
+        np.testing.assert_array_equal(vel, 0.0)

@@ -1,6 +1,8 @@
 """A failed rotor on the realistic 1.4 kg vehicle (noise, wind, model mismatch), with the fault
 diagnosis and flight on three rotors (rotor_loss): the agent is no longer lost."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from quav_core.config import load_scenario
 from quav_sim.run.engine import InProcessEngine
 from quav_sim.run.run_output import summary_dict
 
-from conftest import REALISTIC_YAML
+from conftest import REALISTIC_YAML, ROOT
 
 pytestmark = pytest.mark.scenario
 
@@ -85,3 +87,20 @@ def test_it_leaves_the_formation_and_the_others_close_up(flown):
     free_form = summary_dict(free)['formation']
     assert free_form['lost'] == []
     assert form['shape_rms_m'] < 2.0 * free_form['shape_rms_m'], (form, free_form)
+
+
+def test_it_leaves_for_the_point_it_is_told():
+    """rotor_loss.action leave (config/rotor_failure.yaml, its failure at 1 s): QUAV1 flies on
+    three rotors to leave_to_w_m at the transit speed and is within 0.5 m horizontally and
+    0.3 m vertically of it from 2 s after it should be there (the summary's scoring)."""
+    sc = load_scenario(os.path.join(ROOT, 'config', 'rotor_failure.yaml'),
+                       ['rotor_faults.0.time_s=1.0', 'timing.duration_s=9.0',
+                        'rotor_loss.action=leave', 'rotor_loss.leave_to_w_m=[1.0, 1.0, 0.5]'])
+    result = InProcessEngine(sc).run(keep_trace=False)
+    assert result.diverged is None
+    three = summary_dict(result)['agents']['quav1']['three_rotors']
+    assert three['goal_w_m'] == [1.0, 1.0, 0.5]
+    way = np.linalg.norm(np.subtract(three['goal_w_m'], three['hold_w_m']))
+    assert three['scored_from_s'] == pytest.approx(three['switched_s'] + way / 0.3 + 2.0)
+    assert three['scored_from_s'] < 9.0
+    assert three['horizontal_max_m'] < 0.5 and three['vertical_max_m'] < 0.3

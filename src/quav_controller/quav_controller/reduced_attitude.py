@@ -3,8 +3,11 @@ r"""Flight on three rotors: the cascaded relaxed-hover controller of Mueller and
 
 The vehicle gives up yaw and spins about its primary axis ``n`` (quav_core.relaxed_hover):
 
-* **Position** (outer loop): ``a = -w^2 (x - x_hold) - 2 z w v - k_i \int (x - x_hold) + g e_z``
-  (world), its horizontal part limited to ``tan(max_tilt_rad)`` of its vertical one; the primary
+* **Position** (outer loop): ``a = -w^2 (x - x_ref) - 2 z w (v - v_ref) - k_i \int (x - x_ref)
+  + g e_z`` (world), its horizontal part limited to ``tan(max_tilt_rad)`` of its vertical one;
+  ``x_ref`` the hold point (``action: hold``) or a point moving from it at
+  ``transit_speed_m_s`` in a straight line to the goal (``land``: straight down to
+  ``land_altitude_m``; ``leave``: to ``leave_to_w_m``), then held there; the primary
   axis is wanted along ``a`` and the collective thrust is ``m |a| / n_z``, ``n_z`` the rotor
   axis's share of the wanted axis (the ICRA 2014 paper's cascaded design).
 * **Reduced attitude** (inner loop): the wanted axis in the body frame ``n = R^T a / |a|`` and the
@@ -114,6 +117,17 @@ def spin_schedule(allocation, failed: int, mass_kg: float, gravity_m_s2: float, 
                         np.array(torque_xy), np.array(gains), hover)
 
 
+def goal_point(loss: RotorLoss, hold_w_m) -> np.ndarray:
+    """Where an agent on three rotors that switched at ``hold_w_m`` [m; world] ends up:
+    there (``hold``), straight below at ``land_altitude_m`` (``land``) or ``leave_to_w_m``."""
+    hold = np.asarray(hold_w_m, dtype=float)
+    if loss.action == 'land':
+        return np.array([hold[0], hold[1], loss.land_altitude_m])
+    if loss.action == 'leave':
+        return np.array(loss.leave_to_w_m, dtype=float)
+    return hold.copy()
+
+
 class ReducedAttitudeController:
     """One agent's three-rotor controller (module docstring).
 
@@ -131,7 +145,8 @@ class ReducedAttitudeController:
         rho, lqr_weights, the position loop's gains and max_tilt_rad (the scenario's
         rotor_loss section).
     hold_w_m : (3,) array
-        Where to hold [m; world].
+        Where it was at the switch [m; world]: held (``gains.action`` hold) or the start of
+        the way to ``goal_w_m`` (land, leave).
     """
 
     def __init__(self, allocation, failed: int, mass_kg, gravity_m_s2, inertia_kg_m2,
@@ -150,14 +165,31 @@ class ReducedAttitudeController:
         self._kp, self._kd, self._ki = w * w, 2.0 * z * w, float(gains.position_integral_s3)
         self._tan_tilt = float(np.tan(gains.max_tilt_rad))
         self.hold_w_m = np.array(hold_w_m, dtype=float)
+        self.goal_w_m = goal_point(gains, self.hold_w_m)
+        way = self.goal_w_m - self.hold_w_m
+        self._way_m = float(np.linalg.norm(way))
+        self._velocity = (way / self._way_m * gains.transit_speed_m_s if self._way_m > 0.0
+                          else np.zeros(3))
+        self._travel_s = self._way_m / gains.transit_speed_m_s
+        self._elapsed_s = 0.0
         self._integral = np.zeros(3)
+
+    def reference_w_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """The position [m] and velocity [m/s] (world) it flies to now: on the way from the
+        hold point to the goal at the transit speed, then the goal."""
+        if self._elapsed_s >= self._travel_s:
+            return self.goal_w_m, np.zeros(3)
+        return self.hold_w_m + self._velocity * self._elapsed_s, self._velocity
 
     def rotor_thrust_n(self, state: np.ndarray, dt_s: float) -> np.ndarray:
         """The rotor thrusts (4,) [N] for the measured state (12,) (quav_core.state_layout);
-        advances the position integral by ``dt_s``."""
-        err = state[PX:PZ + 1] - self.hold_w_m
+        advances the position integral and the reference by ``dt_s``."""
+        ref, vel_ref = self.reference_w_m()
+        self._elapsed_s += dt_s
+        err = state[PX:PZ + 1] - ref
         self._integral += err * dt_s
-        accel = -self._kp * err - self._kd * state[VX:VZ + 1] - self._ki * self._integral
+        accel = (-self._kp * err - self._kd * (state[VX:VZ + 1] - vel_ref)
+                 - self._ki * self._integral)
         accel[2] += self.gravity_m_s2
         horizontal = float(np.hypot(accel[0], accel[1]))
         limit = self._tan_tilt * max(accel[2], 0.0)

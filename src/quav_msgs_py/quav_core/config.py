@@ -550,11 +550,16 @@ class RotorLoss:
     primary axis and holds where it was (``action: hold``) with the relaxed-hover controller of
     Mueller and D'Andrea (ICRA 2014). Needs allocation.use_diagnosis (the controller's own
     diagnosis says which rotor) and the body's yaw damping (vehicle.rotational_drag_nm_s_rad).
-    Off in the paper scenario."""
+    ``action``: ``hold`` the point of the switch, ``land`` (straight down to
+    ``land_altitude_m``) or ``leave`` the formation for ``leave_to_w_m``, the target moving at
+    ``transit_speed_m_s``. Off in the paper scenario."""
 
     enabled: bool = spec(False)
     failed_below: float = spec(0.2, check='probability')
-    action: Literal['hold'] = spec('hold')
+    action: Literal['hold', 'land', 'leave'] = spec('hold')
+    land_altitude_m: float = spec(0.0, unit='m (world z)')
+    leave_to_w_m: tuple | None = spec(None, shape=(3,), unit='m')
+    transit_speed_m_s: float = spec(0.3, check='positive', unit='m/s')
     # The relaxed hover: the rotor opposite the failed one at rho times its two neighbours.
     rho: float = spec(0.2, check='probability')
     # LQR of the reduced attitude: Q = diag(rate, rate, axis, axis), R = torque (per N m^2).
@@ -1067,6 +1072,10 @@ def _validate_conditions(s: Scenario) -> None:
         if not loss.max_tilt_rad < 1.0:
             raise ConfigError('rotor_loss.max_tilt_rad', loss.max_tilt_rad,
                               'below 1 rad (the primary axis near the vertical)')
+    if (loss.action == 'leave') != (loss.leave_to_w_m is not None):
+        raise ConfigError('rotor_loss.leave_to_w_m', loss.leave_to_w_m,
+                          'a point [x, y, z] in m (world) with rotor_loss.action leave, and '
+                          'none otherwise')
     if s.detector.diagnosis.enabled and s.detector.type != 'observer':
         raise ConfigError('detector.diagnosis.enabled', True,
                           "false with a detector.type other than 'observer': the diagnosis "

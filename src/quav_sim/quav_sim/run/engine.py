@@ -24,6 +24,7 @@ import numpy as np
 from typing import Callable
 
 from quav_controller.controller_role import ControllerRole
+from quav_controller.reduced_attitude import goal_point
 from quav_core import jit
 from quav_core.config import resolve_delay, Scenario
 from quav_core.errors import DivergenceError
@@ -73,7 +74,21 @@ def summary_for(scenario: Scenario, windows=DEFAULT_WINDOWS_S,
                             shape_after_s=shape_after_s,
                             actuator_names=actuator_names(scenario.rotors.enabled),
                             three_rotors_leave=(scenario.rotor_loss.enabled
-                                                and scenario.rotor_loss.leave_consensus))
+                                                and scenario.rotor_loss.leave_consensus),
+                            three_rotors_goal=three_rotors_goal(scenario))
+
+
+def three_rotors_goal(scenario: Scenario):
+    """(goal [m; world], travel time [s]) of an agent on three rotors that switched at a hold
+    point, by rotor_loss.action (quav_controller.reduced_attitude.goal_point); None for hold."""
+    loss = scenario.rotor_loss
+    if not loss.enabled or loss.action == 'hold':
+        return None
+
+    def goal(hold_w_m):
+        point = goal_point(loss, hold_w_m)
+        return point, float(np.linalg.norm(point - hold_w_m)) / loss.transit_speed_m_s
+    return goal
 
 
 def summary_extra(scenario: Scenario, summary: StreamingSummary) -> dict:

@@ -93,7 +93,7 @@ class StreamingSummary:
                  adjacency: np.ndarray | None = None, shape_after_s: float = SHAPE_AFTER_S,
                  actuator_names: tuple[str, ...] = ('actuator 1', 'actuator 2', 'actuator 3',
                                                     'actuator 4'),
-                 three_rotors_leave: bool = False):
+                 three_rotors_leave: bool = False, three_rotors_goal=None):
         n = len(agent_names)
         # Agents lost to the formation: when (sim time of the first row out) and why; an
         # agent on three rotors is one with ``three_rotors_leave`` (rotor_loss.leave_consensus),
@@ -101,6 +101,9 @@ class StreamingSummary:
         # counts only the edges between agents still in.
         self._adjacency = None if adjacency is None else np.asarray(adjacency)
         self._three_rotors_leave = three_rotors_leave
+        # (goal [m; world], travel time [s]) of an agent on three rotors from its hold point
+        # (rotor_loss.action land or leave); None: it holds where it switched.
+        self._three_rotors_goal = three_rotors_goal
         self._lost_t = np.full(n, np.inf)
         self._lost_why: list[str | None] = [None] * n
         self._lost_said_t = np.full(n, np.inf)      # the time each loss was reported for
@@ -281,6 +284,7 @@ class StreamingSummary:
         if three is None:
             three = self._three_rotors = {
                 'switched_s': [None] * n, 'hold_w_m': np.full((n, 3), np.nan),
+                'goal_w_m': np.full((n, 3), np.nan), 'from_s': np.full(n, np.inf),
                 'horizontal_max_m': np.zeros(n), 'vertical_max_m': np.zeros(n)}
         mode = chunk['flight_mode'][:rows]
         pos = chunk['pos_w_m'][:rows]
@@ -289,13 +293,19 @@ class StreamingSummary:
                 on = np.flatnonzero(mode[:, i] != 0)
                 if not on.size:
                     continue
-                three['switched_s'][i] = float(t[on[0]])
+                switched = three['switched_s'][i] = float(t[on[0]])
                 three['hold_w_m'][i] = pos[on[0], i]
-            start = self._onset_t[i] if np.isfinite(self._onset_t[i]) \
-                else three['switched_s'][i]
-            late = t >= start + THREE_ROTOR_HOLD_AFTER_S - 1e-9
+                goal, travel_s = ((three['hold_w_m'][i].copy(), 0.0)
+                                  if self._three_rotors_goal is None
+                                  else self._three_rotors_goal(three['hold_w_m'][i]))
+                three['goal_w_m'][i] = goal
+                # Scored from 2 s after the fault onset (hold) or after it should be there.
+                start = (switched + travel_s if travel_s > 0.0 else self._onset_t[i]
+                         if np.isfinite(self._onset_t[i]) else switched)
+                three['from_s'][i] = start + THREE_ROTOR_HOLD_AFTER_S
+            late = t >= three['from_s'][i] - 1e-9
             if late.any():
-                off = pos[late, i] - three['hold_w_m'][i]
+                off = pos[late, i] - three['goal_w_m'][i]
                 three['horizontal_max_m'][i] = max(three['horizontal_max_m'][i],
                                                    float(np.hypot(off[:, 0], off[:, 1]).max()))
                 three['vertical_max_m'][i] = max(three['vertical_max_m'][i],
@@ -308,7 +318,9 @@ class StreamingSummary:
             return None
         return {'switched_s': three['switched_s'][i],
                 'hold_w_m': [float(v) for v in three['hold_w_m'][i]],
+                'goal_w_m': [float(v) for v in three['goal_w_m'][i]],
                 'hold_after_s': THREE_ROTOR_HOLD_AFTER_S,
+                'scored_from_s': float(three['from_s'][i]),
                 'horizontal_max_m': float(three['horizontal_max_m'][i]),
                 'vertical_max_m': float(three['vertical_max_m'][i])}
 
