@@ -16,6 +16,7 @@ runs: 2
 seed: 2028
 windows: [[5.0, 10.0], [12.0, 60.0]]
 shape_after_s: 12.0
+report: [agent_loss]
 set:
   timing.duration_s: 60.0
   vehicle.rotational_drag_nm_s_rad: [0.0, 0.0, 0.0135]

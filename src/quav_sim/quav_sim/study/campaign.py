@@ -18,8 +18,9 @@ A campaign file (config/campaigns/*.yaml)::
 More keys: ``windows: [[lo, hi], ...]`` the scoring windows [s], each inside every run (a
 window past the end of a run is refused; default: those of quav_sim.run.metrics.DEFAULT_WINDOWS_S
 inside the shortest run, or the whole run when none is), ``shape_after_s`` where the formation shape error
-starts (default 10 s), ``report: [network, conditions, floor, survival]`` the report's extra
-sections (quav_sim.study.network_report, conditions_report, floor_report, survival_report; ``calibration: {fraction,
+starts (default 10 s), ``report: [network, conditions, floor, survival, agent_loss]`` the report's extra
+sections (quav_sim.study.network_report, conditions_report, floor_report, survival_report,
+loss_report; ``calibration: {fraction,
 margin}`` for the floor). A grid entry whose value is
 a mapping of keys to lists of one length is a zipped axis: its keys take their n-th values
 together (``coupling: {controller.formation.omega2: [...], controller.formation.omega4:
@@ -65,7 +66,7 @@ _WINDOW_TOLERANCE_S = 1e-9
 BASE_KEY = 'base'
 # The report sections a campaign file may ask for beside the standard ones
 # (quav_sim.study.campaign_report).
-REPORT_SECTIONS = ('network', 'conditions', 'floor', 'survival')
+REPORT_SECTIONS = ('network', 'conditions', 'floor', 'survival', 'agent_loss')
 
 
 @dataclass(frozen=True)

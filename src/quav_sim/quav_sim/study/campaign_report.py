@@ -459,6 +459,9 @@ def write_report(out_dir: str, title: str | None = None) -> str:
     if 'survival' in plan.get('report', []):
         from quav_sim.study.survival_report import write_survival_section
         sections += write_survival_section(out_dir, cols, stats['grid_keys'])
+    if 'agent_loss' in plan.get('report', []):
+        from quav_sim.study.loss_report import write_loss_section
+        sections += write_loss_section(out_dir, cols)
     with open(os.path.join(out_dir, STATS_NAME), 'w', encoding='utf-8') as stream:
         json.dump(stats, stream, indent=2)
         stream.write('\n')
