@@ -104,3 +104,26 @@ def test_it_leaves_for_the_point_it_is_told():
     assert three['scored_from_s'] == pytest.approx(three['switched_s'] + way / 0.3 + 2.0)
     assert three['scored_from_s'] < 9.0
     assert three['horizontal_max_m'] < 0.5 and three['vertical_max_m'] < 0.3
+
+
+def test_when_the_graph_falls_apart_the_parts_hold():
+    """Rotors of QUAV1 and QUAV3 fail at 1 s (config/rotor_failure.yaml): both fly on three
+    rotors and leave; the ring falls apart into QUAV2 and QUAV4, each with no neighbour left
+    (X1 = omega1), and each tracks its reference as in the run without the failures (the
+    start's transient still decaying: 60 mm at 1 s, 1 mm at 5 s)."""
+    sc = load_scenario(os.path.join(ROOT, 'config', 'rotor_failure.yaml'),
+                       ['timing.duration_s=5.0',
+                        'rotor_faults=[{agent: quav1, rotor: 1, kind: failed, time_s: 1.0}, '
+                        '{agent: quav3, rotor: 2, kind: failed, time_s: 1.0}]'])
+    result = InProcessEngine(sc).run(shape_after_s=1.5)
+    assert result.diverged is None
+    summary = summary_dict(result)
+    assert sorted(e['agent'] for e in summary['formation']['lost']) == ['quav1', 'quav3']
+    assert summary['formation']['parts'] == [['quav2'], ['quav4']]
+    free = InProcessEngine(load_scenario(os.path.join(ROOT, 'config', 'rotor_failure.yaml'),
+                                         ['timing.duration_s=5.0', 'rotor_faults=[]'])).run()
+
+    def errors(trace):
+        err = np.linalg.norm(trace['pos_w_m'] - trace['pos_ref_w_m'], axis=-1)
+        return err[trace['t_s'] > 1.0][:, [1, 3]]
+    np.testing.assert_allclose(errors(result.trace), errors(free.trace), rtol=0.1, atol=2e-4)

@@ -31,9 +31,9 @@ is ``B f`` of that controller's rotor thrusts, and its formation controller's co
 longer used. ``flight_mode`` (0: the formation controller, 1: three rotors) says which flies.
 With ``rotor_loss.leave_consensus`` (the default) such an agent also leaves the formation:
 ``left`` says so, and is shared with the errors from that step on (the engine's
-``inbox.put_all(k, own, left)``, a controller node's flag in its error message); each neighbour
-then takes it out of its consensus (quav_controller.neighbour_inbox), with X1, X2 over the
-neighbours still in.
+``inbox.put_all(k, own, leaving)``, ``leaving`` being ``left`` once an agent has left and None
+before; a controller node's flag in its error message); each neighbour then takes it out of
+its consensus (quav_controller.neighbour_inbox), with X1, X2 over the neighbours still in.
 """
 
 import numpy as np
@@ -115,6 +115,7 @@ class ControllerRole:
         # rotor_loss: the agents flying on three rotors (row -> ReducedAttitudeController).
         self.flight_mode = np.zeros(m, dtype=np.int64)
         self.left = np.zeros(m, dtype=bool)
+        self.leaving = None          # ``left`` once an agent has left (the engine passes it on)
         self._three_rotor: dict = {}
         self._rotor_loss = scenario.rotor_loss if scenario.rotor_loss.enabled else None
         self._leave = self._rotor_loss is not None and self._rotor_loss.leave_consensus
@@ -214,6 +215,8 @@ class ControllerRole:
             self._three_rotor[int(i)] = self._three_rotor_controller(int(i), rotor, state[i])
             self.flight_mode[i] = 1
             self.left[i] = self._leave
+            if self._leave:
+                self.leaving = self.left
             if hasattr(self.controller, 'retired'):
                 self.controller.retired = self.flight_mode != 0
 

@@ -8,14 +8,15 @@ nothing to the sum ``sum_j L_ij e_j`` (eq 22 over the neighbours heard), which i
 exchange with zeros before step d. The sum adds the neighbours in ascending index order, the
 same floating-point operations in every host.
 
-An agent that leaves the formation (lost: it flies on three rotors, quav_controller.controller_role)
-says so with its errors: ``put(..., left=True)`` from the step it left on. A receiver takes it
-out of its consensus from the step whose errors of ``k - d_ij`` carry the flag: the sum skips
-it and ``degree`` (the weights of the neighbours still in, for X1 = omega1 + omega2 deg and
-X2 = omega3 + omega4 deg, eqs 22, 35) drops its weight, the drop renormalisation of the network
-model (docs/design.md 4.9). Every host decides alike: it holds the errors of ``k - d_ij`` before
-it computes step k. A sender can also be taken out from a step on by ``leave(sender, step)``
-(a controller node that died, ``gone``: the simulator's notice; no step waits for it then).
+An agent that leaves the formation (lost: it flies on three rotors,
+quav_controller.controller_role) says so with its errors: ``put(..., left=True)`` from the step
+it left on. A receiver takes it out of its consensus from the step whose errors of ``k - d_ij``
+carry the flag: the sum skips it and ``degree`` (the weights of the neighbours still in, for
+X1 = omega1 + omega2 deg and X2 = omega3 + omega4 deg, eqs 22, 35) drops its weight, the drop
+renormalisation of the network model (docs/design.md 4.9). Every host decides alike: it holds
+the errors of ``k - d_ij`` before it computes step k. A sender can also be taken out from a
+step on by ``leave(sender, step)`` (a controller node that died, ``gone``: the simulator's
+notice; no step waits for it then).
 """
 
 import numpy as np
@@ -76,6 +77,7 @@ class NeighbourInbox:
         self._sums = np.zeros((m, ERROR_ROWS, 3))
         self.left_from = np.full(n, NEVER, dtype=np.int64)
         self.gone_from = np.full(n, NEVER, dtype=np.int64)
+        self.anyone_left = False
         # The degree over every neighbour (the graph's), and over those still in.
         self.full_degree = -np.sum(self.weight, axis=1)
         self.degree = self.full_degree.copy()
@@ -94,17 +96,21 @@ class NeighbourInbox:
         store_errors(self.errors, self.stamp, step, errors)
         if left is not None and left.any():
             mark_left(self.left_from, step, left)
+            self.anyone_left = True
 
     def leave(self, sender: int, step: int, gone: bool = False) -> None:
         """Take ``sender`` out of the receivers' consensus from its errors of ``step`` on;
         ``gone``: it sends nothing from then on (its node died), so no step waits for it."""
         self.left_from[sender] = min(int(self.left_from[sender]), step)
+        self.anyone_left = True
         if gone:
             self.gone_from[sender] = min(int(self.gone_from[sender]), step)
 
     def left_slots(self, step: int) -> np.ndarray | None:
         """``(m, width)`` bool: the slots whose sender has left by the errors a receiver uses
         at ``step``; None while every sender is in."""
+        if not self.anyone_left:
+            return None
         return left_slots(self.left_from, step, self.index, self.delay, self._live)
 
     def has(self, sender: int, step: int) -> bool:
@@ -183,9 +189,7 @@ def mark_left(left_from: np.ndarray, step: int, left: np.ndarray) -> None:
 def left_slots(left_from: np.ndarray, step: int, index: np.ndarray, delay: np.ndarray,
                live: np.ndarray) -> np.ndarray | None:
     """``(m, width)`` bool: the live slots (``live``) of senders ``index`` whose errors of
-    ``step - delay`` come after they left (``left_from``); None while nobody has left."""
-    if left_from.min() == NEVER:
-        return None
+    ``step - delay`` come after they left (``left_from``)."""
     return live & (step - delay >= left_from[index])
 
 

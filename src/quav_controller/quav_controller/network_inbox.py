@@ -165,6 +165,7 @@ class NetworkInbox:
         self.degree = np.zeros(m)
         self.left_from = np.full(n, NEVER, dtype=np.int64)
         self.gone_from = np.full(n, NEVER, dtype=np.int64)
+        self.anyone_left = False
         self._sums = np.zeros((m, ERROR_ROWS, 3))
         self._last_step: int | None = None
         self._slot_of = {e: (r, s) for r in range(m) for s in range(int(self.count[r]))
@@ -215,6 +216,7 @@ class NetworkInbox:
         store_errors(self.errors, self.stamp, step, errors)
         if left is not None and left.any():
             mark_left(self.left_from, step, left)
+            self.anyone_left = True
         fleet = self._fleet
         if fleet is None and step == 0 and all(v < 0 for v in self.last_put.values()):
             fleet = self._fleet = FleetExchange(self)
@@ -238,12 +240,15 @@ class NetworkInbox:
         """Take ``sender`` out of the receivers' graph from its errors of ``step`` on;
         ``gone``: it sends nothing from then on, so no step waits for it."""
         self.left_from[sender] = min(int(self.left_from[sender]), step)
+        self.anyone_left = True
         if gone:
             self.gone_from[sender] = min(int(self.gone_from[sender]), step)
 
     def left_slots(self, step: int) -> np.ndarray | None:
         """``(m, width)`` bool: the slots whose sender has left by its errors of
         ``step - d_ij``; None while every sender is in."""
+        if not self.anyone_left:
+            return None
         return left_slots(self.left_from, step, self.index, self._delay[self._edge_safe],
                           self._live)
 

@@ -176,7 +176,7 @@ class InProcessEngine:
                 # arrays from outside).
                 x = sim.observe_arrays(k, ctrl.reference_w_m(k))
                 own = ctrl.shared_errors_arrays(k, x)
-                inbox.put_all(k, own, ctrl.left)
+                inbox.put_all(k, own, ctrl.leaving)
                 cmd = ctrl.command_arrays(k, x, own)
                 sim.accept_arrays(k, cmd.thrust_n, cmd.torque_b_nm)
                 sample = det.step_arrays(k, x, cmd.thrust_n, cmd.torque_b_nm)

@@ -291,7 +291,7 @@ class BatchedEngine:
             if collector.found and stop(k, x) == 0:
                 break
             own = ctrl.shared_errors_arrays(k, x)
-            inbox.put_all(k, own, ctrl.left)
+            inbox.put_all(k, own, ctrl.leaving)
             cmd = ctrl.command_arrays(k, x, own)
             thrust, torque = cmd.thrust_n, cmd.torque_b_nm
             if collector.found and stop(k, x) == 0:
