@@ -172,9 +172,9 @@ class ControllerRole:
             sync = self.controller.sync_weights
             sync[:, 0] = w1 + w2 * self.inbox.degree
             sync[:, 1] = w3 + w4 * self.inbox.degree
-        else:
+        elif self.inbox.anyone_left:
             out = self.inbox.left_slots(k)
-            if out is not None and hasattr(self.controller, 'sync_weights'):
+            if hasattr(self.controller, 'sync_weights'):
                 # The receivers with a neighbour out: X1, X2 over those still in (the others
                 # keep the weights they were built with, bit for bit).
                 rows = out.any(axis=1)

@@ -156,9 +156,9 @@ class NeighbourInbox:
         The array is reused at the next call."""
         _inbox_sums(self.errors, self.stamp, step, self.index, self.weight, self.delay,
                     self.count, self.left_from, self._sums)
-        left = self.left_slots(step)
-        if left is not None:
-            self.degree[...] = -np.sum(np.where(left, 0.0, self.weight), axis=1)
+        if self.anyone_left:
+            self.degree[...] = -np.sum(np.where(self.left_slots(step), 0.0, self.weight),
+                                       axis=1)
         return self._sums
 
 
