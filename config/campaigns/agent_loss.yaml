@@ -12,7 +12,7 @@
 name: agent_loss
 description: the others' formation after an agent is lost, against the same run without it
 base: ../realistic.yaml
-runs: 2
+runs: 4
 seed: 2028
 windows: [[5.0, 10.0], [12.0, 60.0]]
 shape_after_s: 12.0

@@ -13,7 +13,8 @@
 name: rotor_failures
 description: one failed rotor per run on a random agent, flown on three rotors
 base: ../realistic.yaml
-runs: 16                        # a preview; the targets need a few hundred (docs/vehicles.md)
+runs: 100                       # 300 flown runs (nussbaum diverges at the start): the right
+                                #   rotor in all would put the 95 % interval above 98.8 %
 seed: 2027
 windows: [[0.0, 5.0], [5.0, 60.0]]
 set:
