@@ -53,6 +53,22 @@ def launcher(*args: str) -> subprocess.Popen:
                             env=dict(os.environ, PYTHONFAULTHANDLER='1'))
 
 
+def echo_alarms(domain: int, *args: str) -> subprocess.Popen:
+    """scripts/echo_alarms.py on ``domain`` in the background, output captured."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    return subprocess.Popen([sys.executable, os.path.join(ROOT, 'scripts', 'echo_alarms.py'),
+                             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+
+
+def reap(*procs: subprocess.Popen) -> None:
+    """Kill and wait for every one of ``procs`` still running (a test's clean-up)."""
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+
+
 def dump_and_kill(proc: subprocess.Popen) -> str:
     """Stop a launcher that hangs with SIGABRT (its fault handler prints where each thread
     is), then SIGKILL; its stderr."""

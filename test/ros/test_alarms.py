@@ -1,22 +1,11 @@
 """Fault alarms are latched: a listener started before or after the alarm gets the state."""
 
 import os
-import subprocess
-import sys
 import time
 
 import pytest
 
-from conftest import ROOT
-from ros.conftest import free_domain, launcher, wait_for_running
-
-ECHO = os.path.join(ROOT, 'scripts', 'echo_alarms.py')
-
-
-def echo(domain: int, *args: str) -> subprocess.Popen:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    return subprocess.Popen([sys.executable, ECHO, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+from ros.conftest import echo_alarms, free_domain, launcher, reap, wait_for_running
 
 
 def progress_s(run_dir) -> float:
@@ -33,7 +22,7 @@ def detected_s(line: str) -> float:
 def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
     domain = free_domain()
     run_dir = str(tmp_path / 'run')
-    early = echo(domain, '--agents', 'quav1', '--count', '2', '--timeout', '240')
+    early = echo_alarms(domain, '--agents', 'quav1', '--count', '2', '--timeout', '240')
     proc = launcher('--duration', '8', '--domain-id', str(domain), '--run-dir', run_dir,
                     '--layout', 'per-agent', '--set', 'faults.0.time_s=3.0')
     try:
@@ -42,7 +31,7 @@ def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
         while progress_s(run_dir) < 3.5 and time.monotonic() < deadline:
             time.sleep(0.1)
         assert progress_s(run_dir) >= 3.5
-        late = echo(domain, '--count', '4', '--timeout', '60')   # discovers all four agents
+        late = echo_alarms(domain, '--count', '4', '--timeout', '60')   # discovers all four agents
         late_out, late_err = late.communicate(timeout=90)
         early_out, _ = early.communicate(timeout=240)
     finally:
@@ -66,7 +55,7 @@ def test_the_diagnosis_is_latched_and_echoed(tmp_path):
     fault at 1 s: T at 0.4 of Table 4), and echo_alarms.py prints it beside the alarm."""
     domain = free_domain()
     run_dir = str(tmp_path / 'run')
-    early = echo(domain, '--agents', 'quav1', '--timeout', '60')
+    early = echo_alarms(domain, '--agents', 'quav1', '--timeout', '60')
     bag, summary = tmp_path / 'bag', tmp_path / 'summary.json'
     proc = launcher('--duration', '3', '--domain-id', str(domain), '--run-dir', run_dir,
                     '--layout', 'per-agent', '--set', 'faults.0.time_s=1.0',
@@ -78,10 +67,7 @@ def test_the_diagnosis_is_latched_and_echoed(tmp_path):
         early.send_signal(2)
         out, _ = early.communicate(timeout=30)
     finally:
-        for p in (proc, early):
-            if p.poll() is None:
-                p.kill()
-                p.communicate()
+        reap(proc, early)
     lines = out.strip().splitlines()
     diagnosis = [ln for ln in lines if ln.startswith('/quav1/fault_diagnosis:')]
     assert diagnosis and 'level=OK' in diagnosis[0] and 'no fault' in diagnosis[0], out

@@ -12,7 +12,8 @@ import pytest
 
 from quav_sim.record.bag_reader import read_run
 from conftest import ROOT, RUN_FORMATION
-from ros.conftest import dump_and_kill, free_domain, launcher, node_processes, wait_for_running
+from ros.conftest import (dump_and_kill, echo_alarms, free_domain, launcher, node_processes,
+                          reap, wait_for_running)
 
 REINDEX = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), 'scripts', 'reindex_bag.py')
@@ -69,10 +70,7 @@ def test_a_killed_agent_is_lost_and_the_others_fly_on(tmp_path):
     from quav_sim import api
     domain = free_domain()
     run_dir, bag, summary = tmp_path / 'run', tmp_path / 'bag', tmp_path / 's.json'
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    echo = subprocess.Popen([sys.executable, os.path.join(ROOT, 'scripts', 'echo_alarms.py'),
-                             '--agents', 'quav1', '--timeout', '120'], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    echo = echo_alarms(domain, '--agents', 'quav1', '--timeout', '120')
     proc = launcher('--duration', '8', '--layout', 'per-agent', '--domain-id', str(domain),
                     '--run-dir', str(run_dir), '--record', str(bag), '--summary', str(summary),
                     '--on-agent-loss', 'continue', '--set', 'distributed.lockstep_timeout_s=2.0')
@@ -84,10 +82,7 @@ def test_a_killed_agent_is_lost_and_the_others_fly_on(tmp_path):
         echo.send_signal(signal.SIGINT)
         echoed, _ = echo.communicate(timeout=30)
     finally:
-        for p in (proc, echo):
-            if p.poll() is None:
-                p.kill()
-                p.communicate()
+        reap(proc, echo)
     assert proc.returncode == 0, err
     assert 'LOST: quav3 at t = ' in out and 'as one formation: quav1, quav2, quav4' in out
     assert '/formation/lost: agent=quav3 lost at t_s=' in echoed, echoed
