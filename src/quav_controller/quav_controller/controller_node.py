@@ -12,7 +12,7 @@ same per-neighbour values go to ``/diagnostics`` too.
 
 With ``distributed.on_agent_loss: continue`` it follows the simulator's ``/formation/lost``: a
 lost neighbour is taken out of its consensus from the step of the notice (and no step waits for
-it again); when its own agent is lost, the node finishes.
+it again); when its own agent is lost, the node finishes (LockstepNode.follow_losses).
 """
 
 import sys
@@ -84,9 +84,8 @@ class ControllerNode(LockstepNode):
         for nbr, sub in zip(self.neighbours, self.error_subs):
             self.expect_peers(sub, 1, f'/{nbr}/formation_error publisher')
         self.follow_run_status(watch_simulator=True)
-        self.agent_index = i
         if sc.distributed.on_agent_loss == 'continue':
-            self.follow_losses(self._on_lost)
+            self.follow_losses(self._on_neighbour_lost)
 
         self.next_step = 0
         self.pending: dict[int, np.ndarray] = {}
@@ -123,14 +122,10 @@ class ControllerNode(LockstepNode):
         self.inbox.put(j, k, errors, left)
         self._advance()
 
-    def _on_lost(self, entry: dict) -> None:
-        """An agent lost (/formation/lost): this one (finish), or a neighbour (out of the
-        consensus from the notice's step, never waited for again)."""
+    def _on_neighbour_lost(self, entry: dict) -> None:
+        """Another agent lost (/formation/lost): a neighbour is out of the consensus from the
+        notice's step and never waited for again."""
         j = self.scenario_agents.index(entry['agent'])
-        if j == self.agent_index:
-            self.get_logger().warning(f'{self.agent} lost: {entry["why"]}; stopping')
-            self.finished = True
-            return
         if j in self.inbox.senders:
             self.inbox.leave(j, entry['step'], gone=True)
             self._advance()

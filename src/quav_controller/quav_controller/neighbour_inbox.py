@@ -30,7 +30,41 @@ from quav_core.jit import kernel
 NEVER = np.iinfo(np.int64).max
 
 
-class NeighbourInbox:
+class LeavingSenders:
+    """Which senders have left the formation (module docstring), for both inboxes: from which
+    of their steps (``left_from``), which are gone for good (no step waits for them:
+    ``gone_from``), and whether anyone has (``anyone_left``, the hot path's test). A subclass
+    calls ``_init_leaving(n, slot_delay)`` with the delay ``(m, width)`` of each of its slots."""
+
+    def _init_leaving(self, n: int, slot_delay: np.ndarray) -> None:
+        self.left_from = np.full(n, NEVER, dtype=np.int64)
+        self.gone_from = np.full(n, NEVER, dtype=np.int64)
+        self.anyone_left = False
+        self._slot_delay = slot_delay
+
+    def _mark_left(self, step: int, left) -> None:
+        """The agents with ``left`` ``(n,)`` (or None) left by their errors of ``step``."""
+        if left is not None and left.any():
+            self.left_from[left] = np.minimum(self.left_from[left], step)
+            self.anyone_left = True
+
+    def leave(self, sender: int, step: int, gone: bool = False) -> None:
+        """Take ``sender`` out of the receivers' consensus from its errors of ``step`` on;
+        ``gone``: it sends nothing from then on (its node died), so no step waits for it."""
+        self.left_from[sender] = min(int(self.left_from[sender]), step)
+        self.anyone_left = True
+        if gone:
+            self.gone_from[sender] = min(int(self.gone_from[sender]), step)
+
+    def left_slots(self, step: int) -> np.ndarray | None:
+        """``(m, width)`` bool: the slots whose sender has left by the errors a receiver uses
+        at ``step`` (those of ``step - d_ij``); None while every sender is in."""
+        if not self.anyone_left:
+            return None
+        return self._live & (step - self._slot_delay >= self.left_from[self.index])
+
+
+class NeighbourInbox(LeavingSenders):
     """Errors ``(5, 3)`` of the neighbours of ``receivers`` (indices into the graph).
 
     Parameters
@@ -75,13 +109,10 @@ class NeighbourInbox:
         self.errors = np.zeros((self.depth, n, ERROR_ROWS, 3))
         self.stamp = np.full((self.depth, n), -1, dtype=np.int64)
         self._sums = np.zeros((m, ERROR_ROWS, 3))
-        self.left_from = np.full(n, NEVER, dtype=np.int64)
-        self.gone_from = np.full(n, NEVER, dtype=np.int64)
-        self.anyone_left = False
-        # The degree over every neighbour (the graph's), and over those still in.
-        self.full_degree = -np.sum(self.weight, axis=1)
-        self.degree = self.full_degree.copy()
+        # The degree over the neighbours still in (all of them until one leaves).
+        self.degree = -np.sum(self.weight, axis=1)
         self._live = np.arange(width)[None, :] < self.count[:, None]
+        self._init_leaving(n, self.delay)
 
     def put(self, sender: int, step: int, errors: np.ndarray, left: bool = False) -> None:
         """The errors ``(5, 3)`` ``sender`` shared for ``step``; ``left``: it has left the
@@ -94,24 +125,7 @@ class NeighbourInbox:
         """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange);
         ``left`` ``(n,)`` bool: the agents that have left the formation (or None)."""
         store_errors(self.errors, self.stamp, step, errors)
-        if left is not None and left.any():
-            mark_left(self.left_from, step, left)
-            self.anyone_left = True
-
-    def leave(self, sender: int, step: int, gone: bool = False) -> None:
-        """Take ``sender`` out of the receivers' consensus from its errors of ``step`` on;
-        ``gone``: it sends nothing from then on (its node died), so no step waits for it."""
-        self.left_from[sender] = min(int(self.left_from[sender]), step)
-        self.anyone_left = True
-        if gone:
-            self.gone_from[sender] = min(int(self.gone_from[sender]), step)
-
-    def left_slots(self, step: int) -> np.ndarray | None:
-        """``(m, width)`` bool: the slots whose sender has left by the errors a receiver uses
-        at ``step``; None while every sender is in."""
-        if not self.anyone_left:
-            return None
-        return left_slots(self.left_from, step, self.index, self.delay, self._live)
+        self._mark_left(step, left)
 
     def has(self, sender: int, step: int) -> bool:
         """True when ``sender``'s errors of ``step`` are held."""
@@ -179,18 +193,6 @@ def store_errors(ring: np.ndarray, stamp: np.ndarray, step: int, errors,
     else:
         ring[slot, sender] = errors
         stamp[slot, sender] = step
-
-
-def mark_left(left_from: np.ndarray, step: int, left: np.ndarray) -> None:
-    """``left_from[j] = min(left_from[j], step)`` for every agent j with ``left[j]``."""
-    left_from[left] = np.minimum(left_from[left], step)
-
-
-def left_slots(left_from: np.ndarray, step: int, index: np.ndarray, delay: np.ndarray,
-               live: np.ndarray) -> np.ndarray | None:
-    """``(m, width)`` bool: the live slots (``live``) of senders ``index`` whose errors of
-    ``step - delay`` come after they left (``left_from``)."""
-    return live & (step - delay >= left_from[index])
 
 
 @kernel

@@ -32,7 +32,7 @@ import numpy as np
 
 from quav_controller.fleet_exchange import FleetExchange
 from quav_controller.interface import ERROR_ROWS
-from quav_controller.neighbour_inbox import left_slots, mark_left, NEVER, store_errors
+from quav_controller.neighbour_inbox import LeavingSenders, store_errors
 from quav_controller.network_model import Link, LinkModel
 from quav_core.config import Scenario
 
@@ -90,7 +90,7 @@ def _link_model(link: Link, seed: int, streams: list[tuple[int, int]] | None) ->
     return LinkModel(link, seed_i, stream=(i, j))
 
 
-class NetworkInbox:
+class NetworkInbox(LeavingSenders):
     """Neighbour errors of ``receivers`` through the network model of ``scenario``.
 
     ``streams``: each agent's (seed, index) of its random streams when the fleet is a batch of
@@ -163,9 +163,6 @@ class NetworkInbox:
         self.stale = np.zeros((m, width), dtype=np.int64)
         self.age_steps = np.full((m, width), np.nan)
         self.degree = np.zeros(m)
-        self.left_from = np.full(n, NEVER, dtype=np.int64)
-        self.gone_from = np.full(n, NEVER, dtype=np.int64)
-        self.anyone_left = False
         self._sums = np.zeros((m, ERROR_ROWS, 3))
         self._last_step: int | None = None
         self._slot_of = {e: (r, s) for r in range(m) for s in range(int(self.count[r]))
@@ -180,6 +177,7 @@ class NetworkInbox:
         self._weight = np.zeros((m, width))
         self.live_rows, self.live_cols = np.nonzero(self._live)
         self.live_senders = self.index[self.live_rows, self.live_cols]
+        self._init_leaving(n, self._delay[self._edge_safe])
         self._fleet: FleetExchange | None = None
 
     # -- receiving ------------------------------------------------------------------------------
@@ -214,9 +212,7 @@ class NetworkInbox:
         step after the other, every link is stepped at once (``FleetExchange``); otherwise
         link by link, with the same decisions."""
         store_errors(self.errors, self.stamp, step, errors)
-        if left is not None and left.any():
-            mark_left(self.left_from, step, left)
-            self.anyone_left = True
+        self._mark_left(step, left)
         fleet = self._fleet
         if fleet is None and step == 0 and all(v < 0 for v in self.last_put.values()):
             fleet = self._fleet = FleetExchange(self)
@@ -235,22 +231,6 @@ class NetworkInbox:
         if fleet is None:
             return
         fleet.hand_over()
-
-    def leave(self, sender: int, step: int, gone: bool = False) -> None:
-        """Take ``sender`` out of the receivers' graph from its errors of ``step`` on;
-        ``gone``: it sends nothing from then on, so no step waits for it."""
-        self.left_from[sender] = min(int(self.left_from[sender]), step)
-        self.anyone_left = True
-        if gone:
-            self.gone_from[sender] = min(int(self.gone_from[sender]), step)
-
-    def left_slots(self, step: int) -> np.ndarray | None:
-        """``(m, width)`` bool: the slots whose sender has left by its errors of
-        ``step - d_ij``; None while every sender is in."""
-        if not self.anyone_left:
-            return None
-        return left_slots(self.left_from, step, self.index, self._delay[self._edge_safe],
-                          self._live)
 
     def has(self, sender: int, step: int) -> bool:
         """True when ``sender``'s errors of ``step`` were handed to the inbox."""

@@ -60,8 +60,7 @@ class FaultDetectorNode(LockstepNode):
         self.expect_peers(self.command_sub, 1, 'command publisher')
         self.follow_run_status(watch_simulator=True)
         if sc.distributed.on_agent_loss == 'continue':
-            # Its agent lost (/formation/lost): no state comes any more, the node finishes.
-            self.follow_losses(lambda entry: self._on_lost(entry))
+            self.follow_losses()          # its agent lost: the node finishes
         self.next_step = 0
         self.states: dict[int, np.ndarray] = {}
         self.commands: dict[int, tuple[float, np.ndarray]] = {}
@@ -93,11 +92,6 @@ class FaultDetectorNode(LockstepNode):
             return
         self.commands[k] = (thrust, torque)
         self._advance()
-
-    def _on_lost(self, entry: dict) -> None:
-        if entry['agent'] == self.agent:
-            self.get_logger().warning(f'{self.agent} lost: {entry["why"]}; stopping')
-            self.finished = True
 
     def _advance(self) -> None:
         while self.next_step in self.states and self.next_step in self.commands:

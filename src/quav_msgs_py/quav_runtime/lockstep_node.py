@@ -305,16 +305,23 @@ class LockstepNode(Node):
             self.heard_simulator_s = self._created_s = time.monotonic()
             self._lost_timer = self.create_timer(0.5, self._watch_simulator)
 
-    def follow_losses(self, on_lost) -> None:
-        """Call ``on_lost(entry)`` once per agent the simulator announces lost on the latched
-        /formation/lost (distributed.on_agent_loss continue; entries: ``lost_agents_of``)."""
+    def follow_losses(self, on_neighbour_lost=None) -> None:
+        """Follow the agents the simulator announces lost on the latched /formation/lost
+        (distributed.on_agent_loss continue; entries: ``lost_agents_of``): this node's own
+        agent (``self.agent``) lost, the node finishes (no state comes any more); another,
+        ``on_neighbour_lost(entry)`` once per agent."""
         self._lost_heard: set[str] = set()
 
         def heard(msg) -> None:
             for entry in lost_agents_of(msg):
-                if entry['agent'] not in self._lost_heard:
-                    self._lost_heard.add(entry['agent'])
-                    on_lost(entry)
+                if entry['agent'] in self._lost_heard:
+                    continue
+                self._lost_heard.add(entry['agent'])
+                if entry['agent'] == self.agent:
+                    self.get_logger().warning(f'{self.agent} lost: {entry["why"]}; stopping')
+                    self.finished = True
+                elif on_neighbour_lost is not None:
+                    on_neighbour_lost(entry)
         self.create_subscription(DiagnosticArray, names.FORMATION_LOST, heard, LATCHED_QOS)
 
     def _watch_simulator(self) -> None:

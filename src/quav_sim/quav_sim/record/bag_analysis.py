@@ -18,7 +18,8 @@ import yaml
 
 from quav_core.graph import components
 from quav_sim.record.bag_reader import RunData
-from quav_sim.run.metrics import DEFAULT_WINDOWS_S, SHAPE_AFTER_S, StreamingSummary
+from quav_sim.run.metrics import (DEFAULT_WINDOWS_S, edges_in_formation, SHAPE_AFTER_S,
+                                  StreamingSummary)
 from quav_sim.run.provenance import scenario_label
 
 _NS = 1e9
@@ -241,38 +242,36 @@ def network_edges(data: RunData) -> dict:
     return out
 
 
+def _edge_offsets(trace: dict, adjacency) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(p_i - p_j) - (p_i,ref - p_j,ref) [m] of every graph edge (i < j) per sample
+    ``(T, edges, 3)``, and the edges' i and j."""
+    i_idx, j_idx = np.nonzero(np.triu(np.asarray(adjacency)) > 0)
+    rel = trace['pos_w_m'][:, i_idx] - trace['pos_w_m'][:, j_idx]
+    rel_ref = trace['pos_ref_w_m'][:, i_idx] - trace['pos_ref_w_m'][:, j_idx]
+    return rel - rel_ref, i_idx, j_idx
+
+
 def formation_shape_error_m(trace: dict, adjacency: np.ndarray,
                             lost_t: np.ndarray | None = None) -> np.ndarray:
     """Per sample, RMS over graph edges of | (p_i - p_j) - (p_i,ref - p_j,ref) | [m], (T,);
     with ``lost_t`` (when each agent left the formation, inf: never) over the edges whose
     agents are both in (NaN where none is)."""
-    adj = np.asarray(adjacency)
-    i_idx, j_idx = np.nonzero(np.triu(adj) > 0)
-    rel = trace['pos_w_m'][:, i_idx] - trace['pos_w_m'][:, j_idx]
-    rel_ref = trace['pos_ref_w_m'][:, i_idx] - trace['pos_ref_w_m'][:, j_idx]
-    sq = np.sum((rel - rel_ref) ** 2, axis=-1)
+    offset, i_idx, j_idx = _edge_offsets(trace, adjacency)
+    sq = np.sum(offset ** 2, axis=-1)
     if lost_t is None or not np.isfinite(lost_t).any():
         return np.sqrt(np.mean(sq, axis=1))
-    t = trace['t_s'][:, None]
-    both_in = (t < lost_t[i_idx][None, :] - 1e-9) & (t < lost_t[j_idx][None, :] - 1e-9)
-    count = both_in.sum(axis=1)
+    both_in = edges_in_formation(trace['t_s'], lost_t, i_idx, j_idx)
     with np.errstate(invalid='ignore', divide='ignore'):
-        return np.sqrt(np.where(both_in, sq, 0.0).sum(axis=1) / count)
+        return np.sqrt(np.where(both_in, sq, 0.0).sum(axis=1) / both_in.sum(axis=1))
 
 
 def formation_edge_errors_m(trace: dict, adjacency, t_s: np.ndarray,
                             lost_t: np.ndarray) -> np.ndarray:
-    """| (p_i - p_j) - (p_i,ref - p_j,ref) | [m] of every graph edge (i < j) at every sample
+    """| (p_i - p_j) - (p_i,ref - p_j,ref) | [m] of every graph edge (i < j) at the samples
     ``t_s`` while both its agents are in the formation (``lost_t``: when each was lost, inf:
     never), flat."""
-    adj = np.asarray(adjacency)
-    i_idx, j_idx = np.nonzero(np.triu(adj) > 0)
-    rel = trace['pos_w_m'][:, i_idx] - trace['pos_w_m'][:, j_idx]
-    rel_ref = trace['pos_ref_w_m'][:, i_idx] - trace['pos_ref_w_m'][:, j_idx]
-    err = np.linalg.norm(rel - rel_ref, axis=-1)
-    both_in = ((t_s[:, None] < lost_t[i_idx][None, :] - 1e-9)
-               & (t_s[:, None] < lost_t[j_idx][None, :] - 1e-9))
-    return err[both_in]
+    offset, i_idx, j_idx = _edge_offsets(trace, adjacency)
+    return np.linalg.norm(offset, axis=-1)[edges_in_formation(t_s, lost_t, i_idx, j_idx)]
 
 
 def dumps(summary: dict) -> str:

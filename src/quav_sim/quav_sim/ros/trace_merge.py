@@ -69,17 +69,16 @@ def merge_trace_parts(sc: Scenario, trace_dir: str, windows, trace_every: int = 
                 agent_parts[(i, role)] = part
     # The agents the simulator lost (distributed.on_agent_loss continue): their nodes
     # stopped early, and count neither for the steps reached nor for the shape error from then on.
-    lost = (sim.meta or {}).get('lost') or [] if sim is not None else []
+    lost = ((sim.meta or {}).get('lost') or []) if sim is not None else []
     lost_index = {sc.agent_index(e['agent']) for e in lost}
+    staying = [p for (i, _), p in agent_parts.items() if i not in lost_index]
     # The steps every node that ended in order reached; a node that died (no meta.json)
     # gives the complete chunks it wrote, the rest of its fields stay zero.
-    ended = [p for (i, _), p in agent_parts.items() if p.meta is not None
-             and i not in lost_index]
+    ended = [p for p in staying if p.meta is not None]
     for (i, role), part in agent_parts.items():
         if part.meta is None:
             missing.append(names.node_fqn(sc.agent_names[i], role_node[role]))
-    reached = ([p.rows for p in ended or [p for (i, _), p in agent_parts.items()
-                                          if i not in lost_index]]
+    reached = ([p.rows for p in ended or staying]
                + ([sim.rows] if sim is not None else []))
     steps = min(reached) if reached else 0
     period = sc.timing.control_period_s

@@ -104,9 +104,8 @@ class StreamingSummary:
         # (goal [m; world], travel time [s]) of an agent on three rotors from its hold point
         # (rotor_loss.action land or leave); None: it holds where it switched.
         self._three_rotors_goal = three_rotors_goal
-        self._lost_t = np.full(n, np.inf)
+        self._lost_t = np.full(n, np.inf)           # the time each loss was reported for
         self._lost_why: list[str | None] = [None] * n
-        self._lost_said_t = np.full(n, np.inf)      # the time each loss was reported for
         self.actuator_names = tuple(actuator_names)
         # The formation shape error: edges (i < j) of ``adjacency``, after ``shape_after_s``.
         self._pairs = (None if adjacency is None else
@@ -119,7 +118,7 @@ class StreamingSummary:
         self.windows = tuple(windows)
         w = len(self.windows)
         self._count = np.zeros((w, n), dtype=np.int64)
-        # Agents taken out of the simulation (``mark_lost(..., removed=True)``): their rows
+        # Agents taken out of the simulation (``mark_lost(..., removed_s=...)``): their rows
         # from then on are not scored (they stand still, their nodes stopped).
         self._removed_t = np.full(n, np.inf)
         self._pos_sq, self._att_sq = np.zeros((w, n)), np.zeros((w, n))
@@ -212,11 +211,9 @@ class StreamingSummary:
                 i, j = self._pairs[:, 0], self._pairs[:, 1]
                 rel = chunk['pos_w_m'][:rows][late] - chunk['pos_ref_w_m'][:rows][late]
                 err = np.linalg.norm(rel[:, i] - rel[:, j], axis=-1)     # (T, edges)
-                if np.isfinite(self._lost_t).any():
-                    t_late = t[late][:, None]
-                    both_in = ((t_late < self._lost_t[i][None, :] - 1e-9)
-                               & (t_late < self._lost_t[j][None, :] - 1e-9))
-                    err = err[both_in]
+                out_t = np.minimum(self._lost_t, self._removed_t)
+                if np.isfinite(out_t).any():
+                    err = err[edges_in_formation(t[late], out_t, i, j)]
                 if err.size:
                     self._shape_sq += float(np.sum(err ** 2))
                     self._shape_count += err.size
@@ -409,10 +406,8 @@ class StreamingSummary:
         out of its windows (add the rows after this call)."""
         if np.isinf(self._lost_t[i]):
             self._lost_t[i], self._lost_why[i] = t_s, why
-            self._lost_said_t[i] = t_s
         if removed_s is not None:
             self._removed_t[i] = min(self._removed_t[i], removed_s)
-            self._lost_t[i] = min(self._lost_t[i], removed_s)
 
     def formation(self) -> dict:
         """The formation shape error: RMS and max over the graph's edges (i, j) of
@@ -426,9 +421,9 @@ class StreamingSummary:
                else None,
                'shape_max_m': self._shape_max if has else None}
         lost = np.flatnonzero(np.isfinite(self._lost_t))
-        out['lost'] = [{'agent': self.agent_names[i], 't_s': float(self._lost_said_t[i]),
+        out['lost'] = [{'agent': self.agent_names[i], 't_s': float(self._lost_t[i]),
                         'why': self._lost_why[i]}
-                       for i in sorted(lost, key=lambda i: self._lost_said_t[i])]
+                       for i in sorted(lost, key=lambda i: self._lost_t[i])]
         if lost.size and self._adjacency is not None:
             keep = np.isinf(self._lost_t)
             out['parts'] = [[self.agent_names[i] for i in part]
@@ -448,6 +443,14 @@ class StreamingSummary:
                 'stale_steps': int(net['stale'][i, j]),
                 'max_age_steps': int(age) if np.isfinite(age) else None}
         return out
+
+
+def edges_in_formation(t_s: np.ndarray, out_t: np.ndarray, i: np.ndarray,
+                       j: np.ndarray) -> np.ndarray:
+    """``(T, edges)`` bool: edge (i, j) at the samples ``t_s`` while both its agents are in the
+    formation (``out_t`` (n,): when each left it, inf: never)."""
+    t = np.asarray(t_s)[:, None]
+    return (t < out_t[i][None, :] - 1e-9) & (t < out_t[j][None, :] - 1e-9)
 
 
 def summarize(trace: dict, agent_names: tuple[str, ...], onsets_s: list[float | None],
