@@ -51,3 +51,22 @@ def test_kernel_build_workload_needs_no_ros():
         'print("ok")\n')
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == 'ok'
+
+
+def test_node_processes_do_not_import_scipy():
+    """scipy costs a process about a second to import (scipy.optimize, scipy.signal): the
+    node processes of a run in the paper scenario import every node kind's module and build
+    a paper run without it (it loads only for turbulence, flight on three rotors and the
+    attainable set)."""
+    done = subprocess.run([sys.executable, '-c', (
+        'import sys\n'
+        'from quav_sim.ros.node_host_node import factory\n'
+        'for spec in ("simulator", "recorder", "quav1/controller", "quav1/fault_detector"):\n'
+        '    factory(spec)\n'
+        'from quav_core.config import load_scenario\n'
+        'from quav_sim.run.engine import InProcessEngine\n'
+        'InProcessEngine(load_scenario("config/paper.yaml"), "nussbaum").run(duration_s=0.01)\n'
+        'print(sorted(m for m in sys.modules if m.split(".")[0] == "scipy")[:3])\n')],
+        capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == '[]'

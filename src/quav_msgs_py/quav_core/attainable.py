@@ -22,7 +22,6 @@ effectiveness (0.4, 0.6, 0.5, 0.3) ``max_level_thrust_n`` is 12.6 N: it cannot h
 import math
 
 import numpy as np
-from scipy.optimize import linprog
 
 from quav_core.agent_vehicles import agent_bodies, agent_rotors
 from quav_core.rotor_geometry import allocation_matrix, N_ROTORS
@@ -49,6 +48,7 @@ def _bounds(max_thrust_n: float, effectiveness) -> list[tuple[float, float]]:
 def _extreme(allocation, bounds, objective_row: int, sign: float, fixed: dict) -> float | None:
     """max of ``sign * (B f)[objective_row]`` subject to ``(B f)[r] = v`` for ``fixed``
     {row: v}, f in ``bounds``; None when infeasible."""
+    from scipy.optimize import linprog     # here: scipy.optimize costs a process ~0.5 s
     b = np.asarray(allocation, dtype=float)
     rows = sorted(fixed)
     res = linprog(-sign * b[objective_row], A_eq=b[rows] if rows else None,

@@ -31,8 +31,9 @@ Units SI: N, N m, rad/s; body frame FLU, rotor indices 0..3 (quav_core.rotor_geo
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
-from scipy.optimize import fsolve
+
+# scipy is imported where it is needed: every controller process imports this module, most
+# never fly on three rotors, and scipy.optimize costs a process ~0.5 s to import.
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,7 @@ def relaxed_hover(allocation, failed: int, mass_kg: float, gravity_m_s2: float, 
     f0 = weight / pattern.sum()
     mz0 = (allocation @ (pattern * f0))[3]
     u0 = np.array([f0, mz0 / damping[2], 0.0, 0.0])
+    from scipy.optimize import fsolve
     u, info, ok, msg = fsolve(residual, u0, full_output=True, xtol=1e-13)
     if ok != 1 or np.max(np.abs(residual(u))) > 1e-9 or u[0] <= 0.0:
         raise ValueError(f'no relaxed hover for rotor {failed + 1} at rho = {rho}: {msg}')
@@ -141,6 +143,7 @@ def quasi_hover(allocation, failed: int, mass_kg: float, gravity_m_s2: float, in
         u0 = np.array([weight / pattern.sum(), 0.0, 0.0])
     else:
         u0 = np.array([guess.rotor_thrust_n.max(), *guess.n_b[:2]])
+    from scipy.optimize import fsolve
     u, info, ok, msg = fsolve(residual, u0, full_output=True, xtol=1e-13)
     n = _unit_n(u[1], u[2])
     if (ok != 1 or np.max(np.abs(residual(u))) > 1e-9 or u[0] <= 0.0
@@ -200,5 +203,6 @@ def reduced_attitude_model(hover: RelaxedHover, inertia_kg_m2, damping_nm_s_rad
 
 def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
     """The continuous LQR gain ``K = R^-1 B^T P`` (u = -K x)."""
+    from scipy.linalg import solve_continuous_are
     p = solve_continuous_are(a, b, q, r)
     return np.linalg.solve(r, b.T @ p)

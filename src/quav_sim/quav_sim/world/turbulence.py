@@ -25,8 +25,6 @@ import math
 import operator
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
 
 from quav_sim.world.sensors import stream_keys_of
 
@@ -176,6 +174,7 @@ def discretise(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarra
     qd : np.ndarray
         Discrete process-noise covariance (symmetrised), shape (m, m).
     """
+    import scipy.linalg        # here, not at the top: scipy costs every node process ~1 s
     m = a.shape[0]
     norm = float(np.linalg.norm(a, 1)) * period_s
     halvings = max(0, math.ceil(math.log2(norm))) if norm > 1.0 else 0
@@ -202,6 +201,7 @@ class _Channel:
 
     def __init__(self, scale_length_m: float, airspeed_m_s: float, period_s: float,
                  second_order: bool):
+        import scipy.linalg
         a, b, self.c = dryden_channel(scale_length_m, airspeed_m_s, second_order)
         self.ad, self.qd = discretise(a, b, period_s)
         self.noise_factor = scipy.linalg.cholesky(self.qd, lower=True)
@@ -242,6 +242,7 @@ def _ar1(noise: np.ndarray, pole: float, start: np.ndarray) -> np.ndarray:
     lfilter's first-order direct form II transposed does exactly this arithmetic, and its
     carried state is ``pole * y``, so splitting the steps into chunks changes no bit.
     """
+    import scipy.signal
     y, _ = scipy.signal.lfilter([1.0], [1.0, -pole], noise, axis=1,
                                 zi=(pole * start)[:, None])
     return y
