@@ -25,9 +25,10 @@ def test_two_runs_at_once_each_equal_a_solo_run(tmp_path):
 
 
 def test_a_run_on_a_busy_domain_is_refused_and_the_first_run_is_unchanged(tmp_path):
-    """Two runs given one --domain-id: the second finds the first's nodes before it starts
-    any of its own, refuses in one line naming the domain and a free one (exit 2), and the
-    first run's numbers are those of the run in process."""
+    """Two runs given one --domain-id: the second finds the first's nodes before any of its
+    own joins the domain (its processes import meanwhile, then end), refuses in one line
+    naming the domain and a free one (exit 2), and the first run's numbers are those of the
+    run in process."""
     domain = str(free_domain())
     run_dir, trace = tmp_path / 'first', tmp_path / 'first.npz'
     first = launcher('--layout', 'per-agent', '--duration', '5', '--domain-id', domain,

@@ -3,8 +3,9 @@
 There is no ``launch`` here: each process is ``python -m quav_sim.ros.node_host_node NODE...`` with
 the run's params file. Layouts: ``per-node`` (one process per node), ``per-agent`` (the
 simulator alone, each agent's controller and detector together), ``single`` (everything in one
-process). Every child runs in its own session on an isolated ROS domain, dies with the launcher
-(PR_SET_PDEATHSIG), and is stopped with SIGINT, then SIGKILL after a grace period.
+process). Every child runs in its own session on an isolated ROS domain (it imports while the
+domain is probed, and joins it once it is free), dies with the launcher (PR_SET_PDEATHSIG), and
+is stopped with SIGINT, then SIGKILL after a grace period.
 """
 
 import functools
@@ -37,7 +38,7 @@ from quav_sim.ros.part_transfer import SEND_ACK_WAIT_S
 from quav_sim.ros.trace_merge import merge_trace_parts
 from quav_sim.ros.processes import (_child_setup, check_run_id, Child, DomainLock, node_fqns,
                                     hung_in_teardown, ParamsDumper, process_groups,
-                                    rss_total_mb, select_groups)
+                                    rss_total_mb, select_groups, START_GATE)
 
 GRACE_S = 3.0
 # A process that wrote its statistics (its work done) but is still there this long after is
@@ -46,8 +47,7 @@ TEARDOWN_S = 5.0
 # Exit codes of a node process that stopped in order: done, interrupted, terminated, or ended
 # by the SIGINT itself (it came while the interpreter was starting, before any node existed).
 CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
-# The simulator's host gives up on the trace parts of other hosts after this long without a
-# new piece of them [s].
+# The simulator's host gives up on another host's trace parts after this long without news [s].
 RECEIVE_PATIENCE_S = 20.0
 # ... and after this long when the run failed (a host may be gone) [s], as a sender does then.
 FAILED_RUN_PATIENCE_S = 5.0
@@ -142,14 +142,6 @@ class Launch:
             # says why); a profile the user chose wins.
             env['FASTRTPS_DEFAULT_PROFILES_FILE'] = self.dds_profile
         self.env = env
-        try:
-            self._check_domain_free(env, should_stop)
-            request = should_stop()
-            if request:
-                raise StartInterrupted(request)
-        except QuavError:
-            self.lock.release()
-            raise
         self.started = time.monotonic()
         for label, nodes in groups:
             log_path = os.path.join(self.log_dir, f'{label}.log')
@@ -157,15 +149,30 @@ class Launch:
             # (~120 MB a process) only in the simulator's, which integrates the whole fleet,
             # and one agent's maths interpreted elsewhere. QUAV_JIT as the user set it wins.
             child_env = dict(env, QUAV_JIT=self.jit or (
-                '1' if names.SIMULATOR_NODE in nodes else 'aot'))
+                '1' if names.SIMULATOR_NODE in nodes else 'aot'), **{START_GATE: '1'})
             with open(log_path, 'wb') as log:
                 proc = subprocess.Popen(
                     [sys.executable, '-m', 'quav_sim.ros.node_host_node', *nodes,
                      '--ros-args', '--params-file', params_file],
-                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=child_env,
+                    stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT, env=child_env,
                     preexec_fn=functools.partial(
                         _child_setup, batch=sc.distributed.cpu_scheduling == 'batch'))
             self.children.append(Child(label, nodes, proc, log_path))
+        # The processes import while the domain is probed; they join it once it is free.
+        try:
+            self._check_domain_free(env, should_stop)
+            request = should_stop()
+            if request:
+                raise StartInterrupted(request)
+        except QuavError:
+            for child in self.children:
+                child.open_gate(go=False)      # each ends without having joined the domain
+                child.proc.wait()
+            self.children.clear()
+            self.lock.release()
+            raise
+        for child in self.children:
+            child.open_gate(go=True)
 
     def _check_domain_free(self, env: dict,
                            should_stop: Callable[[], str | None] = lambda: None) -> None:

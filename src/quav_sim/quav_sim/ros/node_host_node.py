@@ -14,6 +14,7 @@ import os
 import sys
 
 from quav_msgs_py import names
+from quav_sim.ros.processes import START_GATE
 from quav_runtime.interrupts import caused_by_interrupt
 
 
@@ -50,6 +51,8 @@ def main(args=None) -> None:
         if not specs:
             raise SystemExit('usage: quav_node_host NODE [NODE ...] [--ros-args ...]')
         factories = [factory(s) for s in specs]
+        if os.environ.get(START_GATE) == '1' and sys.stdin.readline().strip() != 'go':
+            sys.exit(0)       # the launcher refused the run before it started: nothing joined
     except (KeyboardInterrupt, Exception) as exc:
         # Ctrl-C while importing, before run_nodes takes over: nothing was started yet. (An
         # import may wrap the KeyboardInterrupt: rclpy's C library raises ImportError from it.)

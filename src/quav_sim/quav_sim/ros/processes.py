@@ -21,6 +21,10 @@ from quav_msgs_py import names
 from quav_core.errors import QuavError
 
 LAYOUTS = ('per-node', 'per-agent', 'single')
+# A node process started with this variable set to 1 imports its nodes' modules, then waits
+# for the line 'go' on its stdin before it joins the ROS domain (end of input: it exits 0): the
+# imports of every process overlap the launcher's probe of the domain.
+START_GATE = 'QUAV_START_GATE'
 DOMAIN_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'quav_ftc_domains')
 
 
@@ -185,6 +189,16 @@ class Child:
         line = self.last_log_line()
         return (f'process {self.label} ({", ".join(self.nodes)}, pid {self.proc.pid}) '
                 f'{self.describe_exit()}{when}' + (f': {line}' if line else ''))
+
+    def open_gate(self, go: bool) -> None:
+        """Let a process started gated (START_GATE) go on into the run (``go``), or end it
+        before it joins the domain (exit 0); a process already gone is left alone."""
+        try:
+            if go:
+                self.proc.stdin.write(b'go\n')
+            self.proc.stdin.close()
+        except (BrokenPipeError, OSError, ValueError):
+            pass
 
     def last_log_line(self) -> str:
         """The last non-empty line the child logged, for error messages."""
