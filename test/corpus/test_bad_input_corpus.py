@@ -305,6 +305,8 @@ CONFIG_CASES = [
          {'rotor_loss': Add({'land_altitude_m': 'ground'})}),
     Case('rotor_loss_leave_consensus_not_a_bool', 'rotor_loss.leave_consensus',
          {'rotor_loss': Add({'leave_consensus': 'sometimes'})}),
+    Case('rotor_loss_position_freq_at_rest_zero', 'rotor_loss.position_freq_at_rest_rad_s',
+         {'rotor_loss': Add({'position_freq_at_rest_rad_s': 0.0})}),
     # A lost agent in the distributed system.
     Case('unknown_on_agent_loss', 'distributed.on_agent_loss',
          {'distributed.on_agent_loss': 'retry'}),

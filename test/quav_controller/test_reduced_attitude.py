@@ -71,6 +71,34 @@ def test_it_catches_a_vehicle_that_does_not_spin_yet():
     assert (commands[:, 0] == 0.0).all()
 
 
+def test_the_loop_scheduled_on_the_spin_takes_back_the_tip():
+    """A rotor failed in hover, switched at once, the opposite rotor through the 20 ms lag:
+    the vehicle tips towards the failed rotor before it spins and drifts. The ICRA 2014
+    cascade at its gentle gains (1.2 rad/s, 0.25 rad) is still 0.9 m away 2 s after; a loop
+    slow at rest and fast once spinning (1.2 -> 4 rad/s, 0.5 rad) within 0.3 m."""
+    def drift(**gains):
+        ctrl = controller(**gains)
+        states, _ = fly(ctrl, np.zeros(STATE_SIZE), np.full(4, MASS_KG * G / 4), 6.0)
+        after = slice(int(2.0 / DT_S), None)
+        return np.hypot(states[after, PX], states[after, PY]).max(), \
+            np.abs(states[after, PZ]).max()
+    gentle = drift()
+    scheduled = drift(position_freq_rad_s=4.0, position_freq_at_rest_rad_s=1.2,
+                      max_tilt_rad=0.5, rho=0.3)
+    assert gentle[0] > 0.8
+    assert scheduled[0] < 0.3 and scheduled[1] < 0.1
+
+
+def test_the_position_loop_frequency_follows_the_spin():
+    ctrl = controller(position_freq_rad_s=4.0, position_freq_at_rest_rad_s=1.2)
+    r_hover = ctrl.schedule.hover.omega_b_rad_s[2]
+    assert ctrl.position_freq_rad_s(0.0) == 1.2
+    assert ctrl.position_freq_rad_s(0.5 * r_hover) == pytest.approx(2.6)
+    assert ctrl.position_freq_rad_s(-r_hover) == pytest.approx(4.0)
+    assert ctrl.position_freq_rad_s(3.0 * r_hover) == 4.0
+    assert controller().position_freq_rad_s(0.3 * r_hover) == 1.2     # not scheduled
+
+
 @pytest.mark.parametrize('failed', range(4))
 def test_every_rotor_can_fail(failed):
     ctrl = controller(failed=failed)

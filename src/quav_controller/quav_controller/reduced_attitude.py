@@ -9,7 +9,14 @@ The vehicle gives up yaw and spins about its primary axis ``n`` (quav_core.relax
   ``transit_speed_m_s`` in a straight line to the goal (``land``: straight down to
   ``land_altitude_m``; ``leave``: to ``leave_to_w_m``), then held there; the primary
   axis is wanted along ``a`` and the collective thrust is ``m |a| / n_z``, ``n_z`` the rotor
-  axis's share of the wanted axis (the ICRA 2014 paper's cascaded design).
+  axis's share of the wanted axis (the ICRA 2014 paper's cascaded design). The loop's natural
+  frequency ``w`` can be scheduled on the spin, from ``position_freq_at_rest_rad_s`` at no
+  spin (by default the same) to ``position_freq_rad_s`` at the relaxed hover's rate ``r_hover``, linear in
+  ``min(1, |r| / r_hover)``: the inner loop steers the primary axis through the gyroscopic
+  coupling, which grows with ``r``, so the outer loop stays slower than it while the spin
+  builds (the time-scale separation of a cascade) and is fast once it has: right after a
+  failure the vehicle tips towards the failed rotor before it spins, and the drift this
+  gives is taken back in the ~2 s that follow only by a fast loop with a large tilt.
 * **Reduced attitude** (inner loop): the wanted axis in the body frame ``n = R^T a / |a|`` and the
   body rates ``(p, q)`` are held at the equilibrium ``(p, q, n_x, n_y)`` of the current spin
   rate by an LQR on the linearised reduced attitude (as in the ICRA 2014 paper), its gains scheduled
@@ -161,8 +168,12 @@ class ReducedAttitudeController:
         self._working = [j for j in range(4) if j != self.failed]
         self._columns = self.allocation[:3][:, self._working]
         self._solve = np.linalg.inv(self._columns)
-        w, z = gains.position_freq_rad_s, gains.position_damping
-        self._kp, self._kd, self._ki = w * w, 2.0 * z * w, float(gains.position_integral_s3)
+        at_rest = gains.position_freq_at_rest_rad_s
+        self._freq_rad_s = (float(gains.position_freq_rad_s if at_rest is None else at_rest),
+                            float(gains.position_freq_rad_s))
+        self._damping = float(gains.position_damping)
+        self._ki = float(gains.position_integral_s3)
+        self._r_hover = abs(float(self.schedule.hover.omega_b_rad_s[2]))
         self._tan_tilt = float(np.tan(gains.max_tilt_rad))
         self.hold_w_m = np.array(hold_w_m, dtype=float)
         self.goal_w_m = goal_point(gains, self.hold_w_m)
@@ -181,6 +192,12 @@ class ReducedAttitudeController:
             return self.goal_w_m, np.zeros(3)
         return self.hold_w_m + self._velocity * self._elapsed_s, self._velocity
 
+    def position_freq_rad_s(self, yaw_rate_rad_s: float) -> float:
+        """The position loop's natural frequency [rad/s] at the spin ``yaw_rate_rad_s``."""
+        at_rest, spinning = self._freq_rad_s
+        share = min(1.0, abs(float(yaw_rate_rad_s)) / self._r_hover)
+        return at_rest + (spinning - at_rest) * share
+
     def rotor_thrust_n(self, state: np.ndarray, dt_s: float) -> np.ndarray:
         """The rotor thrusts (4,) [N] for the measured state (12,) (quav_core.state_layout);
         advances the position integral and the reference by ``dt_s``."""
@@ -188,7 +205,8 @@ class ReducedAttitudeController:
         self._elapsed_s += dt_s
         err = state[PX:PZ + 1] - ref
         self._integral += err * dt_s
-        accel = (-self._kp * err - self._kd * (state[VX:VZ + 1] - vel_ref)
+        w = self.position_freq_rad_s(state[R])
+        accel = (-w * w * err - 2.0 * self._damping * w * (state[VX:VZ + 1] - vel_ref)
                  - self._ki * self._integral)
         accel[2] += self.gravity_m_s2
         horizontal = float(np.hypot(accel[0], accel[1]))

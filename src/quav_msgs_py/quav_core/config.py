@@ -564,7 +564,11 @@ class RotorLoss:
     rho: float = spec(0.2, check='probability')
     # LQR of the reduced attitude: Q = diag(rate, rate, axis, axis), R = torque (per N m^2).
     lqr_weights: tuple = spec((1.0, 1000.0, 1.0), shape=(3,), check='positive')
+    # The position loop's natural frequency at the relaxed hover's spin rate, and at no spin
+    # (None: the same): between them linear in the spin rate (the reduced attitude follows the
+    # wanted axis the better the faster the vehicle spins).
     position_freq_rad_s: float = spec(1.2, check='positive', unit='rad/s')
+    position_freq_at_rest_rad_s: float | None = spec(None, check='positive', unit='rad/s')
     position_damping: float = spec(0.9, check='positive')
     position_integral_s3: float = spec(0.3, check='nonnegative', unit='1/s^3')
     # The largest tilt of the wanted primary axis from the vertical.
