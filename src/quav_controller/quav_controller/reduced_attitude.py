@@ -11,8 +11,8 @@ The vehicle gives up yaw and spins about its primary axis ``n`` (quav_core.relax
   axis is wanted along ``a`` and the collective thrust is ``m |a| / n_z``, ``n_z`` the rotor
   axis's share of the wanted axis (the ICRA 2014 paper's cascaded design). The loop's natural
   frequency ``w`` can be scheduled on the spin, from ``position_freq_at_rest_rad_s`` at no
-  spin (by default the same) to ``position_freq_rad_s`` at the relaxed hover's rate ``r_hover``, linear in
-  ``min(1, |r| / r_hover)``: the inner loop steers the primary axis through the gyroscopic
+  spin (by default the same) to ``position_freq_rad_s`` at the relaxed hover's rate
+  ``r_hover``, linear in ``min(1, |r| / r_hover)``: the inner loop steers the primary axis through the gyroscopic
   coupling, which grows with ``r``, so the outer loop stays slower than it while the spin
   builds (the time-scale separation of a cascade) and is fast once it has: right after a
   failure the vehicle tips towards the failed rotor before it spins, and the drift this

@@ -167,7 +167,6 @@ class Launch:
         except QuavError:
             for child in self.children:
                 child.open_gate(go=False)      # each ends without having joined the domain
-                child.proc.wait()
             self.children.clear()
             self.lock.release()
             raise

@@ -190,15 +190,23 @@ class Child:
         return (f'process {self.label} ({", ".join(self.nodes)}, pid {self.proc.pid}) '
                 f'{self.describe_exit()}{when}' + (f': {line}' if line else ''))
 
-    def open_gate(self, go: bool) -> None:
+    def open_gate(self, go: bool, patience_s: float = 30.0) -> None:
         """Let a process started gated (START_GATE) go on into the run (``go``), or end it
-        before it joins the domain (exit 0); a process already gone is left alone."""
+        before it joins the domain and wait for it (exit 0; killed if it has not ended within
+        ``patience_s``, still importing on a loaded host); a process already gone is left
+        alone."""
         try:
             if go:
                 self.proc.stdin.write(b'go\n')
             self.proc.stdin.close()
         except (BrokenPipeError, OSError, ValueError):
             pass
+        if not go:
+            try:
+                self.proc.wait(timeout=patience_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
 
     def last_log_line(self) -> str:
         """The last non-empty line the child logged, for error messages."""
