@@ -311,6 +311,12 @@ CONFIG_CASES = [
          {'rotor_loss': Add({'leave_consensus': 'sometimes'})}),
     Case('rotor_loss_position_freq_at_rest_zero', 'rotor_loss.position_freq_at_rest_rad_s',
          {'rotor_loss': Add({'position_freq_at_rest_rad_s': 0.0})}),
+    Case('rotor_loss_negative_disturbance_time_constant',
+         'rotor_loss.disturbance_time_constant_s',
+         {'rotor_loss': Add({'disturbance_time_constant_s': -1.0})}),
+    Case('rotor_loss_disturbance_time_constant_not_a_number',
+         'rotor_loss.disturbance_time_constant_s',
+         {'rotor_loss': Add({'disturbance_time_constant_s': 'auto'})}),
     # A lost agent in the distributed system.
     Case('unknown_on_agent_loss', 'distributed.on_agent_loss',
          {'distributed.on_agent_loss': 'retry'}),

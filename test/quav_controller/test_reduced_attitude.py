@@ -9,25 +9,32 @@ from quav_controller.reduced_attitude import ReducedAttitudeController, spin_sch
 from quav_core.config import RotorLoss
 from quav_core.rotor_geometry import allocation_matrix
 from quav_core.state_layout import P, PITCH, PX, PY, PZ, R, ROLL, STATE_SIZE
-from quav_sim.world.plant import QuadrotorFleet
+from quav_sim.world.plant import AIR_SIZE, QuadrotorFleet, WIND0
 
 MASS_KG, G = 1.4, 9.8
 INERTIA = np.array([0.0211, 0.0219, 0.0366])
 DAMPING = np.array([0.0, 0.0, 0.0135])
 MAX_THRUST_N = 9.0
 MOTOR_TIME_CONSTANT_S = 0.02
+BODY_DRAG = np.array([0.35, 0.35, 0.5])      # [N s/m] config/vehicles/quav_1p4kg.yaml
 DT_S = 0.001
 ALLOCATION = allocation_matrix('x', 0.225, 0.016)
 
 
-def fly(ctrl, state, rotor_n, duration_s, failed=0):
+def fly(ctrl, state, rotor_n, duration_s, failed=0, wind_w_m_s=None):
     """Close the loop: the controller's thrusts through a first-order motor lag, rotor
-    ``failed`` at 0, on the plant with rotational drag. Returns the states (steps, 12) and the
+    ``failed`` at 0, on the plant with rotational drag (and, with ``wind_w_m_s`` [m/s; world],
+    that wind through the body drag BODY_DRAG). Returns the states (steps, 12) and the
     commanded thrusts (steps, 4)."""
-    plant = QuadrotorFleet(MASS_KG, G, INERTIA, (0.0, 0.0, 0.0), DAMPING)
+    plant = QuadrotorFleet(MASS_KG, G, INERTIA,
+                           (0.0, 0.0, 0.0) if wind_w_m_s is None else BODY_DRAG, DAMPING)
     decay = 1.0 - np.exp(-DT_S / MOTOR_TIME_CONSTANT_S)
     x = state.reshape(1, STATE_SIZE).copy()
     f = rotor_n.astype(float).copy()
+    air = None
+    if wind_w_m_s is not None:
+        air = np.zeros((1, AIR_SIZE))
+        air[0, WIND0:WIND0 + 3] = wind_w_m_s
     states, commands = [], []
     for _ in range(int(round(duration_s / DT_S))):
         cmd = ctrl.rotor_thrust_n(x[0], DT_S)
@@ -35,14 +42,15 @@ def fly(ctrl, state, rotor_n, duration_s, failed=0):
         f += (cmd - f) * decay
         f[failed] = 0.0
         wrench = ALLOCATION @ f
-        x = plant.step(x, wrench[:1], wrench[None, 1:], np.ones((1, 4)), DT_S)
+        x = plant.step_arrays(x, wrench[:1], np.ascontiguousarray(wrench[None, 1:]),
+                              np.ones((1, 4)), DT_S, air=air)
         states.append(x[0].copy())
     return np.array(states), np.array(commands)
 
 
-def controller(failed=0, hold=(0.0, 0.0, 0.0), **gains):
+def controller(failed=0, hold=(0.0, 0.0, 0.0), disturbance=None, **gains):
     return ReducedAttitudeController(ALLOCATION, failed, MASS_KG, G, INERTIA, DAMPING,
-                                     MAX_THRUST_N, RotorLoss(**gains), hold)
+                                     MAX_THRUST_N, RotorLoss(**gains), hold, disturbance)
 
 
 def test_it_holds_the_relaxed_hover():
@@ -87,6 +95,33 @@ def test_the_loop_scheduled_on_the_spin_takes_back_the_tip():
                       max_tilt_rad=0.5, rho=0.3)
     assert gentle[0] > 0.8
     assert scheduled[0] < 0.3 and scheduled[1] < 0.1
+
+
+def test_the_wind_handed_over_at_the_switch_keeps_the_worst_direction_closer():
+    """A 2 m/s wind from each of 4 directions, the vehicle in hover tilted into it (its thrust
+    against the 0.7 N of drag), rotor 3 failing at once: with the wind's force per unit mass
+    handed over (what quav_controller.disturbance_estimate estimates before the switch) the
+    worst direction's drift from 2 s on is 0.23 m; with the integral starting from zero
+    0.32 m, the wanted axis swinging upright first and the wind then pushing the vehicle."""
+    fast = dict(position_freq_rad_s=4.0, position_freq_at_rest_rad_s=1.2, max_tilt_rad=0.5,
+                rho=0.3)
+    worst = {False: 0.0, True: 0.0}
+    for angle in np.radians(np.arange(0, 360, 90)):
+        wind = 2.0 * np.array([np.cos(angle), np.sin(angle), 0.0])
+        force = BODY_DRAG * wind                           # at rest, level: R = I
+        state = np.zeros(STATE_SIZE)
+        state[PITCH] = -np.arctan(force[0] / (MASS_KG * G))
+        state[ROLL] = np.arctan(force[1] / (MASS_KG * G))
+        rest = np.full(4, np.hypot(MASS_KG * G, np.hypot(force[0], force[1])) / 4)
+        for handed in worst:
+            ctrl = controller(failed=2, disturbance=force / MASS_KG if handed else None,
+                              **fast)
+            states, _ = fly(ctrl, state, rest, 5.0, 2, wind)
+            after = slice(int(2.0 / DT_S), None)
+            worst[handed] = max(worst[handed],
+                                np.hypot(states[after, PX], states[after, PY]).max())
+            assert np.abs(states[after, PZ]).max() < 0.05
+    assert worst[True] < 0.25 and worst[False] > 0.3
 
 
 def test_the_position_loop_frequency_follows_the_spin():

@@ -127,3 +127,25 @@ def test_when_the_graph_falls_apart_the_parts_hold():
         err = np.linalg.norm(trace['pos_w_m'] - trace['pos_ref_w_m'], axis=-1)
         return err[trace['t_s'] > 1.0][:, [1, 3]]
     np.testing.assert_allclose(errors(result.trace), errors(free.trace), rtol=0.1, atol=2e-4)
+
+
+def test_the_wind_and_the_mass_error_are_handed_over():
+    """What the three-rotor controller starts from (quav_controller.disturbance_estimate),
+    in realistic.yaml's steady wind (turbulence off): the 2 m/s wind's drag 0.35 N s/m (2 - v_x)
+    and the climb's 0.5 N s/m (-0.1 m/s), over the believed mass (5 % light), and the thrust
+    the 5 % heavier plant needs: -0.05 / 0.95 g vertically; within 0.02 m/s^2 (the body
+    drag couples the tilt into it, the filter lags the circle's acceleration)."""
+    engine = InProcessEngine(load_scenario(
+        REALISTIC_YAML, THREE_ROTORS[:4] + ['timing.duration_s=6.0',
+                                            'wind.turbulence.enabled=false']))
+    result = engine.run()
+    scenario = engine.scenario
+    believed_kg = scenario.vehicle.mass_kg * scenario.model_mismatch.mass_factor
+    velocity = result.trace['vel_w_m_s'][-1]
+    g = scenario.vehicle.gravity_m_s2
+    for i in range(4):
+        expected = np.array([0.35 * (2.0 - velocity[i, 0]), -0.35 * velocity[i, 1],
+                             -0.5 * velocity[i, 2]]) / believed_kg
+        expected[2] -= (1.0 / 0.95 - 1.0) * g
+        np.testing.assert_allclose(engine.controllers.disturbance.accel_w_m_s2(i), expected,
+                                   atol=0.02)

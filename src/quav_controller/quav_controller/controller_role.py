@@ -26,9 +26,10 @@ command stays ``B f`` (what the rotor model inverts); the controller is told the
 
 With ``rotor_loss.enabled``, an agent whose diagnosis isolates a rotor below
 ``rotor_loss.failed_below`` of its thrust flies on three rotors from the next step on
-(quav_controller.reduced_attitude, holding the measured position of that step): its command
-is ``B f`` of that controller's rotor thrusts, and its formation controller's command is no
-longer used. ``flight_mode`` (0: the formation controller, 1: three rotors) says which flies.
+(quav_controller.reduced_attitude, holding the measured position of that step, from the
+force disturbance its nominal flight estimated: quav_controller.disturbance_estimate): its
+command is ``B f`` of that controller's rotor thrusts, and its formation controller's command
+is no longer used. ``flight_mode`` (0: the formation controller, 1: three rotors) says which flies.
 With ``rotor_loss.leave_consensus`` (the default) such an agent also leaves the formation:
 ``left`` says so, and is shared with the errors from that step on (the engine's
 ``inbox.put_all(k, own, leaving)``, ``leaving`` being ``left`` once an agent has left and None
@@ -38,6 +39,7 @@ its consensus (quav_controller.neighbour_inbox), with X1, X2 over the neighbours
 
 import numpy as np
 
+from quav_controller.disturbance_estimate import DisturbanceEstimate
 from quav_controller.factory import make_controller
 from quav_controller.interface import Command, ERROR_ROWS
 from quav_controller.network_inbox import network_links, NetworkInbox
@@ -125,9 +127,14 @@ class ControllerRole:
                               'rotor_loss.leave_consensus: the weights of a receiver change '
                               'when a neighbour leaves (FormationControllerBase has them; '
                               'docs/plugins.md)')
+        self.disturbance = None
         if self._rotor_loss is not None:
             self._bodies = agent_bodies(scenario, self.indices, believed=True).per_agent(m)
             self._rotors = agent_rotors(scenario, self.indices)
+            if self._rotor_loss.disturbance_time_constant_s > 0.0:
+                self.disturbance = DisturbanceEstimate(
+                    self._bodies.mass_kg, self._bodies.gravity_m_s2, self.period_s,
+                    self._rotor_loss.disturbance_time_constant_s)
         if self._feedback:
             # The allocated wrench without the allocation is the rotor model's clip (no lag).
             self._clip = (None if self.allocator is not None
@@ -190,6 +197,8 @@ class ControllerRole:
         command = self._actuate_diagnosed(demanded)
         if self._three_rotor:
             command = self._fly_three_rotors(state, command)
+        if self.disturbance is not None:
+            self.disturbance.step(state, command.thrust_n)
         self._diagnoser.step_arrays(k, state, command.thrust_n, command.torque_b_nm)
         diag = self._diagnoser.diagnosis
         if not (diag.isolated != 0).any():
@@ -222,13 +231,16 @@ class ControllerRole:
 
     def _three_rotor_controller(self, i: int, rotor: int, state: np.ndarray
                                 ) -> ReducedAttitudeController:
-        """Agent row ``i``'s three-rotor controller for the failed rotor index ``rotor``."""
+        """Agent row ``i``'s three-rotor controller for the failed rotor index ``rotor``, from
+        the disturbance its nominal flight estimated."""
         loss, bodies, rotors = self._rotor_loss, self._bodies, self._rotors
         row = min(i, rotors.rows - 1)
+        disturbance = (None if self.disturbance is None
+                       else self.disturbance.accel_w_m_s2(i))
         return ReducedAttitudeController(
             rotors.allocation()[row], rotor, bodies.mass_kg[i], bodies.gravity_m_s2,
             bodies.inertia_kg_m2[i], bodies.rotational_drag_nm_s_rad, rotors.limit(row), loss,
-            state[PX:PZ + 1])
+            state[PX:PZ + 1], disturbance)
 
     def _fly_three_rotors(self, state: np.ndarray, command: Command) -> Command:
         """``command`` with the rows of the agents on three rotors replaced by ``B f`` of

@@ -4,7 +4,9 @@ r"""Flight on three rotors: the cascaded relaxed-hover controller of Mueller and
 The vehicle gives up yaw and spins about its primary axis ``n`` (quav_core.relaxed_hover):
 
 * **Position** (outer loop): ``a = -w^2 (x - x_ref) - 2 z w (v - v_ref) - k_i \int (x - x_ref)
-  + g e_z`` (world), its horizontal part limited to ``tan(max_tilt_rad)`` of its vertical one;
+  - d + g e_z`` (world), ``d`` the disturbance (the mean wind) estimated before the switch
+  (quav_controller.disturbance_estimate; the integral starts at zero and takes the rest),
+  its horizontal part limited to ``tan(max_tilt_rad)`` of its vertical one;
   ``x_ref`` the hold point (``action: hold``) or a point moving from it at
   ``transit_speed_m_s`` in a straight line to the goal (``land``: straight down to
   ``land_altitude_m``; ``leave``: to ``leave_to_w_m``), then held there; the primary
@@ -154,10 +156,15 @@ class ReducedAttitudeController:
     hold_w_m : (3,) array
         Where it was at the switch [m; world]: held (``gains.action`` hold) or the start of
         the way to ``goal_w_m`` (land, leave).
+    disturbance_w_m_s2 : (3,) array or None
+        The force disturbance per unit mass [m/s^2; world] it flew against before the switch
+        (quav_controller.disturbance_estimate): taken off the wanted acceleration throughout,
+        the integral correcting what it misses (None: none, the integral starts it all).
     """
 
     def __init__(self, allocation, failed: int, mass_kg, gravity_m_s2, inertia_kg_m2,
-                 damping_nm_s_rad, max_thrust_n, gains: RotorLoss, hold_w_m):
+                 damping_nm_s_rad, max_thrust_n, gains: RotorLoss, hold_w_m,
+                 disturbance_w_m_s2=None):
         self.allocation = np.asarray(allocation, dtype=float)
         self.failed = int(failed)
         self.mass_kg, self.gravity_m_s2 = float(mass_kg), float(gravity_m_s2)
@@ -184,6 +191,8 @@ class ReducedAttitudeController:
         self._travel_s = self._way_m / gains.transit_speed_m_s
         self._elapsed_s = 0.0
         self._integral = np.zeros(3)
+        self.disturbance_w_m_s2 = (np.zeros(3) if disturbance_w_m_s2 is None
+                                   else np.array(disturbance_w_m_s2, dtype=float))
 
     def reference_w_m(self) -> tuple[np.ndarray, np.ndarray]:
         """The position [m] and velocity [m/s] (world) it flies to now: on the way from the
@@ -207,7 +216,7 @@ class ReducedAttitudeController:
         self._integral += err * dt_s
         w = self.position_freq_rad_s(state[R])
         accel = (-w * w * err - 2.0 * self._damping * w * (state[VX:VZ + 1] - vel_ref)
-                 - self._ki * self._integral)
+                 - self._ki * self._integral - self.disturbance_w_m_s2)
         accel[2] += self.gravity_m_s2
         horizontal = float(np.hypot(accel[0], accel[1]))
         limit = self._tan_tilt * max(accel[2], 0.0)

@@ -573,6 +573,10 @@ class RotorLoss:
     position_integral_s3: float = spec(0.3, check='nonnegative', unit='1/s^3')
     # The largest tilt of the wanted primary axis from the vertical.
     max_tilt_rad: float = spec(0.25, check='positive', unit='rad')
+    # The time constant of the force disturbance (the mean wind) estimated in nominal flight
+    # and handed over to the position loop at the switch (quav_controller.disturbance_estimate;
+    # 0: none, the integral starts from zero).
+    disturbance_time_constant_s: float = spec(1.0, check='nonnegative', unit='s')
     # An agent on three rotors leaves the formation: its neighbours take it out of their
     # consensus (quav_controller.neighbour_inbox).
     leave_consensus: bool = spec(True)
