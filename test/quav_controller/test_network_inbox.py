@@ -7,6 +7,7 @@ import pytest
 from conftest import scenario_with
 from quav_controller.controller_role import ControllerRole
 from quav_controller.interface import E1, E1_DOT
+from quav_controller.network_inbox import NetworkInbox
 from quav_sim.run.engine import InProcessEngine
 
 OMEGA1, OMEGA2 = 1.0, 0.5
@@ -199,3 +200,61 @@ def test_a_sender_that_left_is_out_of_the_graph_whatever_the_policy(paper_raw, p
             assert node.degree[0] == 2.0
     slot_2 = list(node.index[0, :node.count[0]]).index(1)
     assert node.stale[0, slot_2] == 0          # an edge out of the graph is not stale
+
+
+def inbox_scenario(paper_raw, policy='hold'):
+    raw = paper_raw
+    raw['timing']['neighbour_delay_steps'] = 1
+    raw['network'] = {'enabled': True, 'missing_data': policy}
+    return scenario_with(raw)
+
+
+def real_inbox(paper_raw, policy):
+    """quav1's inbox (it hears quav2 and quav4) on real arrivals, one step late (d = 1: a
+    sample of step k - 1 is fresh at k)."""
+    return NetworkInbox(inbox_scenario(paper_raw, policy), (0,), arrivals='real')
+
+
+@pytest.mark.parametrize('policy', ['zero', 'hold', 'drop'])
+def test_real_arrivals_use_what_has_arrived_and_count_the_gaps(paper_raw, policy):
+    """What was put before a step is used at it, whatever its step: quav2's samples of steps 2
+    and 3 have not come by step 4, so its newest is of step 1, age 3 (stale: zero leaves it
+    out, hold keeps it, drop takes the edge out of the degree); quav4 ran ahead (its step 4 in
+    before quav1's step 4: age 0). Once quav2's step 4 comes, 2 and 3 are lost (counted at
+    step 5, when both are due). No step waits."""
+    inbox = real_inbox(paper_raw, policy)
+    assert list(inbox.index[0, :2]) == [1, 3]
+    for j in (1, 3):
+        inbox.put(j, 0, errors_of(0)[j])
+    assert inbox.missing(1) == []
+    np.testing.assert_array_equal(inbox.sums(1)[0], -(errors_of(0)[1] + errors_of(0)[3]))
+    np.testing.assert_array_equal(inbox.age_steps[0, :2], [1, 1])
+    inbox.put(1, 1, errors_of(1)[1])
+    for k in (1, 2, 3, 4):
+        inbox.put(3, k, errors_of(k)[3])
+    nsum = inbox.sums(4)[0]
+    fresh_4 = -errors_of(4)[3]
+    if policy == 'hold':
+        np.testing.assert_array_equal(nsum, fresh_4 - errors_of(1)[1])
+        np.testing.assert_array_equal(inbox.age_steps[0, :2], [3, 0])
+    else:
+        np.testing.assert_array_equal(nsum, fresh_4)
+        assert np.isnan(inbox.age_steps[0, 0]) and inbox.age_steps[0, 1] == 0
+    assert inbox.degree[0] == (1.0 if policy == 'drop' else 2.0)
+    assert list(inbox.stale[0, :2]) == [1, 0] and list(inbox.missed[0, :2]) == [0, 0]
+    assert inbox.accepts(1, 4, 5) and not inbox.accepts(1, 1, 5)
+    inbox.put(1, 4, errors_of(4)[1])
+    inbox.sums(5)
+    assert list(inbox.missed[0, :2]) == [2, 0]
+    np.testing.assert_array_equal(inbox.age_steps[0, :2], [1, 1])
+
+
+def test_real_arrivals_are_a_nodes_only(paper_raw):
+    inbox = real_inbox(paper_raw, 'hold')
+    with pytest.raises(ValueError, match='put_all'):
+        inbox.put_all(0, errors_of(0))
+    with pytest.raises(ValueError, match='not after its last step'):
+        inbox.put(1, 0, errors_of(0)[1])
+        inbox.put(1, 0, errors_of(0)[1])
+    with pytest.raises(ValueError, match='arrivals'):
+        NetworkInbox(inbox_scenario(paper_raw), (0,), arrivals='wall')

@@ -19,6 +19,13 @@ newest errors it has, whatever their age (nothing if it never heard the neighbou
 leaves the edge out: the sum and the degree that makes X1 = omega1 + omega2 deg and
 X2 = omega3 + omega4 deg (eqs 22, 35) count only the fresh edges.
 
+With ``arrivals='real'`` (a node on the wall clock, not in lockstep) there is no link model:
+a sample is usable from the receiver's next step on, whenever ``put`` hands it over (what DDS
+delivered by then), the gaps in a sender's steps are its lost samples (counted once due, at
+``k' + d_ij``), ``missing`` is always empty (no step waits), and the rules above (fresh within
+the max age, zero / hold / drop) apply to these real arrivals. A sample newer than the
+receiver's step (its sender ran ahead) has a negative age and is fresh.
+
 A sender that has left the formation (quav_controller.neighbour_inbox) is out of the graph for a
 receiver from the step whose errors of ``k - d_ij`` carry the flag, whatever the policy: neither
 in the sum nor in the degree. The flag is taken when the sample is put (every host puts every
@@ -94,7 +101,8 @@ class NetworkInbox(LeavingSenders):
     """Neighbour errors of ``receivers`` through the network model of ``scenario``.
 
     ``streams``: each agent's (seed, index) of its random streams when the fleet is a batch of
-    runs (default: the scenario's seed and the fleet's indices).
+    runs (default: the scenario's seed and the fleet's indices). ``arrivals``: ``'modelled'``
+    (the link models decide) or ``'real'`` (what was put has arrived: module docstring).
 
     Attributes
     ----------
@@ -113,7 +121,10 @@ class NetworkInbox(LeavingSenders):
     """
 
     def __init__(self, scenario: Scenario, receivers: tuple[int, ...],
-                 streams: list[tuple[int, int]] | None = None):
+                 streams: list[tuple[int, int]] | None = None, arrivals: str = 'modelled'):
+        if arrivals not in ('modelled', 'real'):
+            raise ValueError(f"arrivals: got {arrivals!r}, expected 'modelled' or 'real'")
+        self.real_arrivals = arrivals == 'real'
         sc, net = scenario, scenario.network
         self.receivers = tuple(int(i) for i in receivers)
         self.period_s = sc.timing.control_period_s
@@ -201,16 +212,33 @@ class NetworkInbox(LeavingSenders):
         if sender not in self.last_put or step <= self.last_put[sender]:
             raise ValueError(f'errors of {sender} for step {step}: not a sender here, or not '
                              'after its last step')
+        if self.real_arrivals:
+            if left:
+                self.leave(sender, step)
+            self._receive(sender, step, errors)
+            return
         store_errors(self.errors, self.stamp, step, errors, sender)
         if left:
             self.leave(sender, step)
         self._send(sender, step)
+
+    def _receive(self, j: int, step: int, errors: np.ndarray) -> None:
+        """Real arrivals: ``j``'s sample of ``step`` is on every link of ``j`` now; the steps
+        it skipped since its last are lost."""
+        for e in self._edges_of[j]:
+            self._lost[e].extend(range(self.last_put[j] + 1, step))
+            self._current_step[e] = step
+            self._current[e] = errors
+        self.last_put[j] = step
 
     def put_all(self, step: int, errors: np.ndarray, left=None) -> None:
         """Every agent's errors ``(n, 5, 3)`` of ``step`` (the in-process exchange); ``left``
         ``(n,)`` bool: the agents that have left the formation (or None). From step 0 on, one
         step after the other, every link is stepped at once (``FleetExchange``); otherwise
         link by link, with the same decisions."""
+        if self.real_arrivals:
+            raise ValueError("put_all: the fleet's exchange in process has no real arrivals "
+                             "(arrivals='real' is a node's, on the wall clock)")
         store_errors(self.errors, self.stamp, step, errors)
         self._mark_left(step, left)
         fleet = self._fleet
@@ -244,12 +272,16 @@ class NetworkInbox(LeavingSenders):
         ``next_step``."""
         if sender not in self.last_put:
             return False
+        if self.real_arrivals:                  # copied on arrival: any newer step fits
+            return self.last_put[sender] < step
         last = self._fleet.last_step if self._fleet is not None else self.last_put[sender]
         return last < step < next_step - self._reach + self.depth
 
     def missing(self, step: int) -> list[int]:
         """Senders whose samples up to ``step - d_ij`` (any of which may have arrived by
-        ``step``) are not all in."""
+        ``step``) are not all in (none with real arrivals: no step waits)."""
+        if self.real_arrivals:
+            return []
         fleet = self._fleet
         return [j for j in self.senders if 0 <= step - self._d_min[j] < self.gone_from[j] and
                 (fleet.last_step if fleet is not None else self.last_put[j])
