@@ -22,7 +22,6 @@ Pure numpy. Units SI, world ENU.
 
 import numpy as np
 
-from quav_core.rigid_body import rotation_matrix
 from quav_core.state_layout import ROLL, VX, VZ, YAW
 
 
@@ -46,15 +45,24 @@ class DisturbanceEstimate:
 
     def step(self, state: np.ndarray, thrust_n: np.ndarray) -> None:
         """Take in the measured states ``(m, 12)`` (quav_core.state_layout) and the collective
-        thrusts commanded with them ``(m,)`` [N]."""
+        thrusts commanded with them ``(m,)`` [N] (float arrays)."""
         velocity = state[:, VX:VZ + 1]
         if self._velocity is None:
             self._velocity = velocity.copy()
-        axis = rotation_matrix(state[:, ROLL:YAW + 1])[:, :, 2]
-        force = axis * (np.asarray(thrust_n, dtype=float) / self.mass_kg)[:, None]
-        self._force += self.alpha * (force - self._force)
+            self._last_velocity = np.empty_like(self._velocity)
+            self._axis = np.empty_like(self._velocity)
+        # The body z axis in the world, R e_z (quav_core.rigid_body.rotation_matrix's column 2).
+        # The same operations in the same order: the same bits.
+        c, s = np.cos(state[:, ROLL:YAW + 1]), np.sin(state[:, ROLL:YAW + 1])
+        axis = self._axis
+        axis[:, 0] = c[:, 2] * s[:, 1] * c[:, 0] + s[:, 2] * s[:, 0]
+        axis[:, 1] = s[:, 2] * s[:, 1] * c[:, 0] - c[:, 2] * s[:, 0]
+        axis[:, 2] = c[:, 1] * c[:, 0]
+        axis *= (thrust_n / self.mass_kg)[:, None]
+        axis -= self._force
+        self._force += self.alpha * axis
+        self._last_velocity[...] = velocity
         self._velocity += self.alpha * (velocity - self._velocity)
-        self._last_velocity = velocity.copy()
 
     def accel_w_m_s2(self, row: int) -> np.ndarray:
         """Agent ``row``'s disturbance estimate (3,) [m/s^2; world] (zero before any step)."""
