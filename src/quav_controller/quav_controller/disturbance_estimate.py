@@ -22,6 +22,7 @@ Pure numpy. Units SI, world ENU.
 
 import numpy as np
 
+from quav_core.rigid_body import rotation_matrix
 from quav_core.state_layout import ROLL, VX, VZ, YAW
 
 
@@ -40,33 +41,26 @@ class DisturbanceEstimate:
         m = self.mass_kg.shape[0]
         self._force = np.zeros((m, 3))
         self._force[:, 2] = self.gravity_m_s2
-        self._velocity = None
-        self._last_velocity = None
+        self._velocity = np.zeros((m, 3))          # H v
+        self._last_velocity = np.zeros((m, 3))     # v of the last step
+        self._started = False
 
     def step(self, state: np.ndarray, thrust_n: np.ndarray) -> None:
         """Take in the measured states ``(m, 12)`` (quav_core.state_layout) and the collective
         thrusts commanded with them ``(m,)`` [N] (float arrays)."""
         velocity = state[:, VX:VZ + 1]
-        if self._velocity is None:
-            self._velocity = velocity.copy()
-            self._last_velocity = np.empty_like(self._velocity)
-            self._axis = np.empty_like(self._velocity)
-        # The body z axis in the world, R e_z (quav_core.rigid_body.rotation_matrix's column 2).
-        # The same operations in the same order: the same bits.
-        c, s = np.cos(state[:, ROLL:YAW + 1]), np.sin(state[:, ROLL:YAW + 1])
-        axis = self._axis
-        axis[:, 0] = c[:, 2] * s[:, 1] * c[:, 0] + s[:, 2] * s[:, 0]
-        axis[:, 1] = s[:, 2] * s[:, 1] * c[:, 0] - c[:, 2] * s[:, 0]
-        axis[:, 2] = c[:, 1] * c[:, 0]
-        axis *= (thrust_n / self.mass_kg)[:, None]
-        axis -= self._force
-        self._force += self.alpha * axis
+        if not self._started:
+            self._velocity[...] = velocity
+            self._started = True
+        axis = rotation_matrix(state[:, ROLL:YAW + 1])[:, :, 2]      # R e_z
+        force = axis * (thrust_n / self.mass_kg)[:, None]
+        self._force += self.alpha * (force - self._force)
         self._last_velocity[...] = velocity
         self._velocity += self.alpha * (velocity - self._velocity)
 
     def accel_w_m_s2(self, row: int) -> np.ndarray:
         """Agent ``row``'s disturbance estimate (3,) [m/s^2; world] (zero before any step)."""
-        if self._last_velocity is None:
+        if not self._started:
             return np.zeros(3)
         accel = self._gain * (self._last_velocity[row] - self._velocity[row])
         out = accel - self._force[row]
