@@ -2,6 +2,7 @@
 """Fly a formation scenario and score it: the command line of quav-ftc.
 
     run_formation.py [--in-process | --layout per-node|per-agent|single] [--config PATH]
+                     [--timing lockstep|realtime]
                      [--controller NAME] [--duration S] [--set dotted.key=value ...]
                      [--summary PATH] [--trace PATH] [--windows 0-10,5-10]
                      [--domain-id N] [--discovery-range LOCALHOST|SUBNET|SYSTEM_DEFAULT]
@@ -114,6 +115,12 @@ def build_parser() -> argparse.ArgumentParser:
                         '(lockstep_timeout_s) ends the run with exit 1 (stop, the default) or '
                         'is taken out and the others fly on (continue); '
                         'distributed.on_agent_loss')
+    parser.add_argument('--timing', choices=['lockstep', 'realtime'],
+                        help='distributed: lockstep (the default: every step waits for every '
+                        'command; equals the in-process run) or realtime (every node on the '
+                        'wall clock, late commands act late, lost samples are lost; the '
+                        "summary says what latency, deadline misses and loss the run had); "
+                        'distributed.timing')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -141,6 +148,11 @@ def main(argv: list[str] | None = None) -> int:
             return fail('--on-agent-loss: distributed only (in one process no node can be '
                         'lost)')
         overrides.append(f'distributed.on_agent_loss={args.on_agent_loss}')
+    if args.timing is not None:
+        if args.in_process:
+            return fail('--timing: distributed only (one process has no wall clock between '
+                        'nodes); drop --in-process')
+        overrides.append(f'distributed.timing={args.timing}')
     replayed = None
     if args.replay is not None:
         given = [flag for flag, value in (('--config', args.config != DEFAULT_CONFIG),
@@ -148,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
                                           ('--controller', args.controller),
                                           ('--duration', args.duration),
                                           ('--on-agent-loss', args.on_agent_loss),
+                                          ('--timing', args.timing),
                                           ('--windows', args.windows)) if value]
         if given:
             return fail(f'{given[0]}: nothing with --replay (the summary says what ran)')
@@ -219,6 +232,10 @@ def main(argv: list[str] | None = None) -> int:
         api.check(scenario)
     except ConfigError as exc:
         return fail(str(exc))
+    if args.in_process and scenario.distributed.timing != 'lockstep':
+        return fail(f'distributed.timing: got {scenario.distributed.timing!r}: real time is '
+                    'the distributed system\'s; drop --in-process (or --set '
+                    'distributed.timing=lockstep)')
     from quav_core.attainable import survivability_warnings
     for line in survivability_warnings(scenario):
         sys.stderr.write(f'run_formation.py: warning: {line}\n')
@@ -256,6 +273,11 @@ def finish(result, args, raw_trace_dir: str | None = None) -> int:
     print(format_summary(summary))
     for line in lost:
         sys.stderr.write(f'run_formation.py: error: {line}\n')
+    realtime = summary.get('realtime') or {}
+    if realtime.get('line'):
+        # The last word on a real-time run: what it measured, and whether the host kept up.
+        (sys.stdout if realtime.get('kept_up') else sys.stderr).write(
+            f"run_formation.py: {realtime['line']}\n")
     interrupted = result.extra.get('interrupted')
     failure = result.extra.get('failure')
     if interrupted:

@@ -13,6 +13,12 @@ same per-neighbour values go to ``/diagnostics`` too.
 With ``distributed.on_agent_loss: continue`` it follows the simulator's ``/formation/lost``: a
 lost neighbour is taken out of its consensus from the step of the notice (and no step waits for
 it again); when its own agent is lost, the node finishes (LockstepNode.follow_losses).
+
+With ``distributed.timing: realtime`` nothing waits: the command of each state is computed as
+soon as the state comes, from the neighbour errors that have arrived by then (ControllerRole
+with real arrivals: the network model's rules, or the newest errors without it), read best
+effort (quav_msgs_py.qos.NEIGHBOUR_REALTIME_QOS); the per-neighbour values go to
+``/diagnostics`` once a second of sim time.
 """
 
 import sys
@@ -21,6 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from quav_controller.controller_role import ControllerRole
@@ -34,7 +41,7 @@ from quav_msgs_py.converters import (CommandWire, CONTROLLER_FIELDS, decode_erro
 from quav_core.errors import DivergenceError
 from quav_core import trace_layout
 from quav_runtime.lockstep_node import checked_state, LockstepNode, run_nodes
-from quav_msgs_py.qos import CONTROL_QOS, TELEMETRY_QOS
+from quav_msgs_py.qos import CONTROL_QOS, NEIGHBOUR_REALTIME_QOS, TELEMETRY_QOS
 
 
 class ControllerNode(LockstepNode):
@@ -49,7 +56,8 @@ class ControllerNode(LockstepNode):
         self.steps = sc.steps
         self.telemetry_every = max(1, int(round(sc.distributed.telemetry_period_s
                                                 / self.period_s)))
-        self.role = ControllerRole(sc, (i,))
+        self.realtime = sc.distributed.timing == 'realtime'
+        self.role = ControllerRole(sc, (i,), arrivals='real' if self.realtime else 'modelled')
         self.controller = self.role.controller
         self.inbox = self.role.inbox
         self.neighbours = [sc.agent_names[j] for j in self.inbox.senders]
@@ -68,7 +76,8 @@ class ControllerNode(LockstepNode):
         self.error_subs = [self.create_handoff_subscription(
             JointState, names.agent_topic(nbr, names.FORMATION_ERROR),
             lambda data, info, nbr=nbr, j=j: self._on_neighbour_error(nbr, j, data, info),
-            CONTROL_QOS) for nbr, j in zip(self.neighbours, self.inbox.senders)]
+            NEIGHBOUR_REALTIME_QOS if self.realtime else CONTROL_QOS)
+            for nbr, j in zip(self.neighbours, self.inbox.senders)]
         # A neighbour's errors are needed with the next state: they wake this process only
         # while a step waits for them.
         self.quiet_subscriptions = list(self.error_subs)
@@ -77,6 +86,15 @@ class ControllerNode(LockstepNode):
         self.network_names = (network_fields(self.neighbours) if self.role.network else [])
         self.telemetry_wire = NamedValuesWire(CONTROLLER_FIELDS + self.network_names)
         self.reference_wire = PoseWire()
+        self.network_status_every = (max(1, int(round(1.0 / self.period_s))) if self.realtime
+                                     else self.telemetry_every)
+        # In real time each agent at its own step of the second (the simulator's is step 0),
+        # so that no step carries every node's report.
+        self.network_status_step = ((i + 1) * self.network_status_every // (sc.n_agents + 1)
+                                    if self.realtime else 0)
+        if self.role.network:
+            # A first call's (and its type's first serialization's) cost: now, not in the run.
+            serialize_message(self._network_status(0, self._network_values()))
         # /diagnostics: LockstepNode's publisher (its rejection reports) carries the links too.
         self.expect_peers(self.state_sub, 1, 'state publisher')
         self.expect_peers(self.command_pub, 2, 'command subscribers')
@@ -191,10 +209,11 @@ class ControllerNode(LockstepNode):
             self.telemetry_pub.publish(self.telemetry_wire.encode(stamp_ns, np.concatenate(
                 (ctrl.nussbaum_xi[0], ctrl.nussbaum_zeta[0], ctrl.attitude_ref_rad[0],
                  errors[E1], errors[E3], [thrust], torque, network))))
-            if self.role.network:
-                self._publish_network_status(stamp_ns, network)
             self.reference_pub.publish(self.reference_wire.encode(
                 stamp_ns, ctrl.reference_at(t)[0][0], ctrl.attitude_ref_rad[0]))
+        if (self.role.network
+                and (k - self.network_status_step) % self.network_status_every == 0):
+            self._publish_network_status(stamp_ns, self._network_values())
 
     def _network_values(self) -> np.ndarray:
         """Per neighbour (slot order = ``neighbours``): age, missed, stale (network_fields)."""
@@ -205,16 +224,20 @@ class ControllerNode(LockstepNode):
                          inbox.stale[0, :width]), axis=1).ravel().astype(float)
 
     def _publish_network_status(self, stamp_ns: int, values: np.ndarray) -> None:
+        self.diagnostics_pub.publish(self._network_status(stamp_ns, values))
+
+    def _network_status(self, stamp_ns: int, values: np.ndarray) -> DiagnosticArray:
         stale = values[2::3]
-        level = DiagnosticStatus.WARN if np.any(np.isnan(values[0::3])) else DiagnosticStatus.OK
+        unheard = bool(np.any(np.isnan(values[0::3])))
+        level = DiagnosticStatus.WARN if unheard else DiagnosticStatus.OK
         msg = status(f'{self.agent}: neighbour links', level,
-                     'a neighbour without data' if level else 'every neighbour heard',
+                     'a neighbour without data' if unheard else 'every neighbour heard',
                      self.agent, dict(zip(self.network_names, (float(v) for v in values)))
                      | {'stale_steps_total': int(stale.sum())})
         array = DiagnosticArray()
         array.header.stamp = time_of_ns(stamp_ns)
         array.status = [msg]
-        self.diagnostics_pub.publish(array)
+        return array
 
     def check_finished(self) -> None:
         if self.caught_up(self.next_step):

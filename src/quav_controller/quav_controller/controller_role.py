@@ -35,6 +35,10 @@ With ``rotor_loss.leave_consensus`` (the default) such an agent also leaves the 
 ``inbox.put_all(k, own, leaving)``, ``leaving`` being ``left`` once an agent has left and None
 before; a controller node's flag in its error message); each neighbour then takes it out of
 its consensus (quav_controller.neighbour_inbox), with X1, X2 over the neighbours still in.
+
+With ``arrivals='real'`` (a controller node with ``distributed.timing: realtime``) the inbox is a
+NetworkInbox of real arrivals, with or without the network model: each step uses what has
+arrived by then (quav_controller.network_inbox), and no step waits.
 """
 
 import numpy as np
@@ -61,7 +65,7 @@ class ControllerRole:
     TRACE_FIELDS = role_fields(CONTROLLER)
 
     def __init__(self, scenario: Scenario, indices: tuple[int, ...], kind: str | None = None,
-                 streams: list[tuple[int, int]] | None = None):
+                 streams: list[tuple[int, int]] | None = None, arrivals: str = 'modelled'):
         self.indices = tuple(indices)
         self.period_s = scenario.timing.control_period_s
         self.controller = ctrl = make_controller(scenario, self.indices, kind)
@@ -74,14 +78,17 @@ class ControllerRole:
         else:
             self._local_errors, self._step = self._plugin_local_errors, self._plugin_step
         self.trace_fields = role_fields(CONTROLLER, fields_for(scenario))
-        self.network = scenario.network.enabled
-        if self.network and not hasattr(ctrl, 'sync_weights'):
+        # A node on the wall clock (arrivals 'real', distributed.timing realtime) takes what
+        # has arrived through a NetworkInbox, with or without the network model.
+        self.network = scenario.network.enabled or arrivals == 'real'
+        self._sets_weights = self.network and hasattr(ctrl, 'sync_weights')
+        if scenario.network.enabled and not hasattr(ctrl, 'sync_weights'):
             raise ConfigError('controller.type', kind or scenario.controller.type,
                               'a controller with sync_weights (m, 2) for network.enabled: the '
                               'network model sets the weights of the live edges each step '
                               '(FormationControllerBase has them; docs/plugins.md)')
         if self.network:
-            self.inbox = NetworkInbox(scenario, self.indices, streams)
+            self.inbox = NetworkInbox(scenario, self.indices, streams, arrivals)
             # Errors needed by a neighbour in the same step (an outgoing link of delay 0)
             # go out before the command in the distributed system.
             outgoing = [lk for lk in network_links(scenario, tuple(range(scenario.n_agents)))
@@ -173,7 +180,7 @@ class ControllerRole:
         in-process engine's path: the states of a simulator role, the errors of
         ``shared_errors_arrays``)."""
         nsum = self.inbox.sums(k)
-        if self.network:
+        if self._sets_weights:
             # X1 = omega1 + omega2 deg, X2 = omega3 + omega4 deg over the edges of this step.
             w1, w2, w3, w4 = self._omegas
             sync = self.controller.sync_weights

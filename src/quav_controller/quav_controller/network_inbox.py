@@ -24,7 +24,8 @@ a sample is usable from the receiver's next step on, whenever ``put`` hands it o
 delivered by then), the gaps in a sender's steps are its lost samples (counted once due, at
 ``k' + d_ij``), ``missing`` is always empty (no step waits), and the rules above (fresh within
 the max age, zero / hold / drop) apply to these real arrivals. A sample newer than the
-receiver's step (its sender ran ahead) has a negative age and is fresh.
+receiver's step (its sender ran ahead) has a negative age and is fresh. Without the network
+model (``network.enabled`` false) the rule is ``hold``: the newest errors that have arrived.
 
 A sender that has left the formation (quav_controller.neighbour_inbox) is out of the graph for a
 receiver from the step whose errors of ``k - d_ij`` carry the flag, whatever the policy: neither
@@ -128,7 +129,9 @@ class NetworkInbox(LeavingSenders):
         sc, net = scenario, scenario.network
         self.receivers = tuple(int(i) for i in receivers)
         self.period_s = sc.timing.control_period_s
-        self.policy = net.missing_data
+        # Real arrivals without the network model: a neighbour's newest errors, whatever
+        # their age (hold); with it, the model's rule.
+        self.policy = net.missing_data if net.enabled or not self.real_arrivals else 'hold'
         n = sc.n_agents
         links = network_links(sc, self.receivers)
         self.links = links

@@ -695,6 +695,10 @@ class Distributed:
     # ends the run (exit 1), 'continue' takes it out of the simulation and of its neighbours'
     # consensus and flies on (/formation/lost says who, when and why).
     on_agent_loss: Literal['stop', 'continue'] = spec('stop')
+    # 'lockstep': the simulator integrates a step once every command of it is in (reproducible:
+    # the distributed run equals the in-process one); 'realtime': every node on the wall clock,
+    # the simulator applying the newest command it has at each step (docs/distributed.md).
+    timing: Literal['lockstep', 'realtime'] = spec('lockstep')
 
 
 @dataclass(frozen=True, kw_only=True)

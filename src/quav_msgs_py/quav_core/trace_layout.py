@@ -140,7 +140,7 @@ def network_fields(n_agents: int) -> tuple[TraceField, ...]:
 def fields_for(scenario) -> tuple[TraceField, ...]:
     """The fields a run of ``scenario`` records: FIELDS, and the fields of the models it has on
     (sensor errors: MEASURED_STATE; air loads: WIND; rotor model: ROTOR_THRUST; diagnosis:
-    DIAGNOSIS; network model: network_fields)."""
+    DIAGNOSIS; network model or real time: network_fields)."""
     extra = ()
     if scenario.sensors.enabled:
         extra += (MEASURED_STATE,)
@@ -152,7 +152,7 @@ def fields_for(scenario) -> tuple[TraceField, ...]:
         extra += DIAGNOSIS
     if scenario.rotor_loss.enabled:
         extra += (FLIGHT_MODE,)
-    if scenario.network.enabled:
+    if scenario.network.enabled or scenario.distributed.timing == 'realtime':
         extra += network_fields(scenario.n_agents)
     return FIELDS + extra
 

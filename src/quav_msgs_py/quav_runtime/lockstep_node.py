@@ -191,6 +191,14 @@ class LockstepNode(Node):
         """True while the node cannot go on without a message of ``quiet_subscriptions``."""
         return False
 
+    def wake_at_ns(self) -> int | None:
+        """When (``time.monotonic_ns``) the spin loop must call ``on_wake`` next, or None: a
+        node on the wall clock (the real-time simulator) is paced by its loop, not by a timer."""
+        return None
+
+    def on_wake(self, now_ns: int) -> None:
+        """Hook: the time ``wake_at_ns`` asked for has come (``now_ns``, monotonic)."""
+
     def publish_rejections(self) -> None:
         """Publish the rejection counts on /diagnostics when they changed."""
         if not self.rejections.dirty:
@@ -228,6 +236,8 @@ class LockstepNode(Node):
         self._agent_loss = scenario.distributed.on_agent_loss == 'continue'
         self.busy_wait_s = scenario.distributed.busy_wait_s
         dist = scenario.distributed
+        self.scenario_timing = dist.timing
+        self.realtime_priority = int(os.environ.get('QUAV_RT_PRIO', '10'))
         # The simulator fails a step that waits lockstep_timeout_s and says so at once: a
         # node that hears nothing from it for twice that (its link down, its host gone) has
         # lost it. Before the run starts, the simulator may wait startup_timeout_s for the
@@ -411,6 +421,12 @@ class LockstepNode(Node):
         self._trace_rows = ChunkBuffer(shapes, sinks)
         return self._trace_rows
 
+    def trace_part_dir(self) -> str | None:
+        """The directory of this node's trace part (None without trace_dir, or once
+        closed)."""
+        writer = getattr(self, '_trace_writer', None)
+        return None if writer is None else writer.directory
+
     def close_trace(self, meta: dict | None = None) -> None:
         """Write the last rows and this node's ``meta.json`` (with the messages it
         rejected, per kind, the last run status it had and, if so, how it lost the simulator:
@@ -481,6 +497,10 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     subscriptions are drained at every wake-up before the subscriptions that woke the process;
     those off the critical path after the urgent work, so that they never delay it. Nothing
     is lost or reordered within a subscription.
+
+    A node on the wall clock (``wake_at_ns`` not None: the real-time simulator) bounds every
+    wait by its next time, and its ``on_wake`` runs once that time has come, after the samples
+    that arrived by then were taken.
 
     For ``busy_wait_s`` after the last message the loop polls (a zero-timeout wait, then
     ``sched_yield`` so that runnable processes go first) instead of blocking: a process that
@@ -587,6 +607,16 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 response = service.callback(request, service.srv_type.Response())
                 service.send_response(response, header)
 
+        # Nodes on the wall clock (``wake_at_ns``): the wait ends when the first is due.
+        paced = [n for n in nodes if type(n).wake_at_ns is not LockstepNode.wake_at_ns]
+
+        def wake_due() -> None:
+            now = time.monotonic_ns()
+            for node in paced:
+                wake = node.wake_at_ns()
+                if wake is not None and now >= wake:
+                    node.on_wake(now)
+
         stopped = stop_requests if stop_requests is not None else StopRequests()
         # Samples still queued in process are delivered before the loop ends (the recorder
         # finishes only after every writer it records, and then takes what they left).
@@ -609,7 +639,13 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 wait_set.add_service(handle)
             queued = bool(bus.urgent or bus.deferred)
             polling = time.perf_counter_ns() - last_work_ns < busy_ns
-            wait_set.wait(0 if polling or queued else timeout_ns)
+            wait_ns = 0 if polling or queued else timeout_ns
+            if paced:
+                wake = min((w for n in paced if (w := n.wake_at_ns()) is not None),
+                           default=None)
+                if wake is not None:
+                    wait_ns = min(wait_ns, max(0, wake - time.monotonic_ns()))
+            wait_set.wait(wait_ns)
             ready_subs = wait_set.get_ready_entities('subscription')
             ready_timers = wait_set.get_ready_entities('timer')
             for pointer in wait_set.get_ready_entities('service') if services else ():
@@ -617,6 +653,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
             for args in quiet_drained:
                 taken_count += take_all(*args)
             if not ready_subs and not ready_timers and not queued:
+                if paced:
+                    wake_due()
                 for args in late_drained:
                     taken_count += take_all(*args)
                 if polling:
@@ -633,6 +671,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
             for pointer in ready_subs:
                 taken_count += take_all(*entry[pointer])
             bus.run_urgent(handoff_budget_ns)
+            if paced:
+                wake_due()         # after what arrived by now (a command due at this step)
             if not bus.urgent:
                 # Off the critical path: once the urgent work is out.
                 for args in late_drained:
@@ -677,6 +717,32 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     raise ExternalShutdownException()
 
 
+def realtime_scheduling(nodes: list['LockstepNode']) -> str:
+    """In a real-time run (``distributed.timing: realtime``), the process's CPU policy, set
+    once its nodes are built: SCHED_FIFO at ``distributed.realtime_priority`` for a process with
+    a node on the control loop (the simulator, a controller), so that it runs as soon as its
+    message comes, before anything else of the host; a process with only nodes off it (the
+    detectors, the recorder) stays at the normal policy, niced by 10, and takes what is left.
+    Where the policy is not allowed (no CAP_SYS_NICE) the process stays as it is. Returns what
+    it got ('fifo N', 'nice 10', 'normal', or 'lockstep')."""
+    if not any(getattr(n, 'scenario_timing', None) == 'realtime' for n in nodes):
+        return 'lockstep'
+    priority = max(getattr(n, 'realtime_priority', 0) for n in nodes)
+    try:
+        if any(not n.off_critical_path for n in nodes):
+            if priority > 0:
+                # Every thread of the process: the middleware's receiving threads hand the
+                # samples to this one, and wait for a core as much as it would.
+                for tid in os.listdir('/proc/self/task'):
+                    os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+                return f'fifo {priority}'
+            return 'normal'
+        os.nice(10)
+        return 'nice 10'
+    except (OSError, AttributeError):
+        return 'normal'
+
+
 def run_nodes(factories, args=None) -> int:
     """``main`` body shared by every node executable: init, build, spin, clean up.
 
@@ -699,6 +765,7 @@ def run_nodes(factories, args=None) -> int:
         for node in nodes:
             node.fix_parameters()
         gc.freeze()   # nothing built so far needs the cyclic collector's scans
+        counts['scheduling'] = realtime_scheduling(nodes)
         # From here on a signal is a request to stop: the loop ends at its next round and
         # every node's clean-up runs to its end (a bag is closed, a trace written).
         stop_requests.install()

@@ -36,6 +36,8 @@ from quav_sim.run.metrics import DEFAULT_WINDOWS_S
 from quav_sim.ros.domain_probe import probe_domain, StartInterrupted  # noqa: F401 (API)
 from quav_sim.ros.part_transfer import SEND_ACK_WAIT_S
 from quav_sim.ros.trace_merge import merge_trace_parts
+from quav_controller.network_inbox import network_links
+from quav_sim.run.timing_stats import RealTimeRecord, realtime_summary
 from quav_sim.ros.processes import (_child_setup, check_run_id, Child, DomainLock, node_fqns,
                                     hung_in_teardown, ParamsDumper, process_groups,
                                     rss_total_mb, select_groups, START_GATE)
@@ -51,6 +53,27 @@ CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
 RECEIVE_PATIENCE_S = 20.0
 # ... and after this long when the run failed (a host may be gone) [s], as a sender does then.
 FAILED_RUN_PATIENCE_S = 5.0
+
+
+def realtime_block(sc, sim, agent_parts: dict) -> dict | None:
+    """The summary's ``realtime`` block (quav_sim.run.timing_stats.realtime_summary) from the
+    simulator's record and the controllers' neighbour counts, or None without the record."""
+    record = RealTimeRecord.load(sim.directory)
+    if record is None:
+        return None
+    edges = {}
+    for (i, role), part in sorted(agent_parts.items()):
+        if role != trace_layout.CONTROLLER or 'neighbour_age_steps' not in part.shapes:
+            continue
+        rows = part.rows
+        ages = part.read('neighbour_age_steps', 0, rows)[:, 0]
+        missed = part.read('neighbour_missed', max(rows - 1, 0), rows)[:, 0]
+        for link in network_links(sc, (i,)):
+            j = link.sender
+            name = f'{sc.agent_names[j]}->{sc.agent_names[i]}'
+            edges[name] = {'ages_steps': ages[:, j], 'lost': int(missed[-1, j]) if rows else 0,
+                           'due': rows - link.delay_steps}
+    return realtime_summary(record, sc.agent_names, edges)
 
 
 @dataclass
@@ -156,8 +179,10 @@ class Launch:
                     [sys.executable, '-m', 'quav_sim.ros.node_host_node', *nodes,
                      '--ros-args', '--params-file', params_file],
                     stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT, env=child_env,
+                    # SCHED_BATCH buys throughput with wake-up latency: lockstep only.
                     preexec_fn=functools.partial(
-                        _child_setup, batch=sc.distributed.cpu_scheduling == 'batch'))
+                        _child_setup, batch=(sc.distributed.cpu_scheduling == 'batch'
+                                             and sc.distributed.timing == 'lockstep')))
             self.children.append(Child(label, nodes, proc, log_path))
         # The processes import while the domain is probed; they join it once it is free.
         try:
@@ -510,6 +535,11 @@ class Launch:
                  'interrupted': self.interrupted, **summary_extra(sc, summary)}
         if self.agent_processes_lost:
             extra['lost_processes'] = dict(self.agent_processes_lost)
+        if sim_meta.get('timing') == 'realtime':
+            extra['timing'] = 'realtime'
+            extra['realtime'] = realtime_block(sc, sim, agent_parts)
+        elif sim is not None:
+            extra['timing'] = 'lockstep'
         if sim is not None and steps > 1:
             step_wall = sim.read(trace_layout.STEP_WALL, 1, steps)
             extra['step_wall_p50_ms'] = float(np.percentile(step_wall, 50) * 1e3)

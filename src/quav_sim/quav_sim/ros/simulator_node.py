@@ -12,6 +12,19 @@ the measured state (the simulator role adds the scenario's sensor errors); the t
 to ``/<agent>/ground_truth`` at the telemetry rate. Also publishes ``/clock``, the true fault
 factors ``/<agent>/fault_truth`` (latched, on change) and the latched
 ``/quav_sim/run_status``.
+
+With ``distributed.timing: realtime`` there is no lockstep: the node is paced by the wall clock
+(``wake_at_ns``: the spin loop wakes it, no timer). Its clock starts (``t0``) when every
+controller has answered state 0 (once: a first computation and a first delivery on each path
+cost what they cost once; the latency of step 0 is not measured); then it integrates step k at
+``t0 + (k + 1) h``
+with the newest command each agent's controller has sent by then (zero-order hold: a late
+command acts late, a missing one leaves the previous in force), whatever the detectors and
+the recorder have taken. What the run measured (quav_sim.run.timing_stats.RealTimeRecord: its
+lateness, the commands applied, their latencies) goes to ``realtime.npz`` in its trace part and,
+once a second of sim time, to ``/diagnostics`` (``simulator: real time``). A controller that
+sends nothing for ``lockstep_timeout_s`` ends the run, or with ``on_agent_loss: continue`` its
+agent is lost, as in lockstep.
 """
 
 import os
@@ -22,6 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.serialization import serialize_message
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
@@ -45,6 +59,7 @@ from quav_msgs_py.qos import (CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, PROGRE
                               TELEMETRY_QOS)
 from quav_msgs_py.topics import RECORD_MODES
 from quav_sim.run.engine import warm_up_kernels
+from quav_sim.run.timing_stats import column_ranks, RealTimeRecord
 from quav_sim.world.simulator_role import SimulatorRole
 
 LEVEL = {'waiting': DiagnosticStatus.OK, 'running': DiagnosticStatus.OK,
@@ -171,6 +186,21 @@ class SimulatorNode(LockstepNode):
         self.detector_step = np.full(n, -1)
         self.slowest_detector_step = -1
         self.waiting_for_detectors = False
+        # distributed.timing realtime: the wall clock paces the steps (module docstring).
+        self.realtime = dist.timing == 'realtime'
+        self.period_ns = int(round(self.period_s * 1e9))
+        self.t0_ns = 0
+        self.command_step = np.full(n, -1, dtype=np.int64)   # the newest command's stamp
+        self.command_wall = np.zeros(n)                      # when it came (monotonic)
+        self.realtime_record = RealTimeRecord(self.steps, n, self.period_s) if self.realtime \
+            else None
+        self.diagnostics_every = max(1, int(round(1.0 / self.period_s)))
+        if self.realtime:
+            # Its first call (and the first serialization of its type) costs what first calls
+            # cost: now, not at the first second of the run.
+            self.realtime_record.lateness_s[0] = 0.0
+            serialize_message(self._realtime_status(1))
+            self.realtime_record.lateness_s[0] = np.nan
         self.started_wall = time.monotonic()
         self.step_wall = self.started_wall
         self.run_wall_start: float | None = None
@@ -200,7 +230,111 @@ class SimulatorNode(LockstepNode):
         self.run_wall_start = time.monotonic()
         self._publish_status('running')
         self._publish_truth()
+        if self.realtime:
+            self.command_wall[:] = time.monotonic()
         self._publish_state()
+
+    # -- real time -----------------------------------------------------------------------------
+
+    def wake_at_ns(self) -> int | None:
+        if not self.realtime or self.phase != 'running' or not self.t0_ns:
+            return None
+        return self.t0_ns + (self.k + 1) * self.period_ns
+
+    def on_wake(self, now_ns: int) -> None:
+        """Integrate every step that is due by now (several when the node fell behind: it
+        catches up with the schedule, each step late by what it measured)."""
+        while self.phase == 'running':
+            due = self.t0_ns + (self.k + 1) * self.period_ns
+            if now_ns < due:
+                return
+            self._integrate_realtime((now_ns - due) * 1e-9, now_ns * 1e-9)
+            now_ns = time.monotonic_ns()
+
+    def _on_command_realtime(self, i: int, k: int, thrust: float, torque, info,
+                             topic: str) -> None:
+        """The newest command of agent ``i`` (stamped k, answering state k): held from the next
+        step the plant integrates until a newer one comes."""
+        if not 0 <= k <= self.k or k <= self.command_step[i]:
+            self.rejections.reject('command_wrong_step', f'{topic} stamped for step {k} '
+                                   f'(newest state {self.k}, newest command '
+                                   f'{self.command_step[i]})')
+            return
+        if not self.in_sequence(info, k):
+            self.rejections.reject('command_other_publisher', f'{topic}: a sample of step {k} '
+                                   'from a writer other than the controller')
+            return
+        now = time.monotonic_ns()
+        self.thrust[i], self.torque[i] = thrust, torque
+        self.command_step[i] = k
+        self.command_wall[i] = now * 1e-9
+        if self.t0_ns:
+            self.realtime_record.arrived(i, k, (now - self.t0_ns - k * self.period_ns) * 1e-9)
+        elif (self.command_step[~self.lost] >= 0).all():
+            # The start: the wall clock runs from the moment every controller has answered
+            # state 0 (its first computation, and the first delivery on each path, cost what
+            # they cost once); step 0 is integrated one period later.
+            self.t0_ns = now
+
+    def _integrate_realtime(self, lateness_s: float, now_s: float) -> None:
+        k, role = self.k, self.role
+        try:
+            role.accept(k, self.thrust, self.torque)
+        except DivergenceError as exc:
+            self._end('diverged', exc)
+            return
+        r = self.trace.next_row()
+        role.record(self.trace.arrays, r, k)
+        self.trace.arrays[trace_layout.STEP_WALL][r] = now_s - self.step_wall
+        self.step_wall = now_s
+        self.realtime_record.applied(k, self.command_step, lateness_s)
+        role.integrate()
+        self.k += 1
+        second = self.k % self.diagnostics_every == 0
+        if self.k == self.steps:
+            if second:
+                self._publish_realtime_status()
+            self._end('complete')
+            return
+        self._publish_state()
+        if second:                   # after the state: the controllers start on it first
+            self._publish_realtime_status()
+
+    def realtime_values(self, start: int, stop: int) -> dict:
+        """What the steps ``start:stop`` measured, as /diagnostics key-values: the
+        simulator's lateness, and per agent the deadline misses and the command latency."""
+        record = self.realtime_record
+        lateness, _, latency = record.window(start, stop)
+        ranks = column_ranks(np.column_stack((lateness, latency)))   # p50, p99, max [ms]
+        ranks = [[float(v) if np.isfinite(v) else None for v in row] for row in ranks]
+        values = {'steps': stop - start, 'lateness_p99_ms': ranks[1][0],
+                  'lateness_max_ms': ranks[2][0]}
+        misses = record.misses(start, stop)
+        for i, agent in enumerate(self.agents):
+            values[f'{agent}.deadline_misses'] = int(misses[i])
+            values[f'{agent}.latency_p50_ms'] = ranks[0][i + 1]
+            values[f'{agent}.latency_max_ms'] = ranks[2][i + 1]
+        return values
+
+    def _publish_realtime_status(self) -> None:
+        """The last second of sim time on /diagnostics (WARN with a miss or a step integrated
+        a period or more late)."""
+        self.diagnostics_pub.publish(self._realtime_status(self.k))
+
+    def _realtime_status(self, stop: int) -> DiagnosticArray:
+        values = self.realtime_values(max(0, stop - self.diagnostics_every), stop)
+        missed = sum(values[f'{a}.deadline_misses'] for a in self.agents)
+        late = (values['lateness_max_ms'] or 0.0) >= self.period_s * 1e3
+        warn = bool(missed or late)
+        level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+        message = (f'{missed} deadline misses, lateness up to {values["lateness_max_ms"]:.2f} ms'
+                   if warn else 'every command in time')
+        values = {k: ('nan' if v is None else v) for k, v in values.items()}
+        array = DiagnosticArray()
+        array.header.stamp = stamp_of_step(stop, self.period_s)
+        array.status = [status(f'{names.SIMULATOR_NODE}: real time', level, message,
+                               names.SIMULATOR_NODE, values)]
+        return array
 
     # -- lockstep ------------------------------------------------------------------------------
 
@@ -221,6 +355,9 @@ class SimulatorNode(LockstepNode):
             self.rejections.reject('command_malformed', f'{topic}: {exc}')
             return
         k = step_of_ns(stamp_ns, self.period_s)
+        if self.realtime:
+            self._on_command_realtime(i, k, thrust, torque, info, topic)
+            return
         if k != self.k:
             self.rejections.reject('command_wrong_step', f'{topic} stamped for step {k} while '
                                    f'waiting for step {self.k}')
@@ -246,7 +383,7 @@ class SimulatorNode(LockstepNode):
         if step > self.detector_step[i]:
             self.detector_step[i] = step
             self._update_slowest_detector()
-        if self.phase == 'running':
+        if self.phase == 'running' and not self.realtime:
             self._try_advance()
 
     def _on_recorder_progress(self, data: bytes) -> None:
@@ -256,7 +393,7 @@ class SimulatorNode(LockstepNode):
             self.rejections.reject('recorder_progress_malformed', str(exc))
             return
         self.recorder_step = max(self.recorder_step, step)
-        if self.phase == 'running':
+        if self.phase == 'running' and not self.realtime:
             self._try_advance()
 
     def _update_slowest_detector(self) -> None:
@@ -358,6 +495,9 @@ class SimulatorNode(LockstepNode):
         if self.phase != 'running':
             return
         self._write_progress(now)
+        if self.realtime:
+            self._watch_commands(now)
+            return
         if now - self.step_wall > self.timeout_s:
             t = self.k * self.period_s
             late = [names.node_fqn(a, names.CONTROLLER_NODE)
@@ -372,6 +512,27 @@ class SimulatorNode(LockstepNode):
                             f'samples up to step {self.recorder_step})')
             self._end('failed', what=f'step {self.k} (t = {t:.3f} s) waited more than '
                       f'{self.timeout_s:g} s for: ' + ', '.join(late))
+
+    def _watch_commands(self, now: float) -> None:
+        """Real time: a controller that has sent nothing for ``lockstep_timeout_s`` ends the
+        run, or loses its agent (on_agent_loss continue)."""
+        silent = [i for i in range(len(self.agents))
+                  if not self.lost[i] and now - self.command_wall[i] > self.timeout_s]
+        if not silent:
+            return
+        t = self.k * self.period_s
+        what = [f'{names.node_fqn(self.agents[i], names.CONTROLLER_NODE)} (newest command '
+                f'stamped for step {self.command_step[i]})' for i in silent]
+        if not self.continue_on_loss:
+            self._end('failed', what=f'step {self.k} (t = {t:.3f} s): no command for more than '
+                      f'{self.timeout_s:g} s from: ' + ', '.join(what))
+            return
+        for i, why in zip(silent, what):
+            self._lose(i, f'{why} silent for {self.timeout_s:g} s (step {self.k}, '
+                       f't = {t:.3f} s)')
+        if self.lost.all():
+            self._end('failed', what='every agent lost: ' + '; '.join(
+                f'{e["agent"]}: {e["why"]}' for e in self.lost_agents))
 
     def _lose_late_agents(self, now: float, t: float) -> None:
         """on_agent_loss continue: every agent whose controller has not sent the command of
@@ -456,7 +617,10 @@ class SimulatorNode(LockstepNode):
     def on_shutdown(self) -> None:
         wall = 0.0 if self.run_wall_start is None else time.monotonic() - self.run_wall_start
         meta = {'phase': self.phase, 'steps_done': self.k, 'wall_s': wall,
-                'failure': self.failure, 'lost': self.lost_agents}
+                'failure': self.failure, 'lost': self.lost_agents,
+                'timing': self.scenario.distributed.timing}
+        if self.realtime_record is not None and self.trace_part_dir() is not None:
+            self.realtime_record.save(self.trace_part_dir())
         self.close_trace(meta)
 
 

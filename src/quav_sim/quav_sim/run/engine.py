@@ -27,7 +27,7 @@ from quav_controller.controller_role import ControllerRole
 from quav_controller.reduced_attitude import goal_point
 from quav_core import jit
 from quav_core.config import resolve_delay, Scenario
-from quav_core.errors import DivergenceError
+from quav_core.errors import ConfigError, DivergenceError
 from quav_core import trace_layout
 from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, Sink
 from quav_fault_detector.detector_role import DetectorRole
@@ -126,6 +126,10 @@ class InProcessEngine:
     constructor loads the compiled kernels (``warm_up_kernels``)."""
 
     def __init__(self, scenario: Scenario, controller: str | None = None):
+        if scenario.distributed.timing != 'lockstep':
+            raise ConfigError('distributed.timing', scenario.distributed.timing,
+                              "'lockstep' in process (real time is the distributed system's: "
+                              'run_formation.py --timing realtime without --in-process)')
         scenario = resolve_delay(scenario, distributed=False)
         self.scenario = scenario
         self.controller_kind = controller or scenario.controller.type

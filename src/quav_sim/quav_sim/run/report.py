@@ -22,6 +22,8 @@ def format_summary(summary: dict) -> str:
                      f"{summary['neighbour_delay_steps']} step(s), per-step wall p50 "
                      f"{summary.get('step_wall_p50_ms', 0):.2f} ms, p99 "
                      f"{summary.get('step_wall_p99_ms', 0):.2f} ms")
+    if (summary.get('realtime') or {}).get('line'):
+        lines.append(summary['realtime']['line'])
     if summary.get('diverged'):
         d = summary['diverged']
         lines.append(f"DIVERGED: {d['agent']} at t = {d['t_s']:.3f} s: {d['what']}")
