@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'wall clock, late commands act late, lost samples are lost; the '
                         "summary says what latency, deadline misses and loss the run had); "
                         'distributed.timing')
+    parser.add_argument('--realtime-figure', metavar='PNG',
+                        help='with --timing realtime: draw what the run measured (lateness, '
+                        'command latency, deadline misses, neighbour data age) into PNG')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -232,6 +235,9 @@ def main(argv: list[str] | None = None) -> int:
         api.check(scenario)
     except ConfigError as exc:
         return fail(str(exc))
+    if args.realtime_figure and scenario.distributed.timing != 'realtime':
+        return fail('--realtime-figure: needs --timing realtime (a lockstep run has no wall '
+                    'clock to measure)')
     if args.in_process and scenario.distributed.timing != 'lockstep':
         return fail(f'distributed.timing: got {scenario.distributed.timing!r}: real time is '
                     'the distributed system\'s; drop --in-process (or --set '
@@ -274,6 +280,13 @@ def finish(result, args, raw_trace_dir: str | None = None) -> int:
     for line in lost:
         sys.stderr.write(f'run_formation.py: error: {line}\n')
     realtime = summary.get('realtime') or {}
+    record = result.extra.get('realtime_record')
+    if getattr(args, 'realtime_figure', None) and realtime and record is not None:
+        from quav_sim.record.figures import realtime_figure
+        try:
+            realtime_figure(record, realtime, list(summary['agents']), args.realtime_figure)
+        except OSError as exc:
+            lost.append(f'--realtime-figure: cannot write {args.realtime_figure} ({exc})')
     if realtime.get('line'):
         # The last word on a real-time run: what it measured, and whether the host kept up.
         (sys.stdout if realtime.get('kept_up') else sys.stderr).write(

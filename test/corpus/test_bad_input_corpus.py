@@ -320,6 +320,14 @@ CONFIG_CASES = [
     # A lost agent in the distributed system.
     Case('unknown_on_agent_loss', 'distributed.on_agent_loss',
          {'distributed.on_agent_loss': 'retry'}),
+    # Real time (distributed.timing).
+    Case('unknown_timing_mode', 'distributed.timing', {'distributed.timing': Add('fast')}),
+    Case('realtime_priority_too_high', 'distributed.realtime_priority',
+         {'distributed.realtime_priority': Add(120)}),
+    Case('realtime_priority_negative', 'distributed.realtime_priority',
+         {'distributed.realtime_priority': Add(-1)}),
+    Case('realtime_priority_not_a_number', 'distributed.realtime_priority',
+         {'distributed.realtime_priority': Add('high')}),
     Case('rotor_loss_unknown_key', 'rotor_loss',
          {'rotor_loss': Add({'enabled': False, 'hold_point': [0, 0, 1]})}),
     # An agent's own vehicle (agents[k].vehicle).

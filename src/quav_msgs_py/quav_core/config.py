@@ -699,6 +699,9 @@ class Distributed:
     # the distributed run equals the in-process one); 'realtime': every node on the wall clock,
     # the simulator applying the newest command it has at each step (docs/distributed.md).
     timing: Literal['lockstep', 'realtime'] = spec('lockstep')
+    # realtime: the SCHED_FIFO priority of the control loop's processes (the simulator, the
+    # controllers; 1-99, where the host allows it), 0: the normal policy.
+    realtime_priority: int = spec(10, check='nonnegative', unit='SCHED_FIFO priority')
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -891,6 +894,9 @@ def _validate(s: Scenario) -> None:
         raise ConfigError('timing.duration_s', t.duration_s,
                           'at least one control period')
     dist = s.distributed
+    if not 0 <= dist.realtime_priority <= 99:
+        raise ConfigError('distributed.realtime_priority', dist.realtime_priority,
+                          'a SCHED_FIFO priority 1-99, or 0 for the normal policy')
     for key in ('telemetry_period_s', 'clock_period_s', 'markers_period_s'):
         value = getattr(dist, key)
         if value < t.control_period_s - 1e-12:

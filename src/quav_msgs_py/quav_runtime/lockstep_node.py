@@ -237,7 +237,7 @@ class LockstepNode(Node):
         self.busy_wait_s = scenario.distributed.busy_wait_s
         dist = scenario.distributed
         self.scenario_timing = dist.timing
-        self.realtime_priority = int(os.environ.get('QUAV_RT_PRIO', '10'))
+        self.realtime_priority = dist.realtime_priority
         # The simulator fails a step that waits lockstep_timeout_s and says so at once: a
         # node that hears nothing from it for twice that (its link down, its host gone) has
         # lost it. Before the run starts, the simulator may wait startup_timeout_s for the

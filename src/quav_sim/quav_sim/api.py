@@ -267,12 +267,19 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
     run_result = launch.collect(scenario.controller.type, windows=windows,
                                 trace_every=trace_every, trace_sink=trace_sink,
                                 keep_trace=keep_trace)
+    realtime_record = None
+    if run_result.extra.get('timing') == 'realtime':
+        from quav_msgs_py import names
+        from quav_sim.run.timing_stats import RealTimeRecord
+        realtime_record = RealTimeRecord.load(os.path.join(launch.trace_dir,
+                                                           names.SIMULATOR_NODE))
     bag_line = None
     if record:
         from quav_sim.record.bag_completeness import bag_report
         bag_line, run_result.extra['bag'] = bag_report(record)
     result = _result(run_result)
-    result.extra = dict(result.extra, bag_line=bag_line, run_dir=run_dir)
+    result.extra = dict(result.extra, bag_line=bag_line, run_dir=run_dir,
+                        realtime_record=realtime_record)
     ended_well = not (run_result.extra.get('failure') or run_result.extra.get('interrupted'))
     if own_dir and ended_well and result.diverged is None:
         shutil.rmtree(run_dir, ignore_errors=True)

@@ -3,6 +3,7 @@
 import os
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
@@ -190,3 +191,77 @@ def paper_figures(trace, agents, onsets, detected, adjacency, out_dir) -> list[s
             fig8_position_errors(trace, agents, onsets, out_dir),
             fig9_attitude_errors(trace, agents, onsets, out_dir),
             fig10_inputs(trace, agents, onsets, out_dir)]
+
+
+def realtime_figure(record, block: dict, agents, out_path: str) -> str:
+    """What a real-time run measured (quav_sim.run.timing_stats): the simulator's lateness
+    against the wall clock per step, each agent's command latency as a distribution against
+    the deadline, the deadline misses per second, and each edge's neighbour data age."""
+    k = record.steps_done
+    period_ms = record.period_s * 1e3
+    t = np.arange(k) * record.period_s
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5))
+    ax = axes[0, 0]
+    ax.plot(t, record.lateness_s[:k] * 1e3, lw=0.6, color='tab:blue')
+    ax.axhline(period_ms, color='tab:red', ls='--', lw=1, label=f'one period ({period_ms:g} ms)')
+    late = block['simulator_lateness']
+    ax.set_title(f"simulator lateness: p99.9 {late['p99.9_ms'] or 0:.2f} ms, "
+                 f"max {late['max_ms'] or 0:.2f} ms", fontsize=10)
+    ax.set_xlabel('sim time [s]')
+    ax.set_ylabel('integrated late by [ms]')
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    for i, name in enumerate(agents):
+        v = np.sort(record.latency_s[:k, i][np.isfinite(record.latency_s[:k, i])]) * 1e3
+        if v.size:
+            ax.plot(v, 1.0 - np.arange(v.size) / v.size, color=COLOURS[i % len(COLOURS)],
+                    lw=1, label=name)
+    ax.axvline(period_ms, color='tab:red', ls='--', lw=1, label='deadline (one period)')
+    ax.set_xscale('log')
+    ax.set_yscale('log')
+    ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xlabel('state stamp to command at the simulator [ms]')
+    ax.set_ylabel('fraction of commands later')
+    ax.set_title('command latency', fontsize=10)
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    per_second = max(1, int(round(1.0 / record.period_s)))
+    seconds = np.arange(0, k, per_second)
+    applied = record.applied_step[:k]
+    missed = applied < np.arange(k)[:, None]
+    for i, name in enumerate(agents):
+        counts = np.add.reduceat(missed[:, i].astype(int), seconds) if k else []
+        a = block['agents'][name]
+        ax.step(seconds * record.period_s, counts, where='post',
+                color=COLOURS[i % len(COLOURS)], lw=1,
+                label=f"{name}: {a['deadline_misses']} ({a['deadline_miss_fraction']:.3%})")
+    ax.set_ylim(bottom=0)
+    ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax.set_xlabel('sim time [s]')
+    ax.set_ylabel('deadline misses per second')
+    ax.set_title(f"deadline misses: {block['deadline_miss_fraction']:.3%} of the commands",
+                 fontsize=10)
+    ax.legend(fontsize=8)
+    ax = axes[1, 1]
+    edges = block.get('edges') or {}
+    width = 0.8 / max(1, len(edges))
+    for e, (name, edge) in enumerate(sorted(edges.items())):
+        age = edge['age']
+        total = max(1, sum(age['count']))
+        ax.bar(np.asarray(age['steps'], dtype=float) + (e - (len(edges) - 1) / 2) * width,
+               np.asarray(age['count']) / total, width=width, color=COLOURS[e % len(COLOURS)],
+               label=f"{name}: lost {edge['lost']} of {edge['due']}")
+    ages = sorted({a for edge in edges.values() for a in edge['age']['steps']})
+    ax.set_xticks(ages)
+    ax.set_yscale('log')
+    ax.set_xlabel(f'neighbour data age at use [steps of {period_ms:g} ms]')
+    ax.set_ylabel('fraction of steps')
+    ax.set_title('neighbour data age per edge', fontsize=10)
+    ax.legend(fontsize=7, ncol=2)
+    fig.suptitle(block.get('line', ''), fontsize=8)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
+    fig.savefig(out_path, dpi=110, bbox_inches='tight')
+    plt.close(fig)
+    return out_path
