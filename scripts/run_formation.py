@@ -276,9 +276,6 @@ def finish(result, args, raw_trace_dir: str | None = None) -> int:
     summary['scenario'] = scenario_label(args.provenance)
     lost = write_outputs(summary, summary_path=args.summary, trace_path=args.trace,
                          raw_trace_dir=raw_trace_dir, trace=result.trace)
-    print(format_summary(summary))
-    for line in lost:
-        sys.stderr.write(f'run_formation.py: error: {line}\n')
     realtime = summary.get('realtime') or {}
     record = result.extra.get('realtime_record')
     if getattr(args, 'realtime_figure', None) and realtime and record is not None:
@@ -287,10 +284,9 @@ def finish(result, args, raw_trace_dir: str | None = None) -> int:
             realtime_figure(record, realtime, list(summary['agents']), args.realtime_figure)
         except OSError as exc:
             lost.append(f'--realtime-figure: cannot write {args.realtime_figure} ({exc})')
-    if realtime.get('line'):
-        # The last word on a real-time run: what it measured, and whether the host kept up.
-        (sys.stdout if realtime.get('kept_up') else sys.stderr).write(
-            f"run_formation.py: {realtime['line']}\n")
+    print(format_summary(summary))
+    for line in lost:
+        sys.stderr.write(f'run_formation.py: error: {line}\n')
     interrupted = result.extra.get('interrupted')
     failure = result.extra.get('failure')
     if interrupted:
@@ -398,6 +394,11 @@ def run_distributed(scenario, args, windows) -> int:
         shutil.rmtree(run_dir, ignore_errors=True)
     elif not args.run_dir:
         sys.stderr.write(f'run_formation.py: logs and trace parts kept in {run_dir}\n')
+    realtime = result.summary.get('realtime') or {}
+    if realtime.get('line'):
+        # The last word on a real-time run: what it measured, and whether the host kept up.
+        (sys.stdout if realtime.get('kept_up') else sys.stderr).write(
+            f"run_formation.py: {realtime['line']}\n")
     return code
 
 

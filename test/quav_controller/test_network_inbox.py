@@ -258,3 +258,27 @@ def test_real_arrivals_are_a_nodes_only(paper_raw):
         inbox.put(1, 0, errors_of(0)[1])
     with pytest.raises(ValueError, match='arrivals'):
         NetworkInbox(inbox_scenario(paper_raw), (0,), arrivals='wall')
+
+
+def test_real_arrivals_without_the_network_model_hold_the_newest_errors(paper_raw):
+    """Real time with network.enabled false (the paper's exchange on the wall clock): the
+    controller role takes its neighbours' newest errors, whatever their age, over the graph's
+    own weights, and the same sums as the perfect inbox when every sample came in time."""
+    raw = paper_raw
+    raw['timing']['neighbour_delay_steps'] = 1
+    sc = scenario_with(raw)
+    role = ControllerRole(sc, (0,), arrivals='real')
+    assert role.network and role.inbox.policy == 'hold'
+    perfect = ControllerRole(sc, (0,))
+    assert not perfect.network
+    for k in range(3):
+        for j in (1, 3):
+            role.inbox.put(j, k, errors_of(k)[j])
+            perfect.inbox.put(j, k, errors_of(k)[j])
+        np.testing.assert_array_equal(role.inbox.sums(k + 1), perfect.inbox.sums(k + 1))
+    # quav2 silent for three steps: its step-2 errors are still used, age 4.
+    role.inbox.put(3, 3, errors_of(3)[3])
+    role.inbox.put(3, 4, errors_of(4)[3])
+    np.testing.assert_array_equal(role.inbox.sums(6)[0], -(errors_of(2)[1] + errors_of(4)[3]))
+    np.testing.assert_array_equal(role.inbox.age_steps[0, :2], [4, 2])
+    assert role.inbox.degree[0] == 2.0

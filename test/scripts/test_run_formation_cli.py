@@ -53,6 +53,11 @@ def test_summary_and_trace(tmp_path):
     (['--windows', '5-1'], '--windows'),
     (['--set', 'faults.0.factors=[0, 1, 1, 1]'], 'faults[0].factors'),
     (['--bogus'], 'unrecognized arguments'),
+    # Real time is the distributed system's; an unknown mode is refused.
+    (['--timing', 'realtime'], '--timing'),
+    (['--timing', 'fast'], '--timing'),
+    (['--set', 'distributed.timing=realtime'], 'distributed.timing'),
+    (['--realtime-figure', 'rt.png'], '--realtime-figure'),
 ])
 def test_bad_input_exits_2_with_one_line(args, field):
     proc = run_cli('--in-process', '--no-progress', *args)

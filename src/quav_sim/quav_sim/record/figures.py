@@ -1,6 +1,7 @@
 """The paper's Figures 5-11 from trace arrays (in-process trace or one rebuilt from a bag)."""
 
 import os
+import textwrap
 
 import matplotlib
 import matplotlib.ticker
@@ -259,7 +260,7 @@ def realtime_figure(record, block: dict, agents, out_path: str) -> str:
     ax.set_ylabel('fraction of steps')
     ax.set_title('neighbour data age per edge', fontsize=10)
     ax.legend(fontsize=7, ncol=2)
-    fig.suptitle(block.get('line', ''), fontsize=8)
+    fig.suptitle(textwrap.fill(block.get('line', ''), 150), fontsize=8)
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
     fig.savefig(out_path, dpi=110, bbox_inches='tight')

@@ -151,7 +151,7 @@ class RealTimeRecord:
 
 
 # A real-time run "kept up" when the simulator's lateness stayed under one control period at
-# p99.9 and at most this fraction of the commands missed their deadline.
+# p99.9 and fewer than this fraction of the commands missed their deadline.
 KEPT_UP_MISS_FRACTION = 0.001
 
 
@@ -177,7 +177,7 @@ def realtime_summary(record: RealTimeRecord, agents, edges: dict) -> dict:
     period_ms = record.period_s * 1e3
     out['deadline_miss_fraction'] = misses / due if due else 0.0
     out['kept_up'] = bool(k and p999 is not None and p999 < period_ms
-                          and out['deadline_miss_fraction'] <= KEPT_UP_MISS_FRACTION)
+                          and out['deadline_miss_fraction'] < KEPT_UP_MISS_FRACTION)
     out['line'] = realtime_line(out, period_ms)
     return out
 
