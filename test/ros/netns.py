@@ -5,6 +5,7 @@ bridge, for the tests of runs spread over several machines (root needed).
         net.run('b', ['python', ...])          # a process on host b (10.x.0.2)
         net.link_down('b'); net.link_up('b')   # b's cable out and back in
         net.drop_percent('b', 5)               # nftables numgen random drops on b
+        net.drop_percent('b', 5, peer='c')     # only between b and c
         net.rate_limit('b', '2mbit')           # tc tbf on both ends of b's cable
 
 Every namespace, veth and qdisc is made under a name unique to this object and removed on
@@ -119,17 +120,22 @@ class Network:
         """Plug it back in."""
         _ip('-n', self.bridge_ns, 'link', 'set', self.bridge_dev(host), 'up')
 
-    def drop_percent(self, host: str, percent: int) -> None:
+    def drop_percent(self, host: str, percent: int, peer: str | None = None) -> None:
         """Drop ``percent`` % of the packets into and out of ``host`` at random (nftables
-        ``numgen random``, in ``host``'s namespace)."""
+        ``numgen random``, in ``host``'s namespace); with ``peer``, only those from and to that
+        host."""
+        into = f'ip saddr {self.address[peer]} ' if peer else ''
+        out_of = f'ip daddr {self.address[peer]} ' if peer else ''
         rules = (f'table inet quavloss {{\n'
                  f'  chain input {{\n'
                  f'    type filter hook input priority 0; policy accept;\n'
-                 f'    iifname "{self.dev(host)}" numgen random mod 100 < {percent} counter drop\n'
+                 f'    iifname "{self.dev(host)}" {into}numgen random mod 100 < {percent} '
+                 f'counter drop\n'
                  f'  }}\n'
                  f'  chain output {{\n'
                  f'    type filter hook output priority 0; policy accept;\n'
-                 f'    oifname "{self.dev(host)}" numgen random mod 100 < {percent} counter drop\n'
+                 f'    oifname "{self.dev(host)}" {out_of}numgen random mod 100 < {percent} '
+                 f'counter drop\n'
                  f'  }}\n'
                  f'}}\n')
         subprocess.run(self.command(host, ['nft', '-f', '-']), input=rules, text=True,

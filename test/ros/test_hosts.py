@@ -18,6 +18,7 @@ from ros.netns import Network, why_not_available
 from quav_core.trace_store import RawTrace
 
 DURATION_S = '2'
+PAPER_5MS = os.path.join(ROOT, 'config', 'paper_5ms.yaml')
 HOSTS = {'a': 'simulator,recorder', 'b': 'quav1,quav2', 'c': 'quav3,quav4'}
 
 
@@ -219,6 +220,41 @@ def test_three_hosts_with_five_percent_loss_complete_unchanged(network, tmp_path
     print(f'5 % loss on one host ({dropped} packets dropped): {wall:.1f} s against '
           f'{WALL_S.get("clean", float("nan")):.1f} s clean; stepping {stepping_s(paths):.1f} s '
           f'against {WALL_S.get("clean_stepping", float("nan")):.1f} s')
+
+
+def test_three_hosts_in_real_time_lose_what_the_network_loses(network, tmp_path):
+    """distributed.timing realtime across the three hosts (config/paper_5ms.yaml, 10 s), with
+    nftables dropping 5 % of the packets between host b (quav1, quav2) and host c (quav3,
+    quav4), both ways: the neighbour errors on the four edges between them travel there, read
+    best effort, and nothing else of the run does (states and commands go to and from host a).
+    The run completes on every host; the loss each of those edges measured is about 5 % (a
+    binomial count of ~2000 samples: 3 % to 7.5 %), the edges within a host lose (almost)
+    nothing, and every state was integrated on the wall clock."""
+    if shutil.which('nft') is None:
+        pytest.skip("nftables' nft is not installed (scripts/setup.sh installs it as root)")
+    network.drop_percent('b', 5, peer='c')
+    try:
+        results, paths, _ = spread_run(network, tmp_path, 'rtloss', '--config', PAPER_5MS,
+                                       '--timing', 'realtime', '--duration', '10')
+        dropped = network.dropped_packets('b')
+    finally:
+        subprocess.run(network.command('b', ['nft', 'delete', 'table', 'inet', 'quavloss']))
+    for host, (code, out, err) in results.items():
+        assert code == 0, f'host {host}: {err}'
+    summary = json.loads(paths['summary'].read_text())
+    assert summary['missing_trace_parts'] == [] and summary['completed']
+    block = summary['realtime']
+    assert block['steps'] == 2000
+    assert dropped > 200                     # the loss was real
+    across = {'quav2->quav3', 'quav3->quav2', 'quav4->quav1', 'quav1->quav4'}
+    assert across < set(block['edges'])
+    for name, edge in block['edges'].items():
+        fraction = edge['lost'] / edge['due']
+        if name in across:
+            assert 0.03 <= fraction <= 0.075, (name, edge['lost'], edge['due'])
+        else:
+            assert fraction < 0.01, (name, edge['lost'], edge['due'])
+    print('real time across three hosts, 5 % loss between b and c: ' + block['line'])
 
 
 def test_three_hosts_through_a_bandwidth_cap_complete_unchanged(network, tmp_path, solo_trace):

@@ -196,8 +196,14 @@ def realtime_line(block: dict, period_ms: float) -> str:
             f"command latency p99 up to {worst:.2f} ms; neighbour samples lost {lost} of {due}")
     if block['kept_up']:
         return text + ' - the host kept up'
-    return (text + f" - the host did NOT keep up (the simulator fell up to {_ms(late['max_ms'])}"
-            f" behind the wall clock; a deadline miss leaves the previous command in force)")
+    why = []
+    if block['deadline_miss_fraction'] >= KEPT_UP_MISS_FRACTION:
+        why.append(f'{block["deadline_miss_fraction"]:.3%} of the commands late, '
+                   f'{KEPT_UP_MISS_FRACTION:.1%} allowed: each held the previous one in force')
+    if late['p99.9_ms'] is None or late['p99.9_ms'] >= period_ms:
+        why.append(f'the simulator fell behind the wall clock by more than a period '
+                   f'({_ms(late["p99.9_ms"])} at p99.9)')
+    return text + ' - the host did NOT keep up (' + '; '.join(why) + ')'
 
 
 def _ms(value) -> str:
