@@ -608,7 +608,8 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 service.send_response(response, header)
 
         # Nodes on the wall clock (``wake_at_ns``): the wait ends when the first is due.
-        paced = [n for n in nodes if type(n).wake_at_ns is not LockstepNode.wake_at_ns]
+        paced = [n for n in nodes if type(n).wake_at_ns is not LockstepNode.wake_at_ns
+                 and getattr(n, 'scenario_timing', None) == 'realtime']
 
         def wake_due() -> None:
             now = time.monotonic_ns()
