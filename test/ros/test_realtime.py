@@ -97,5 +97,8 @@ def test_a_host_that_cannot_keep_up_runs_and_says_so(tmp_path):
         assert a['deadline_misses'] >= 2 * (late_steps - 1), name
         assert a['latency']['max_ms'] > 12.0, name
     assert 'did NOT keep up' in block['line']
+    # The detectors take the command the plant integrated: a late one raises no false alarm
+    # (the faults of paper_5ms.yaml come at 10 s and later).
+    assert all(a['detected_s'] is None for a in data['agents'].values()), data['agents']
     assert proc.stderr.strip().splitlines()[-1] == f'run_formation.py: {block["line"]}'
 

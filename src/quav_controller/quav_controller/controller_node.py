@@ -97,7 +97,9 @@ class ControllerNode(LockstepNode):
             serialize_message(self._network_status(0, self._network_values()))
         # /diagnostics: LockstepNode's publisher (its rejection reports) carries the links too.
         self.expect_peers(self.state_sub, 1, 'state publisher')
-        self.expect_peers(self.command_pub, 2, 'command subscribers')
+        # The simulator and (in lockstep) the detector; in real time the detector takes the
+        # command the plant applied, from the simulator.
+        self.expect_peers(self.command_pub, 1 if self.realtime else 2, 'command subscribers')
         self.expect_peers(self.error_pub, len(self.neighbours), 'formation_error subscribers')
         for nbr, sub in zip(self.neighbours, self.error_subs):
             self.expect_peers(sub, 1, f'/{nbr}/formation_error publisher')

@@ -1,6 +1,7 @@
 """Fault detector node of one agent: a thin adapter over quav_fault_detector.FaultDetector.
 
-Consumes ``state`` and ``command`` of its agent and processes every control step in order
+Consumes ``state`` and ``command`` of its agent (in real time ``command_applied``, the command
+the plant integrated, from the simulator) and processes every control step in order
 (it may lag, it never skips: the simulator bounds its lag). Publishes ``residual`` telemetry
 every ``distributed.telemetry_period_s`` and at the alarm, and the latched ``fault_alarm``
 (``diagnostic_msgs/DiagnosticStatus``) plus an aggregate on ``/diagnostics`` when the alarm
@@ -47,7 +48,11 @@ class FaultDetectorNode(LockstepNode):
         self.alarm_pub = self.create_publisher(DiagnosticStatus, names.FAULT_ALARM, LATCHED_QOS)
         self.state_sub = self.create_handoff_subscription(Odometry, names.STATE,
                                                           self._on_state, CONTROL_QOS)
-        self.command_sub = self.create_handoff_subscription(WrenchStamped, names.COMMAND,
+        # In real time the command the plant integrated (the simulator's): the controller's
+        # may have come late, and the plant held the previous one meanwhile.
+        self.command_topic = (names.COMMAND_APPLIED if sc.distributed.timing == 'realtime'
+                              else names.COMMAND)
+        self.command_sub = self.create_handoff_subscription(WrenchStamped, self.command_topic,
                                                             self._on_command, CONTROL_QOS)
         self.residual_wire = NamedValuesWire(RESIDUAL_FIELDS)
         diagnosis = self.role.diagnosis
@@ -57,7 +62,7 @@ class FaultDetectorNode(LockstepNode):
         self._diagnosis_every = max(1, int(round(1.0 / self.period_s)))
         self._isolated = 0
         self.expect_peers(self.state_sub, 1, 'state publisher')
-        self.expect_peers(self.command_sub, 1, 'command publisher')
+        self.expect_peers(self.command_sub, 1, f'{self.command_topic} publisher')
         self.follow_run_status(watch_simulator=True)
         if sc.distributed.on_agent_loss == 'continue':
             self.follow_losses()          # its agent lost: the node finishes
@@ -88,7 +93,7 @@ class FaultDetectorNode(LockstepNode):
             return
         if not self.in_sequence(info, k):
             self.rejections.reject('command_other_publisher', f'command of step {k} from a '
-                                   'writer other than the controller')
+                                   f'writer other than the {self.command_topic} writer')
             return
         self.commands[k] = (thrust, torque)
         self._advance()

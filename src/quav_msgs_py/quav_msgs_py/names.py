@@ -15,6 +15,8 @@ STATE = 'state'                       # nav_msgs/Odometry, control rate, simulat
                                       #   state (the true one when sensors are exact)
 GROUND_TRUTH = 'ground_truth'         # nav_msgs/Odometry, telemetry rate, simulator: true state
 COMMAND = 'command'                   # geometry_msgs/WrenchStamped, control rate, controller
+COMMAND_APPLIED = 'command_applied'   # geometry_msgs/WrenchStamped, control rate, simulator
+                                      #   in real time: the command the plant integrated
 FORMATION_ERROR = 'formation_error'   # sensor_msgs/JointState, control rate, controller
 CONTROLLER_STATE = 'controller_state'  # sensor_msgs/JointState, telemetry rate, controller
 REFERENCE = 'reference'               # geometry_msgs/PoseStamped, telemetry rate, controller

@@ -22,7 +22,9 @@ with the newest command each agent's controller has sent by then (zero-order hol
 command acts late, a missing one leaves the previous in force), whatever the detectors and
 the recorder have taken. What the run measured (quav_sim.run.timing_stats.RealTimeRecord: its
 lateness, the commands applied, their latencies) goes to ``realtime.npz`` in its trace part and,
-once a second of sim time, to ``/diagnostics`` (``simulator: real time``). A controller that
+once a second of sim time, to ``/diagnostics`` (``simulator: real time``); the command each
+plant integrated over step k goes to ``/<agent>/command_applied`` (stamped k) for the agent's
+detector. A controller that
 sends nothing for ``lockstep_timeout_s`` ends the run, or with ``on_agent_loss: continue`` its
 agent is lost, as in lockstep.
 """
@@ -45,8 +47,9 @@ from visualization_msgs.msg import MarkerArray
 
 from quav_msgs_py import names
 from quav_msgs_py import cdr_codec
-from quav_msgs_py.converters import (decode_command, FAULT_FIELDS, lost_agents_array,
-                                     named_values, ns_of_step, odometry_fields, stamp_of_step,
+from quav_msgs_py.converters import (CommandWire, decode_command, FAULT_FIELDS,
+                                     lost_agents_array, named_values, ns_of_step,
+                                     odometry_fields, stamp_of_step,
                                      StateWire, status, status_values, step_of_ns, time_of_ns)
 from quav_core.agent_vehicles import agent_rotors
 from quav_core.errors import DivergenceError, QuavError
@@ -194,6 +197,15 @@ class SimulatorNode(LockstepNode):
         self.command_wall = np.zeros(n)                      # when it came (monotonic)
         self.realtime_record = RealTimeRecord(self.steps, n, self.period_s) if self.realtime \
             else None
+        # Real time: the command each plant integrated over step k, for the agent's detector
+        # (the controller's command of state k may have come late: the previous one held).
+        self.applied_pubs = [self.create_handoff_publisher(
+            WrenchStamped, names.agent_topic(a, names.COMMAND_APPLIED), CONTROL_QOS)
+            for a in self.agents] if self.realtime else []
+        self.applied_wires = [CommandWire(a) for a in self.agents] if self.realtime else []
+        for agent, pub in zip(self.agents, self.applied_pubs):
+            self.expect_peers(pub, 1, f'{names.agent_topic(agent, names.COMMAND_APPLIED)} '
+                              'subscriber')
         self.diagnostics_every = max(1, int(round(1.0 / self.period_s)))
         if self.realtime:
             # Its first call (and the first serialization of its type) costs what first calls
@@ -292,13 +304,22 @@ class SimulatorNode(LockstepNode):
         self.k += 1
         second = self.k % self.diagnostics_every == 0
         if self.k == self.steps:
+            self._publish_applied(k)
             if second:
                 self._publish_realtime_status()
             self._end('complete')
             return
         self._publish_state()
-        if second:                   # after the state: the controllers start on it first
+        self._publish_applied(k)     # after the state: the controllers start on it first
+        if second:
             self._publish_realtime_status()
+
+    def _publish_applied(self, k: int) -> None:
+        """The commands the plants integrated over step k (stamped k)."""
+        stamp_ns = ns_of_step(k, self.period_s)
+        for i, (pub, wire) in enumerate(zip(self.applied_pubs, self.applied_wires)):
+            if not self.lost[i]:
+                pub.publish(wire.encode(stamp_ns, float(self.thrust[i]), self.torque[i]))
 
     def realtime_values(self, start: int, stop: int) -> dict:
         """What the steps ``start:stop`` measured, as /diagnostics key-values: the
