@@ -207,6 +207,7 @@ class SimulatorNode(LockstepNode):
             self.expect_peers(pub, 1, f'{names.agent_topic(agent, names.COMMAND_APPLIED)} '
                               'subscriber')
         self.diagnostics_every = max(1, int(round(1.0 / self.period_s)))
+        self._deferred: list = []     # (publish, args) of real time, off the critical moment
         if self.realtime:
             # Its first call (and the first serialization of its type) costs what first calls
             # cost: now, not at the first second of the run.
@@ -260,6 +261,7 @@ class SimulatorNode(LockstepNode):
             due = self.t0_ns + (self.k + 1) * self.period_ns
             if now_ns < due:
                 return
+            self._run_deferred()
             self._integrate_realtime((now_ns - due) * 1e-9, now_ns * 1e-9)
             now_ns = time.monotonic_ns()
 
@@ -282,6 +284,8 @@ class SimulatorNode(LockstepNode):
         self.command_wall[i] = now * 1e-9
         if self.t0_ns:
             self.realtime_record.arrived(i, k, (now - self.t0_ns - k * self.period_ns) * 1e-9)
+            if self._deferred and k == self.k and (self.command_step[~self.lost] == k).all():
+                self._run_deferred()      # every command of this step in: nothing to wait on
         elif (self.command_step[~self.lost] >= 0).all():
             # The start: the wall clock runs from the moment every controller has answered
             # state 0 (its first computation, and the first delivery on each path, cost what
@@ -303,23 +307,31 @@ class SimulatorNode(LockstepNode):
         role.integrate()
         self.k += 1
         second = self.k % self.diagnostics_every == 0
+        # The commands as integrated: newer ones may come before these go out.
+        self._deferred.append((self._publish_applied, (k, self.thrust.copy(),
+                                                       self.torque.copy())))
+        if second:
+            self._deferred.append((self._publish_realtime_status, (self.k,)))
         if self.k == self.steps:
-            self._publish_applied(k)
-            if second:
-                self._publish_realtime_status()
             self._end('complete')
             return
         self._publish_state()
-        self._publish_applied(k)     # after the state: the controllers start on it first
-        if second:
-            self._publish_realtime_status()
 
-    def _publish_applied(self, k: int) -> None:
-        """The commands the plants integrated over step k (stamped k)."""
+    def _run_deferred(self) -> None:
+        """What the detectors and /diagnostics get of the last step, once the commands of
+        the new one are in (or, at the latest, before the next step is integrated): off the
+        moment the controllers compute, which only the states must reach at once."""
+        for publish, args in self._deferred:
+            publish(*args)
+        self._deferred.clear()
+
+    def _publish_applied(self, k: int, thrust: np.ndarray, torque: np.ndarray) -> None:
+        """The commands ``thrust`` (n,), ``torque`` (n, 3) the plants integrated over step k
+        (stamped k)."""
         stamp_ns = ns_of_step(k, self.period_s)
         for i, (pub, wire) in enumerate(zip(self.applied_pubs, self.applied_wires)):
             if not self.lost[i]:
-                pub.publish(wire.encode(stamp_ns, float(self.thrust[i]), self.torque[i]))
+                pub.publish(wire.encode(stamp_ns, float(thrust[i]), torque[i]))
 
     def realtime_values(self, start: int, stop: int) -> dict:
         """What the steps ``start:stop`` measured, as /diagnostics key-values: the
@@ -337,10 +349,10 @@ class SimulatorNode(LockstepNode):
             values[f'{agent}.latency_max_ms'] = ranks[2][i + 1]
         return values
 
-    def _publish_realtime_status(self) -> None:
-        """The last second of sim time on /diagnostics (WARN with a miss or a step integrated
-        a period or more late)."""
-        self.diagnostics_pub.publish(self._realtime_status(self.k))
+    def _publish_realtime_status(self, k: int) -> None:
+        """The second of sim time before step k on /diagnostics (WARN with a miss or a step
+        integrated a period or more late)."""
+        self.diagnostics_pub.publish(self._realtime_status(k))
 
     def _realtime_status(self, stop: int) -> DiagnosticArray:
         values = self.realtime_values(max(0, stop - self.diagnostics_every), stop)
@@ -615,6 +627,7 @@ class SimulatorNode(LockstepNode):
                                        names.SIMULATOR_NODE, values))
 
     def _end(self, phase: str, exc: DivergenceError | None = None, what: str = '') -> None:
+        self._run_deferred()          # the detectors get every step that was integrated
         extra = {}
         if exc is not None:
             extra = {'agent': exc.agent, 'diverged_t_s': exc.t_s, 'what': exc.what}
