@@ -16,11 +16,13 @@ factors ``/<agent>/fault_truth`` (latched, on change) and the latched
 With ``distributed.timing: realtime`` there is no lockstep: the node is paced by the wall clock
 (``wake_at_ns``: the spin loop wakes it, no timer). Its clock starts (``t0``) when every
 controller has answered state 0 (once: a first computation and a first delivery on each path
-cost what they cost once; the latency of step 0 is not measured); then it integrates step k at
-``t0 + (k + 1) h``
-with the newest command each agent's controller has sent by then (zero-order hold: a late
-command acts late, a missing one leaves the previous in force), whatever the detectors and
-the recorder have taken. What the run measured (quav_sim.run.timing_stats.RealTimeRecord: its
+cost what they cost once; the latency of step 0 is not measured); then it sends state k + 1 at
+``t0 + (k + 1) h``, integrating step k with the newest command each agent's controller has
+sent by then (zero-order hold: a late command acts late, a missing one leaves the previous in
+force), whatever the detectors and the recorder have taken. Once every command of state k is
+in, step k is integrated at once and state k + 1 waits, encoded, for its time: no newer command
+can come (it would answer state k + 1), so the plant integrates what it would have, and the
+state goes out on time. What the run measured (quav_sim.run.timing_stats.RealTimeRecord: its
 lateness, the commands applied, their latencies) goes to ``realtime.npz`` in its trace part and,
 once a second of sim time, to ``/diagnostics`` (``simulator: real time``); the command each
 plant integrated over step k goes to ``/<agent>/command_applied`` (stamped k) for the agent's
@@ -29,6 +31,7 @@ sends nothing for ``lockstep_timeout_s`` ends the run, or with ``on_agent_loss: 
 agent is lost, as in lockstep.
 """
 
+import functools
 import os
 import sys
 import time
@@ -208,6 +211,8 @@ class SimulatorNode(LockstepNode):
                               'subscriber')
         self.diagnostics_every = max(1, int(round(1.0 / self.period_s)))
         self._deferred: list = []     # (publish, args) of real time, off the critical moment
+        self._ahead = None            # real time: (step, commands applied, sends) of the state
+        self._ahead_due_ns = 0        #   integrated ahead, and when it is due
         if self.realtime:
             # Its first call (and the first serialization of its type) costs what first calls
             # cost: now, not at the first second of the run.
@@ -252,23 +257,35 @@ class SimulatorNode(LockstepNode):
     def wake_at_ns(self) -> int | None:
         if not self.realtime or self.phase != 'running' or not self.t0_ns:
             return None
+        if self._ahead is not None:
+            return self._ahead_due_ns
         return self.t0_ns + (self.k + 1) * self.period_ns
 
     def on_wake(self, now_ns: int) -> None:
-        """Integrate every step that is due by now (several when the node fell behind: it
-        catches up with the schedule, each step late by what it measured)."""
+        """Send the state that is due (integrated ahead once every command of its step was
+        in), or integrate the step that is due with the commands there are and send it; every
+        step that is due by now (several when the node fell behind: it catches up with the
+        schedule, each step late by what it measured)."""
         while self.phase == 'running':
-            due = self.t0_ns + (self.k + 1) * self.period_ns
-            if now_ns < due:
-                return
-            self._run_deferred()
-            self._integrate_realtime((now_ns - due) * 1e-9, now_ns * 1e-9)
+            if self._ahead is not None:
+                due = self._ahead_due_ns
+                if now_ns < due:
+                    return
+            else:
+                due = self.t0_ns + (self.k + 1) * self.period_ns
+                if now_ns < due:
+                    return
+                self._run_deferred()
+                if not self._integrate_realtime(now_ns * 1e-9):
+                    return
+            self._release((time.monotonic_ns() - due) * 1e-9)
             now_ns = time.monotonic_ns()
 
     def _on_command_realtime(self, i: int, k: int, thrust: float, torque, info,
                              topic: str) -> None:
         """The newest command of agent ``i`` (stamped k, answering state k): held from the next
-        step the plant integrates until a newer one comes."""
+        step the plant integrates until a newer one comes. Once every command of the newest
+        state is in, that step is integrated at once, and its state sent when it is due."""
         if not 0 <= k <= self.k or k <= self.command_step[i]:
             self.rejections.reject('command_wrong_step', f'{topic} stamped for step {k} '
                                    f'(newest state {self.k}, newest command '
@@ -282,40 +299,58 @@ class SimulatorNode(LockstepNode):
         self.thrust[i], self.torque[i] = thrust, torque
         self.command_step[i] = k
         self.command_wall[i] = now * 1e-9
-        if self.t0_ns:
-            self.realtime_record.arrived(i, k, (now - self.t0_ns - k * self.period_ns) * 1e-9)
-            if self._deferred and k == self.k and (self.command_step[~self.lost] == k).all():
-                self._run_deferred()      # every command of this step in: nothing to wait on
-        elif (self.command_step[~self.lost] >= 0).all():
-            # The start: the wall clock runs from the moment every controller has answered
-            # state 0 (its first computation, and the first delivery on each path, cost what
-            # they cost once); step 0 is integrated one period later.
-            self.t0_ns = now
+        if not self.t0_ns:
+            if (self.command_step[~self.lost] >= 0).all():
+                # The start: the wall clock runs from the moment every controller has
+                # answered state 0 (its first computation, and the first delivery on each
+                # path, cost what they cost once); step 0 is sent one period later.
+                self.t0_ns = now
+                self._integrate_realtime(now * 1e-9)
+            return
+        self.realtime_record.arrived(i, k, (now - self.t0_ns - k * self.period_ns) * 1e-9)
+        if (self._ahead is None and k == self.k
+                and (self.command_step[~self.lost] == k).all()):
+            # Every command of this step is in: the newest the plant can have by its time.
+            self._run_deferred()
+            self._integrate_realtime(now * 1e-9)
 
-    def _integrate_realtime(self, lateness_s: float, now_s: float) -> None:
+    def _integrate_realtime(self, now_s: float) -> bool:
+        """Integrate step k with the commands held now and prepare state k + 1, sent when due
+        (``_release``); False when the run ended (diverged)."""
         k, role = self.k, self.role
         try:
             role.accept(k, self.thrust, self.torque)
         except DivergenceError as exc:
             self._end('diverged', exc)
-            return
+            return False
         r = self.trace.next_row()
         role.record(self.trace.arrays, r, k)
         self.trace.arrays[trace_layout.STEP_WALL][r] = now_s - self.step_wall
         self.step_wall = now_s
-        self.realtime_record.applied(k, self.command_step, lateness_s)
+        applied = self.command_step.copy()
         role.integrate()
         self.k += 1
-        second = self.k % self.diagnostics_every == 0
-        # The commands as integrated: newer ones may come before these go out.
+        # The commands as integrated (newer ones may come before these go out).
         self._deferred.append((self._publish_applied, (k, self.thrust.copy(),
                                                        self.torque.copy())))
-        if second:
+        if self.k % self.diagnostics_every == 0:
             self._deferred.append((self._publish_realtime_status, (self.k,)))
+        sends = [] if self.k == self.steps else self._prepare_state()
+        if sends is None:
+            return False
+        self._ahead = (k, applied, sends)
+        self._ahead_due_ns = self.t0_ns + self.k * self.period_ns
+        return True
+
+    def _release(self, lateness_s: float) -> None:
+        """Send the state prepared by ``_integrate_realtime``, ``lateness_s`` after its time."""
+        k, applied, sends = self._ahead
+        self._ahead = None
+        for send in sends:
+            send()
+        self.realtime_record.applied(k, applied, lateness_s)
         if self.k == self.steps:
             self._end('complete')
-            return
-        self._publish_state()
 
     def _run_deferred(self) -> None:
         """What the detectors and /diagnostics get of the last step, once the commands of
@@ -468,22 +503,30 @@ class SimulatorNode(LockstepNode):
     def _publish_state(self) -> None:
         """Publish the state of step k, after the guard's check and, when the fault factors
         changed, the new factors."""
+        sends = self._prepare_state()
+        for send in sends or ():
+            send()
+
+    def _prepare_state(self) -> list | None:
+        """What publishing the state of step k takes, encoded (the guard's check done): the
+        publications in order, as calls; None when the guard ended the run."""
         k, role = self.k, self.role
         before = role.factors
         try:
             state = role.observe(k)
         except DivergenceError as exc:
             self._end('diverged', exc)
-            return
+            return None
+        sends = []
         if role.factors is not before and not np.array_equal(role.factors, before):
-            self._publish_truth()
+            sends.append(self._publish_truth)
         stamp_ns = ns_of_step(k, self.period_s)
         self.last_stamp_ns = stamp_ns
         quats, body_vels = odometry_fields(state)
         for i, wire in enumerate(self.state_wires):
             if not self.lost[i]:
-                self.state_pubs[i].publish(wire.encode(stamp_ns, state[i], quats[i],
-                                                       body_vels[i]))
+                sends.append(functools.partial(self.state_pubs[i].publish, wire.encode(
+                    stamp_ns, state[i], quats[i], body_vels[i])))
         if self._network is not None:
             # Whether the sample each link carries at this step arrives (the controllers' own
             # network model, same seed: it is deterministic).
@@ -495,15 +538,17 @@ class SimulatorNode(LockstepNode):
                 quats, body_vels = odometry_fields(truth)
         if telemetry:
             for i, wire in enumerate(self.ground_truth_wires):
-                self.ground_truth_pubs[i].publish(wire.encode(stamp_ns, truth[i], quats[i],
-                                                              body_vels[i]))
+                sends.append(functools.partial(self.ground_truth_pubs[i].publish, wire.encode(
+                    stamp_ns, truth[i], quats[i], body_vels[i])))
         if view:
             reference = role.reference.at(k * self.period_s)[0]
-            self.markers_pub.publish(self.markers.update(
+            sends.append(functools.partial(self.markers_pub.publish, self.markers.update(
                 time_of_ns(stamp_ns), truth[:, POS], quats, reference, self.alarmed,
-                self._delivered))
+                self._delivered)))
         if k % self.clock_every == 0:
-            self.clock_pub.publish(cdr_codec.encode_clock(stamp_ns))
+            sends.append(functools.partial(self.clock_pub.publish,
+                                           cdr_codec.encode_clock(stamp_ns)))
+        return sends
 
     def _on_alarm(self, i: int, msg: DiagnosticStatus) -> None:
         self.alarmed[i] = status_values(msg).get('alarm') == 'True'

@@ -3,8 +3,8 @@ command being applied and the deadline misses, per directed edge the age of the 
 used and the samples lost, and the simulator's lateness against the wall clock. Pure numpy, from
 the arrays a real-time run keeps per step:
 
-* ``lateness_s`` (steps,): how late [s] the simulator integrated step k (from state k, out at
-  ``t0 + k h``, to state k + 1, due at ``t0 + (k + 1) h``) against that schedule (0 or more);
+* ``lateness_s`` (steps,): how late [s] the simulator sent state k + 1 (the result of step k,
+  from state k) against its time ``t0 + (k + 1) h`` (0 or more);
 * ``applied_step`` (steps, n): the stamp (a step) of the newest command each agent's plant had
   when it integrated step k (-1: none yet): on time it is k, the answer to state k, and the run
   is the lockstep run; a **deadline miss** is a step where it is older (``applied_step < k``:
