@@ -721,14 +721,19 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
 def realtime_scheduling(nodes: list['LockstepNode']) -> str:
     """In a real-time run (``distributed.timing: realtime``), the process's CPU policy, set
     once its nodes are built: SCHED_FIFO at ``distributed.realtime_priority`` for a process with
-    a node on the control loop (the simulator, a controller), so that it runs as soon as its
-    message comes, before anything else of the host; a process with only nodes off it (the
+    a node on the control loop (a controller; the simulator's one above), so that it runs as
+    soon as its message comes, before anything else of the host; a process with only nodes off it (the
     detectors, the recorder) stays at the normal policy, niced by 10, and takes what is left.
     Where the policy is not allowed (no CAP_SYS_NICE) the process stays as it is. Returns what
     it got ('fifo N', 'nice 10', 'normal', or 'lockstep')."""
     if not any(getattr(n, 'scenario_timing', None) == 'realtime' for n in nodes):
         return 'lockstep'
     priority = max(getattr(n, 'realtime_priority', 0) for n in nodes)
+    if priority > 0 and any(type(n).wake_at_ns is not LockstepNode.wake_at_ns for n in nodes):
+        # The node on the wall clock (the simulator) one above the controllers: its commands
+        # are taken, and its states sent, the moment they come due, whatever a controller is
+        # computing.
+        priority = min(priority + 1, 99)
     try:
         if any(not n.off_critical_path for n in nodes):
             if priority > 0:

@@ -155,10 +155,12 @@ class SimulatorNode(LockstepNode):
             self.command_subs.append(self.create_handoff_subscription(
                 WrenchStamped, names.agent_topic(agent, names.COMMAND),
                 lambda data, info, i=i: self._on_command(i, data, info), CONTROL_QOS))
-            # The detectors' progress matters only when one lags too far: quiet until then.
-            self.quiet_subscriptions.append(self.create_handoff_subscription(
-                JointState, names.agent_topic(agent, names.RESIDUAL),
-                lambda data, i=i: self._on_residual(i, data), TELEMETRY_QOS))
+            # The detectors' progress matters only when one lags too far: quiet until then
+            # (in real time never: nothing waits for them).
+            if dist.timing == 'lockstep':
+                self.quiet_subscriptions.append(self.create_handoff_subscription(
+                    JointState, names.agent_topic(agent, names.RESIDUAL),
+                    lambda data, i=i: self._on_residual(i, data), TELEMETRY_QOS))
             self.expect_peers(self.state_pubs[i], 2, f'{names.agent_topic(agent, names.STATE)} '
                               'subscribers')
             self.expect_peers(self.command_subs[i], 1,
