@@ -55,6 +55,10 @@ RECEIVE_PATIENCE_S = 20.0
 FAILED_RUN_PATIENCE_S = 5.0
 
 
+REALTIME_DDS_PROFILE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))), 'config', 'dds', 'realtime.xml')
+
+
 def realtime_block(sc, sim, agent_parts: dict) -> dict | None:
     """The summary's ``realtime`` block (quav_sim.run.timing_stats.realtime_summary) from the
     simulator's record and the controllers' neighbour counts, or None without the record."""
@@ -160,11 +164,16 @@ class Launch:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
         if self.peers:
             env['ROS_STATIC_PEERS'] = ';'.join(self.peers)
-        if (self.nodes is not None and self.dds_profile and not env.get(
-                'FASTRTPS_DEFAULT_PROFILES_FILE') and not env.get('FASTDDS_DEFAULT_PROFILES_FILE')):
+        user_profile = (env.get('FASTRTPS_DEFAULT_PROFILES_FILE')
+                        or env.get('FASTDDS_DEFAULT_PROFILES_FILE'))
+        if self.nodes is not None and self.dds_profile and not user_profile:
             # Spread over hosts: lost packets resent within ms, not after 3 s (the profile
             # says why); a profile the user chose wins.
             env['FASTRTPS_DEFAULT_PROFILES_FILE'] = self.dds_profile
+        elif sc.distributed.timing == 'realtime' and not user_profile:
+            # Real time on one host: heartbeats every 50 ms, not bursts every 3 s (the
+            # profile says why).
+            env['FASTRTPS_DEFAULT_PROFILES_FILE'] = REALTIME_DDS_PROFILE
         self.env = env
         self.started = time.monotonic()
         for label, nodes in groups:
