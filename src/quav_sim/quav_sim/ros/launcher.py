@@ -35,12 +35,10 @@ from quav_sim.run.engine import summary_extra, RunResult
 from quav_sim.run.metrics import DEFAULT_WINDOWS_S
 from quav_sim.ros.domain_probe import probe_domain, StartInterrupted  # noqa: F401 (API)
 from quav_sim.ros.part_transfer import SEND_ACK_WAIT_S
-from quav_sim.ros.trace_merge import merge_trace_parts
-from quav_controller.network_inbox import network_links
-from quav_sim.run.timing_stats import RealTimeRecord, realtime_summary
+from quav_sim.ros.trace_merge import merge_trace_parts, realtime_block
 from quav_sim.ros.processes import (_child_setup, check_run_id, Child, DomainLock, node_fqns,
                                     hung_in_teardown, ParamsDumper, process_groups,
-                                    rss_total_mb, select_groups, START_GATE)
+                                    rss_total_mb, select_groups, set_dds_profile, START_GATE)
 
 GRACE_S = 3.0
 # A process that wrote its statistics (its work done) but is still there this long after is
@@ -53,31 +51,6 @@ CLEAN_STOP_CODES = (0, *SIGNAL_EXIT_CODE.values(), -signal.SIGINT)
 RECEIVE_PATIENCE_S = 20.0
 # ... and after this long when the run failed (a host may be gone) [s], as a sender does then.
 FAILED_RUN_PATIENCE_S = 5.0
-
-
-REALTIME_DDS_PROFILE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))), 'config', 'dds', 'realtime.xml')
-
-
-def realtime_block(sc, sim, agent_parts: dict) -> dict | None:
-    """The summary's ``realtime`` block (quav_sim.run.timing_stats.realtime_summary) from the
-    simulator's record and the controllers' neighbour counts, or None without the record."""
-    record = RealTimeRecord.load(sim.directory)
-    if record is None:
-        return None
-    edges = {}
-    for (i, role), part in sorted(agent_parts.items()):
-        if role != trace_layout.CONTROLLER or 'neighbour_age_steps' not in part.shapes:
-            continue
-        rows = part.rows
-        ages = part.read('neighbour_age_steps', 0, rows)[:, 0]
-        missed = part.read('neighbour_missed', max(rows - 1, 0), rows)[:, 0]
-        for link in network_links(sc, (i,)):
-            j = link.sender
-            name = f'{sc.agent_names[j]}->{sc.agent_names[i]}'
-            edges[name] = {'ages_steps': ages[:, j], 'lost': int(missed[-1, j]) if rows else 0,
-                           'due': rows - link.delay_steps}
-    return realtime_summary(record, sc.agent_names, edges)
 
 
 @dataclass
@@ -164,18 +137,11 @@ class Launch:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
         if self.peers:
             env['ROS_STATIC_PEERS'] = ';'.join(self.peers)
-        user_profile = (env.get('FASTRTPS_DEFAULT_PROFILES_FILE')
-                        or env.get('FASTDDS_DEFAULT_PROFILES_FILE'))
-        if self.nodes is not None and self.dds_profile and not user_profile:
-            # Spread over hosts: lost packets resent within ms, not after 3 s (the profile
-            # says why); a profile the user chose wins.
-            env['FASTRTPS_DEFAULT_PROFILES_FILE'] = self.dds_profile
-        elif sc.distributed.timing == 'realtime' and not user_profile:
-            # Real time on one host: heartbeats every 50 ms, not bursts every 3 s (the
-            # profile says why).
-            env['FASTRTPS_DEFAULT_PROFILES_FILE'] = REALTIME_DDS_PROFILE
+        set_dds_profile(env, self.nodes is not None and self.dds_profile, sc.distributed.timing)
         self.env = env
         self.started = time.monotonic()
+        # SCHED_BATCH buys throughput with wake-up latency: lockstep only.
+        batch = sc.distributed.cpu_scheduling == 'batch' and sc.distributed.timing == 'lockstep'
         for label, nodes in groups:
             log_path = os.path.join(self.log_dir, f'{label}.log')
             # Kernels built ahead of time everywhere (quav_core.jit); without them, numba
@@ -188,10 +154,7 @@ class Launch:
                     [sys.executable, '-m', 'quav_sim.ros.node_host_node', *nodes,
                      '--ros-args', '--params-file', params_file],
                     stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT, env=child_env,
-                    # SCHED_BATCH buys throughput with wake-up latency: lockstep only.
-                    preexec_fn=functools.partial(
-                        _child_setup, batch=(sc.distributed.cpu_scheduling == 'batch'
-                                             and sc.distributed.timing == 'lockstep')))
+                    preexec_fn=functools.partial(_child_setup, batch=batch))
             self.children.append(Child(label, nodes, proc, log_path))
         # The processes import while the domain is probed; they join it once it is free.
         try:
@@ -544,11 +507,9 @@ class Launch:
                  'interrupted': self.interrupted, **summary_extra(sc, summary)}
         if self.agent_processes_lost:
             extra['lost_processes'] = dict(self.agent_processes_lost)
-        if sim_meta.get('timing') == 'realtime':
-            extra['timing'] = 'realtime'
+        extra['timing'] = sim_meta.get('timing', sc.distributed.timing)
+        if extra['timing'] == 'realtime' and sim is not None:
             extra['realtime'] = realtime_block(sc, sim, agent_parts)
-        elif sim is not None:
-            extra['timing'] = 'lockstep'
         if sim is not None and steps > 1:
             step_wall = sim.read(trace_layout.STEP_WALL, 1, steps)
             extra['step_wall_p50_ms'] = float(np.percentile(step_wall, 50) * 1e3)

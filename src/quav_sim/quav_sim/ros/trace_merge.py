@@ -17,7 +17,9 @@ from quav_core import trace_layout
 from quav_core.config import Scenario
 from quav_core.state_layout import EULER, OMEGA, POS, VEL
 from quav_core.trace_store import ChunkBuffer, every_nth, MemorySink, RawTrace, Sink
+from quav_controller.network_inbox import network_links
 from quav_sim.run.engine import summary_for
+from quav_sim.run.timing_stats import RealTimeRecord, realtime_summary
 from quav_sim.run.metrics import StreamingSummary
 from quav_sim.world.faults import FaultSchedule
 
@@ -129,3 +131,24 @@ def merge_trace_parts(sc: Scenario, trace_dir: str, windows, trace_every: int = 
         rows.flush()
     return MergedTrace(parts=parts, agent_parts=agent_parts, simulator=sim, steps=steps,
                        summary=summary, memory=memory, missing=missing)
+
+
+def realtime_block(sc, sim, agent_parts: dict) -> dict | None:
+    """The summary's ``realtime`` block (quav_sim.run.timing_stats.realtime_summary) from the
+    simulator's record and the controllers' neighbour counts, or None without the record."""
+    record = RealTimeRecord.load(sim.directory)
+    if record is None:
+        return None
+    edges = {}
+    for (i, role), part in sorted(agent_parts.items()):
+        if role != trace_layout.CONTROLLER or 'neighbour_age_steps' not in part.shapes:
+            continue
+        rows = part.rows
+        ages = part.read('neighbour_age_steps', 0, rows)[:, 0]
+        missed = part.read('neighbour_missed', max(rows - 1, 0), rows)[:, 0]
+        for link in network_links(sc, (i,)):
+            j = link.sender
+            name = f'{sc.agent_names[j]}->{sc.agent_names[i]}'
+            edges[name] = {'ages_steps': ages[:, j], 'lost': int(missed[-1, j]) if rows else 0,
+                           'due': rows - link.delay_steps}
+    return realtime_summary(record, sc.agent_names, edges)
