@@ -105,9 +105,7 @@ class RealTimeSimulator:
                                    f'(newest state {self.k}, newest command '
                                    f'{self.command_step[i]})')
             return
-        if not self.in_sequence(info, k):
-            self.rejections.reject('command_other_publisher', f'{topic}: a sample of step {k} '
-                                   'from a writer other than the controller')
+        if not self.from_controller(info, k, topic):
             return
         now = time.monotonic_ns()
         self.thrust[i], self.torque[i] = thrust, torque

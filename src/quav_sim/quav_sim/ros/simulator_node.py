@@ -239,9 +239,7 @@ class SimulatorNode(RealTimeSimulator, LockstepNode):
             self.rejections.reject('command_wrong_step', f'{topic} stamped for step {k} while '
                                    f'waiting for step {self.k}')
             return
-        if not self.in_sequence(info, k):
-            self.rejections.reject('command_other_publisher', f'{topic}: a sample of step {k} '
-                                   'from a writer other than the controller')
+        if not self.from_controller(info, k, topic):
             return
         if self.received[i]:
             self.rejections.reject('command_duplicate', f'{topic}: second command for step {k}')
@@ -250,6 +248,14 @@ class SimulatorNode(RealTimeSimulator, LockstepNode):
         self.received[i] = True
         self.received_count += 1
         self._try_advance()
+
+    def from_controller(self, info, k: int, topic: str) -> bool:
+        """True for the controller's own sample of step k on ``topic``; else counted."""
+        if self.in_sequence(info, k):
+            return True
+        self.rejections.reject('command_other_publisher', f'{topic}: a sample of step {k} '
+                               'from a writer other than the controller')
+        return False
 
     def _on_residual(self, i: int, data: bytes) -> None:
         try:
