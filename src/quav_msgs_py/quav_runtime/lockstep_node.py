@@ -608,7 +608,7 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
                 service.send_response(response, header)
 
         # Nodes on the wall clock (``wake_at_ns``): the wait ends when the first is due.
-        paced = [n for n in nodes if type(n).wake_at_ns is not LockstepNode.wake_at_ns
+        paced = [n for n in nodes if paces_itself(n)
                  and getattr(n, 'scenario_timing', None) == 'realtime']
 
         def wake_due() -> None:
@@ -718,6 +718,11 @@ def spin_until_finished(nodes: list[LockstepNode], timeout_s: float = 0.05,
     raise ExternalShutdownException()
 
 
+def paces_itself(node: 'LockstepNode') -> bool:
+    """True for a node on the wall clock (it overrides ``wake_at_ns``: the simulator)."""
+    return type(node).wake_at_ns is not LockstepNode.wake_at_ns
+
+
 def realtime_scheduling(nodes: list['LockstepNode']) -> str:
     """In a real-time run (``distributed.timing: realtime``), the process's CPU policy, set
     once its nodes are built: SCHED_FIFO at ``distributed.realtime_priority`` for a process with
@@ -729,7 +734,7 @@ def realtime_scheduling(nodes: list['LockstepNode']) -> str:
     if not any(getattr(n, 'scenario_timing', None) == 'realtime' for n in nodes):
         return 'lockstep'
     priority = max(getattr(n, 'realtime_priority', 0) for n in nodes)
-    if priority > 0 and any(type(n).wake_at_ns is not LockstepNode.wake_at_ns for n in nodes):
+    if priority > 0 and any(paces_itself(n) for n in nodes):
         # The node on the wall clock (the simulator) one above the controllers: its commands
         # are taken, and its states sent, the moment they come due, whatever a controller is
         # computing.

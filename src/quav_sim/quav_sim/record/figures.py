@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from quav_core.rigid_body import wrap_angle  # noqa: E402
+from quav_sim.run.timing_stats import missed_steps  # noqa: E402
 
 COLOURS = ['tab:blue', 'tab:orange', 'tab:green', 'tab:red', 'tab:purple', 'tab:brown',
            'tab:pink', 'tab:gray', 'tab:olive', 'tab:cyan']
@@ -229,8 +230,7 @@ def realtime_figure(record, block: dict, agents, out_path: str) -> str:
     ax = axes[1, 0]
     per_second = max(1, int(round(1.0 / record.period_s)))
     seconds = np.arange(0, k, per_second)
-    applied = record.applied_step[:k]
-    missed = applied < np.arange(k)[:, None]
+    missed = missed_steps(record.applied_step[:k])
     for i, name in enumerate(agents):
         counts = np.add.reduceat(missed[:, i].astype(int), seconds) if k else []
         a = block['agents'][name]

@@ -51,11 +51,17 @@ def column_ranks(values_s, quantiles=(0.5, 0.99, 1.0)) -> np.ndarray:
     return out
 
 
-def deadline_misses(applied_step: np.ndarray) -> np.ndarray:
-    """Per agent (n,), the steps k whose newest command answers a state older than k (module
-    docstring)."""
+def missed_steps(applied_step: np.ndarray, first_step: int = 0) -> np.ndarray:
+    """``(steps, n)`` bool: step ``first_step + row`` was integrated with a command answering
+    an older state (a deadline miss, module docstring)."""
     applied = np.asarray(applied_step)
-    return np.sum(applied < np.arange(applied.shape[0])[:, None], axis=0)
+    return applied < np.arange(first_step, first_step + applied.shape[0])[:, None]
+
+
+def deadline_misses(applied_step: np.ndarray, first_step: int = 0) -> np.ndarray:
+    """Per agent (n,), the deadline misses among the rows of ``applied_step`` (steps from
+    ``first_step`` on)."""
+    return np.sum(missed_steps(applied_step, first_step), axis=0)
 
 
 def age_histogram(ages_steps, period_s: float) -> dict:
@@ -121,8 +127,7 @@ class RealTimeRecord:
 
     def misses(self, start: int, stop: int) -> np.ndarray:
         """Per agent, the deadline misses among the steps ``start:stop``."""
-        applied = self.applied_step[start:stop]
-        return np.sum(applied < np.arange(start, stop)[:, None], axis=0)
+        return deadline_misses(self.applied_step[start:stop], start)
 
     def save(self, directory: str) -> str:
         """Write the steps done to ``<directory>/realtime.npz`` (atomically); its path."""
