@@ -48,13 +48,22 @@ def sim_progress_s(run_dir) -> float:
 
 
 def finish(procs: dict, timeout_s: float = 240.0) -> dict:
-    """(exit code, stdout, stderr) of every host's launcher; kill what is left on a timeout."""
+    """(exit code, stdout, stderr) of every host's launcher; on a timeout, kill what is left
+    and fail with what every host had said."""
     out = {}
     deadline = time.monotonic() + timeout_s
     try:
         for host, proc in procs.items():
             o, e = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
             out[host] = (proc.returncode, o, e)
+    except subprocess.TimeoutExpired:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+        said = {host: proc.communicate() for host, proc in procs.items() if host not in out}
+        pytest.fail(f'not every host ended within {timeout_s:.0f} s:\n' + '\n'.join(
+            f'host {host} ({"ended " + str(out[host][0]) if host in out else "killed"}):\n'
+            + (out[host][2] if host in out else said[host][1] or '') for host in procs))
     finally:
         for proc in procs.values():
             if proc.poll() is None:
@@ -100,6 +109,38 @@ def test_a_run_on_two_launchers_of_one_host_equals_the_run_in_process(tmp_path, 
                                '/quav2/controller', '/quav2/fault_detector']
 
 
+def test_a_real_time_run_that_diverges_ends_on_every_launcher(tmp_path):
+    """In real time the simulator integrates steps past the one the controllers diverged at
+    (their last commands held until the non-finite ones come): the controllers that diverged
+    end with the run, so that a launcher without the simulator ends too, sends its trace parts
+    and says the run diverged (test/plugins/diverging_controller.py: every controller fails
+    at its 200th step, 20 ms late). Once a member host waited for ever here."""
+    domain, run_id = free_domain(), 'rtdiverge'
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [os.path.join(ROOT, 'test', 'plugins')]
+        + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    summary = tmp_path / 'run.json'
+    extra = ('--config', PAPER_5MS, '--timing', 'realtime', '--duration', '3',
+             '--set', 'controller.type=diverging_controller:DivergingNussbaum')
+    procs = {'member': subprocess.Popen(
+        host_command('quav3,quav4', run_id, domain, tmp_path / 'member', *extra),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)}
+    procs['owner'] = subprocess.Popen(
+        host_command('simulator,quav1,quav2', run_id, domain, tmp_path / 'owner',
+                     '--summary', str(summary), *extra),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    results = finish(procs, timeout_s=120.0)
+    assert results['owner'][0] == 3, results['owner'][2]
+    assert results['member'][0] == 3, results['member'][2]
+    s = json.loads(summary.read_text())
+    assert s['diverged']['what'] == 'made to diverge by the test', s['diverged']
+    assert s['missing_trace_parts'] == []
+    # The simulator went on past the controllers' step 199 (the non-finite commands late).
+    steps_done = s['realtime']['steps']
+    assert steps_done > 200, steps_done
+    assert f'run {run_id} diverged ({steps_done} of 600 steps)' in results['member'][2]
+
+
 def test_a_run_id_that_reads_as_a_number_stays_a_string(tmp_path):
     """rcl parses a bare 641190999e35 as a double: the params file quotes every string (an
     automatic run id of hex digits hit it once)."""
@@ -143,10 +184,11 @@ def network():
 
 
 def spread_run(net: Network, tmp_path, name: str, *extra: str, during=None,
-               start_at_s: float = 0.5):
-    """The simulator and recorder on host a, quav1-2 on b, quav3-4 on c, each host finding
-    the others by --peers; ``during(net, owner_run_dir)`` is called once the simulator has
-    stepped ``start_at_s`` of sim time. Returns (results per host, owner's paths, wall s)."""
+               start_at_s: float = 0.5, record: bool = True):
+    """The simulator and (with ``record``) the recorder on host a, quav1-2 on b, quav3-4 on
+    c, each host finding the others by --peers; ``during(net, owner_run_dir)`` is called once
+    the simulator has stepped ``start_at_s`` of sim time. Returns (results per host, owner's
+    paths, wall s)."""
     domain = free_domain()
     paths = {'trace': tmp_path / f'{name}.npz', 'summary': tmp_path / f'{name}.json',
              'bag': tmp_path / f'{name}_bag', 'run_dir': tmp_path / f'{name}_a'}
@@ -154,10 +196,11 @@ def spread_run(net: Network, tmp_path, name: str, *extra: str, during=None,
     started = time.monotonic()
     for host in ('b', 'c', 'a'):
         peers = ','.join(net.address[h] for h in HOSTS if h != host)
-        own = (['--trace', str(paths['trace']), '--summary', str(paths['summary']),
-                '--record', str(paths['bag'])] if host == 'a' else [])
+        own = (['--trace', str(paths['trace']), '--summary', str(paths['summary'])]
+               + (['--record', str(paths['bag'])] if record else []) if host == 'a' else [])
         run_dir = paths['run_dir'] if host == 'a' else tmp_path / f'{name}_{host}'
-        procs[host] = net.run(host, host_command(HOSTS[host], name, domain, run_dir,
+        nodes = HOSTS[host] if record or host != 'a' else 'simulator'
+        procs[host] = net.run(host, host_command(nodes, name, domain, run_dir,
                                                  '--peers', peers, *own, *extra),
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               cwd=ROOT)
@@ -235,7 +278,8 @@ def test_three_hosts_in_real_time_lose_what_the_network_loses(network, tmp_path)
     network.drop_percent('b', 5, peer='c')
     try:
         results, paths, _ = spread_run(network, tmp_path, 'rtloss', '--config', PAPER_5MS,
-                                       '--timing', 'realtime', '--duration', '10')
+                                       '--timing', 'realtime', '--duration', '10',
+                                       record=False)
         dropped = network.dropped_packets('b')
     finally:
         subprocess.run(network.command('b', ['nft', 'delete', 'table', 'inet', 'quavloss']))

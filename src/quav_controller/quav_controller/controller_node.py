@@ -242,8 +242,14 @@ class ControllerNode(LockstepNode):
         return array
 
     def check_finished(self) -> None:
-        if self.caught_up(self.next_step):
+        # A controller that diverged computes nothing more: it is done once the run is over
+        # (in real time the simulator may integrate steps past it, with the command held).
+        if self.caught_up(self.next_step) or (self.diverged is not None
+                                              and self.steps_in_run() is not None):
             self.finished = True
+
+    def steps_done_here(self) -> int:
+        return self.next_step
 
     def on_shutdown(self) -> None:
         n = min(self.next_step, self.steps)

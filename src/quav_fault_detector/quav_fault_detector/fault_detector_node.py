@@ -187,6 +187,9 @@ class FaultDetectorNode(LockstepNode):
         if self.caught_up(self.next_step):
             self.finished = True
 
+    def steps_done_here(self) -> int:
+        return self.next_step
+
     def on_shutdown(self) -> None:
         n = min(self.next_step, self.steps)
         self.close_trace({'steps_done': n, 'agent': self.agent})

@@ -141,6 +141,8 @@ class LockstepNode(Node):
         self.run_status: dict[str, str] | None = None
         self.simulator_lost: str | None = None
         self.heard_simulator_s = 0.0    # when a message of the simulator last came (monotonic)
+        # After the run's end: the step this node had reached, and since when (monotonic).
+        self._over_progress: tuple[int | None, float] | None = None
         self._expected: list[tuple[object, int, str]] = []
         # What the run's recorder records (quav_msgs_py.topics.RECORD_MODES), once known: the
         # simulator's parameter, the recorder's own; the other nodes learn it from the run
@@ -347,6 +349,18 @@ class LockstepNode(Node):
             silent, limit = now - self._created_s, self.simulator_absent_after_s
             what = (f'no {names.node_fqn(None, names.SIMULATOR_NODE)} of run '
                     f'{self.run_id or "(unnamed)"} started within {silent:.0f} s')
+        elif phase in RUN_OVER:
+            # The run is over and this node still waits for some of its steps: it goes on
+            # while they come, and gives up, saying so, when none has for as long.
+            step = self.steps_done_here()
+            if step is None:
+                return
+            if self._over_progress is None or self._over_progress[0] != step:
+                self._over_progress = (step, now)
+                return
+            silent, limit = now - self._over_progress[1], self.simulator_lost_after_s
+            what = (f'the run ended after {self.run_status.get("steps_done")} steps, this '
+                    f'node has done {step} and none more for {silent:.0f} s')
         else:
             return
         if silent > limit:
@@ -401,6 +415,11 @@ class LockstepNode(Node):
 
     def check_finished(self) -> None:
         """Hook: subclasses finish once they have processed ``steps_in_run()`` steps."""
+
+    def steps_done_here(self) -> int | None:
+        """Hook: the steps this node has processed (what it waits for after the run's
+        end)."""
+        return None
 
     def on_shutdown(self) -> None:
         """Hook: called once before the node is destroyed (write the trace part here)."""
