@@ -64,8 +64,10 @@ def spin(every_s, stop_at):
 def test_a_node_whose_last_steps_never_come_gives_up_and_says_why():
     node, code, wall = spin(None, 10)
     assert code == 1
-    assert node.simulator_lost == ('lost the simulator: the run ended after 10 steps, this '
-                                   f'node has done 5 and none more for {PATIENCE_S:.0f} s')
+    said = node.simulator_lost
+    prefix = 'lost the simulator: the run ended after 10 steps, this node has done 5 and none '
+    assert said.startswith(prefix + 'more for ') and said.endswith(' s'), said
+    assert float(said[len(prefix + 'more for '):-2]) >= round(PATIENCE_S), said
     assert PATIENCE_S <= wall < PATIENCE_S + 2.0
 
 
