@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     if os.path.isdir(args.out):
         return fail(f'--out: {args.out} is a directory, expected a file path')
 
-    import yaml
+    from quav_core import yaml_text
     from quav_core.config import apply_override, read_yaml, scenario_from_dict
     from quav_core.errors import ConfigError
     from quav_sim.study import scenario_maker as sm
@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     text = sm.to_yaml(raw, header)
     # What is written is what loads: validate the very text (to_yaml checks that it loads
     # back to the mapping validated above; this checks the loader agrees).
-    scenario_from_dict(yaml.safe_load(text))
+    scenario_from_dict(yaml_text.safe_load(text))
     try:
         write_atomic(args.out, text)
     except OSError as exc:

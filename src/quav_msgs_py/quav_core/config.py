@@ -21,6 +21,7 @@ from typing import Any, Literal, Sequence
 import numpy as np
 import yaml
 
+from quav_core import yaml_text
 from quav_core.errors import ConfigError, UnknownKeyError
 from quav_core.graph import is_connected
 from quav_core.plugins import (BUILTIN_CONTROLLERS, BUILTIN_DETECTORS, check_name,
@@ -1173,7 +1174,7 @@ def read_yaml(path: str) -> dict:
     """Read a YAML mapping; unreadable or malformed files raise ConfigError."""
     try:
         with open(path, encoding='utf-8') as stream:
-            raw = yaml.safe_load(stream)
+            raw = yaml_text.safe_load(stream)
     except OSError as exc:
         raise ConfigError('--config', path, f'a readable file ({exc.strerror})') from None
     except yaml.YAMLError as exc:
@@ -1224,7 +1225,7 @@ def apply_override(raw: dict, assignment: str) -> None:
     if not key or any(not t for t in tokens):
         raise ConfigError('--set', assignment, 'dotted.key=value with a non-empty key')
     try:
-        value = yaml.safe_load(text)
+        value = yaml_text.safe_load(text)
     except yaml.YAMLError:
         raise ConfigError(f'--set {key}', text, 'a YAML value') from None
     node: Any = raw

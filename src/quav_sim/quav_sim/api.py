@@ -26,6 +26,7 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 import yaml
 
+from quav_core import yaml_text
 from quav_core import config as _config
 from quav_core import trace_layout
 from quav_core.config import Scenario
@@ -48,7 +49,7 @@ def load_scenario(source: str | os.PathLike | Mapping | Scenario | None = None,
     if isinstance(source, Scenario):
         raw = _config.scenario_to_dict(source)
     elif isinstance(source, Mapping):
-        raw = yaml.safe_load(yaml.safe_dump(_plain(source)))   # a deep copy of plain data
+        raw = yaml_text.safe_load(yaml.safe_dump(_plain(source)))   # a deep copy of plain data
     elif isinstance(source, (str, os.PathLike)):
         raw = _config.read_yaml(os.fspath(source))
     else:
@@ -309,7 +310,7 @@ def analyze_bag(bag: str | os.PathLike, *, windows=None) -> Result:
     except (QuavError, ValueError, OSError, KeyError) as exc:
         raise ConfigError('bag', bag, f'a bag of a recorded run ({exc})') from None
     agents = data.agent_names
-    raw = yaml.safe_load(data.custom['scenario']) if data.custom.get('scenario') else None
+    raw = yaml_text.safe_load(data.custom['scenario']) if data.custom.get('scenario') else None
     scenario = _config.scenario_from_dict(raw) if raw else None
     adjacency = (np.asarray(raw['graph']['adjacency']) if raw
                  else np.ones((len(agents), len(agents))) - np.eye(len(agents)))

@@ -14,8 +14,8 @@ import json
 import math
 
 import numpy as np
-import yaml
 
+from quav_core import yaml_text
 from quav_core.graph import components
 from quav_sim.record.bag_reader import RunData
 from quav_sim.run.metrics import (DEFAULT_WINDOWS_S, edges_in_formation, SHAPE_AFTER_S,
@@ -175,7 +175,7 @@ def summary_from_run(data: RunData, windows=DEFAULT_WINDOWS_S) -> dict:
                 data.agents[name].diagnosis, data.agents[name].alarms)
     status = data.run_status
     custom = data.custom
-    scenario = yaml.safe_load(custom['scenario']) if custom.get('scenario') else {}
+    scenario = yaml_text.safe_load(custom['scenario']) if custom.get('scenario') else {}
     period = float(custom.get('control_period_s', 'nan'))
     steps = int(status.get('steps_done', 0))
     wall = float(status['wall_s']) if 'wall_s' in status else None

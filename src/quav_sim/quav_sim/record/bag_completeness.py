@@ -22,10 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from rosbags.highlevel import AnyReader
 
 from quav_msgs_py import names
+from quav_core import yaml_text
 from quav_core.errors import QuavError
 from quav_msgs_py.converters import lost_agents_of
 from quav_sim.record.bag_reader import bag_custom_data, TYPESTORE
@@ -144,7 +144,7 @@ def bag_completeness(bag: str) -> dict:
     custom = bag_custom_data(bag)
     if not custom.get('scenario'):
         raise QuavError(f'{bag}: no scenario in its metadata (not written by run_formation.py)')
-    period_s, every = _every(yaml.safe_load(custom['scenario']))
+    period_s, every = _every(yaml_text.safe_load(custom['scenario']))
     if status is None:
         raise QuavError(f'{bag}: no {names.RUN_STATUS} message: the run never started')
     values = {kv.key: kv.value for kv in status.values}

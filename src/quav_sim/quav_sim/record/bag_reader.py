@@ -9,13 +9,13 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
 from quav_msgs_py import names
 from quav_msgs_py.converters import (CONTROLLER_FIELDS, FAULT_FIELDS, lost_agents_of,
                                      RESIDUAL_FIELDS)
+from quav_core import yaml_text
 from quav_core.errors import QuavError
 from quav_core.rigid_body import quat_xyzw_to_euler
 
@@ -40,7 +40,7 @@ def read_messages(bag: str) -> Iterator[tuple[str, float, object]]:
 def bag_custom_data(bag: str) -> dict[str, str]:
     """The ``custom_data`` of the bag's metadata (scenario, controller, ...)."""
     with open(Path(bag) / 'metadata.yaml', encoding='utf-8') as stream:
-        meta = yaml.safe_load(stream)
+        meta = yaml_text.safe_load(stream)
     return meta['rosbag2_bagfile_information'].get('custom_data') or {}
 
 
@@ -104,7 +104,7 @@ class RunData:
         """Agents in the scenario's order when known, else sorted."""
         scenario = self.custom.get('scenario')
         if scenario:
-            order = [a['name'] for a in yaml.safe_load(scenario)['agents']]
+            order = [a['name'] for a in yaml_text.safe_load(scenario)['agents']]
             return tuple(a for a in order if a in self.agents)
         return tuple(sorted(self.agents))
 

@@ -50,8 +50,8 @@ import os
 import shlex
 
 import numpy as np
-import yaml
 
+from quav_core import yaml_text
 from quav_core.config import apply_override, read_yaml, scenario_from_dict, Scenario
 from quav_core.errors import ConfigError, UnknownKeyError
 from quav_sim.run.metrics import DEFAULT_WINDOWS_S
@@ -347,7 +347,7 @@ def _duration_s(campaign: Campaign, run: RunSpec) -> float:
     for assignment in reversed(run.overrides):
         key, _, text = assignment.partition('=')
         if key.strip() == 'timing.duration_s':
-            return float(yaml.safe_load(text))
+            return float(yaml_text.safe_load(text))
     timing = base_of(campaign, run)[1].get('timing') or {}
     if 'duration_s' in timing:
         return float(timing['duration_s'])

@@ -36,6 +36,8 @@ import copy
 import math
 from typing import Any
 
+from quav_core import yaml_text
+
 import numpy as np
 import yaml
 
@@ -376,6 +378,6 @@ def to_yaml(raw: dict, header: str = '') -> str:
             lines.append('')
         _block_map({key: value}, '', lines, 0)
     text = '\n'.join(lines) + '\n'
-    if yaml.safe_load(text) != raw:
+    if yaml_text.safe_load(text) != raw:
         raise ValueError('the YAML text does not load back to the scenario mapping')
     return text
