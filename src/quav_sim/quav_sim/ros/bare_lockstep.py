@@ -168,6 +168,9 @@ def measure(n_agents: int, steps: int, layout: str, work_dir: str,
     agents = [f'quav{i + 1}' for i in range(n_agents)]
     roles = ['all'] if layout == 'single' else ['simulator'] + agents
     os.makedirs(work_dir, exist_ok=True)
+    from quav_sim.ros.processes import set_dds_profile
+    env = dict(os.environ, QUAV_JIT='0')
+    set_dds_profile(env, None)              # as a run on one host has it
     procs = []
     for role in roles:
         out = os.path.join(work_dir, f'bare-{role}.json')
@@ -178,7 +181,7 @@ def measure(n_agents: int, steps: int, layout: str, work_dir: str,
              str(n_agents), '--steps', str(steps), '--result', out]
             + (['--errors'] if errors else []),
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            env=dict(os.environ, QUAV_JIT='0'))))
+            env=env)))
     results = []
     deadline = time.monotonic() + 600.0
     try:

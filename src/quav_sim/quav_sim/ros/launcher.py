@@ -137,7 +137,7 @@ class Launch:
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.discovery_range
         if self.peers:
             env['ROS_STATIC_PEERS'] = ';'.join(self.peers)
-        set_dds_profile(env, self.nodes is not None and self.dds_profile, sc.distributed.timing)
+        set_dds_profile(env, self.nodes is not None and self.dds_profile or None)
         self.env = env
         self.started = time.monotonic()
         # SCHED_BATCH buys throughput with wake-up latency: lockstep only.

@@ -142,22 +142,19 @@ class DomainLock:
             self._fd = None
 
 
-# Fast DDS profile of real-time runs on one host (the file says why).
-REALTIME_DDS_PROFILE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))), 'config', 'dds', 'realtime.xml')
+# Fast DDS profile of the runs on one host, lockstep and real time (the file says why).
+ONE_HOST_DDS_PROFILE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))), 'config', 'dds', 'one_host.xml')
 
 
-def set_dds_profile(env: dict, hosts_profile: str | None, timing: str) -> None:
+def set_dds_profile(env: dict, hosts_profile: str | None) -> None:
     """The node processes' Fast DDS profile in ``env``: ``hosts_profile`` for a run spread
-    over hosts (lost packets resent within ms, not after 3 s), REALTIME_DDS_PROFILE for a
-    real-time run on one host (heartbeats every 50 ms, not bursts every 3 s); a profile the
-    user named (FASTRTPS_ or FASTDDS_DEFAULT_PROFILES_FILE) wins."""
+    over hosts (lost packets resent within ms, not after 3 s), ONE_HOST_DDS_PROFILE for a run
+    on one host (heartbeats every 50 ms, not every 3 s); a profile the user named
+    (FASTRTPS_ or FASTDDS_DEFAULT_PROFILES_FILE) wins."""
     if env.get('FASTRTPS_DEFAULT_PROFILES_FILE') or env.get('FASTDDS_DEFAULT_PROFILES_FILE'):
         return
-    if hosts_profile:
-        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = hosts_profile
-    elif timing == 'realtime':
-        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = REALTIME_DDS_PROFILE
+    env['FASTRTPS_DEFAULT_PROFILES_FILE'] = hosts_profile or ONE_HOST_DDS_PROFILE
 
 
 def _child_setup(batch: bool = False) -> None:
