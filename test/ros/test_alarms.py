@@ -51,8 +51,11 @@ def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
 
 def test_the_diagnosis_is_latched_and_echoed(tmp_path):
     """detector.diagnosis: each detector node publishes the latched fault_diagnosis, OK before
-    the alarm, then the isolated virtual inputs with their effectiveness (the paper's QUAV1
-    fault at 1 s: T at 0.4 of Table 4), and echo_alarms.py prints it beside the alarm."""
+    the alarm (the bag, whose recorder every writer waits for, has it from the start), then the
+    isolated virtual inputs with their effectiveness (the paper's QUAV1 fault at 1 s: T at 0.4
+    of Table 4), and echo_alarms.py prints it beside the alarm. (Whether echo_alarms.py, started
+    first, also prints the OK depends on how soon it discovers the detector: within the 1 s of
+    sim time before the fault, or only the latched ERROR after it.)"""
     domain = free_domain()
     run_dir = str(tmp_path / 'run')
     early = echo_alarms(domain, '--agents', 'quav1', '--timeout', '60')
@@ -70,7 +73,6 @@ def test_the_diagnosis_is_latched_and_echoed(tmp_path):
         reap(proc, early)
     lines = out.strip().splitlines()
     diagnosis = [ln for ln in lines if ln.startswith('/quav1/fault_diagnosis:')]
-    assert diagnosis and 'level=OK' in diagnosis[0] and 'no fault' in diagnosis[0], out
     isolated = [ln for ln in diagnosis if 'level=ERROR' in ln]
     assert isolated, out
     last = isolated[-1]
@@ -81,6 +83,13 @@ def test_the_diagnosis_is_latched_and_echoed(tmp_path):
     # inputs, their time), its estimates from the once-a-second messages.
     import json
     from quav_sim import api
+    from quav_sim.record.bag_reader import read_messages
+    in_bag = [msg for topic, _, msg in read_messages(str(bag))
+              if topic == '/quav1/fault_diagnosis']
+    level = [int.from_bytes(m.level, 'little') if isinstance(m.level, bytes) else int(m.level)
+             for m in in_bag]
+    assert level[0] == 0 and in_bag[0].message == 'no fault', in_bag[0]
+    assert 2 in level and in_bag[level.index(2)].message.startswith('isolated: T')
     run = json.loads(summary.read_text())['agents']['quav1']['diagnosis']
     from_bag = api.analyze_bag(str(bag)).summary['agents']['quav1']['diagnosis']
     assert from_bag['isolated'] == run['isolated'] and 'T' in run['isolated']
