@@ -1,7 +1,8 @@
 """A controller that diverges, late: the paper's Nussbaum law until its ``DIVERGE_AT``-th step,
 which takes ``LATE_S`` of wall time and then fails as eq 31 fails when Uz <= 0
-(test/ros/test_realtime.py: in real time the simulator integrates steps past the one the
-controllers diverged at, with their last commands held, until the non-finite ones come)."""
+(test/ros/test_hosts.py: in real time the simulator integrates steps past the one the
+controllers diverged at, with their last commands held, until the non-finite ones come, and
+every launcher must still end)."""
 
 import time
 
