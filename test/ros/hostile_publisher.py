@@ -28,7 +28,7 @@ from sensor_msgs.msg import JointState
 from quav_msgs_py.converters import (command_to_wrench, errors_to_joint_state, stamp_of_step,
                                      state_to_odometry, step_of_stamp)
 from quav_msgs_py.qos import CONTROL_QOS
-from quav_sim.ros.processes import ONE_HOST_DDS_PROFILE
+from quav_sim.ros.processes import set_dds_profile
 
 PERIOD = 0.001
 # /clock as the run sends it (reliable, volatile), only the newest kept: after a wait the next
@@ -41,7 +41,7 @@ def main() -> int:
     seconds = float(sys.argv[1])
     # The run's heartbeat period (50 ms): a reader acknowledges only when a heartbeat asks,
     # every 3 s at Fast DDS's default, longer than the wait for the first burst can be.
-    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', ONE_HOST_DDS_PROFILE)
+    set_dds_profile(os.environ, None)
     rclpy.init()
     node = rclpy.create_node('hostile')
     now = {'step': None}

@@ -150,8 +150,8 @@ ONE_HOST_DDS_PROFILE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirn
 def set_dds_profile(env: dict, hosts_profile: str | None) -> None:
     """The node processes' Fast DDS profile in ``env``: ``hosts_profile`` for a run spread
     over hosts (lost packets resent within ms, not after 3 s), ONE_HOST_DDS_PROFILE for a run
-    on one host (heartbeats every 50 ms, not every 3 s); a profile the user named
-    (FASTRTPS_ or FASTDDS_DEFAULT_PROFILES_FILE) wins."""
+    on one host (heartbeats every 50 ms and announcements every 0.5 s, not every 3 s); a
+    profile the user named (FASTRTPS_ or FASTDDS_DEFAULT_PROFILES_FILE) wins."""
     if env.get('FASTRTPS_DEFAULT_PROFILES_FILE') or env.get('FASTDDS_DEFAULT_PROFILES_FILE'):
         return
     env['FASTRTPS_DEFAULT_PROFILES_FILE'] = hosts_profile or ONE_HOST_DDS_PROFILE

@@ -36,10 +36,10 @@ import copy
 import math
 from typing import Any
 
-from quav_core import yaml_text
-
 import numpy as np
 import yaml
+
+from quav_core import yaml_text
 
 GRAPH_KINDS = ('ring', 'line', 'star', 'complete', 'random')
 DEFAULT_MEAN_DEGREE = 3.0
