@@ -13,7 +13,9 @@ who, when, why). Uses the
 environment's ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE (set them as the run did; the
 launcher prints the domain in its summary JSON). Once it listens it says so on stderr (a script
 that starts it before a run waits for that line: a latched state changed before it listened is
-seen only as it is now).
+seen only as it is now). Listening, it still has to be matched with the run's publishers, which
+DDS does in a tenth of a second to a few seconds: to see a run's states from its first step,
+start the run with run_formation.py --paused and start it (start_run.py) once this prints.
 """
 
 import argparse

@@ -2,7 +2,7 @@
 """Fly a formation scenario and score it: the command line of quav-ftc.
 
     run_formation.py [--in-process | --layout per-node|per-agent|single] [--config PATH]
-                     [--timing lockstep|realtime]
+                     [--timing lockstep|realtime] [--paused]
                      [--controller NAME] [--duration S] [--set dotted.key=value ...]
                      [--summary PATH] [--trace PATH] [--windows 0-10,5-10]
                      [--domain-id N] [--discovery-range LOCALHOST|SUBNET|SYSTEM_DEFAULT]
@@ -18,6 +18,11 @@ recorder, quav1, or quav1_controller in per-node), so that one run spreads over 
 machines; every host is given the same scenario, --run-id and domain, and finds the others by
 --discovery-range SUBNET or --peers. The simulator's host owns the run (it waits for every
 node, writes the summary, trace and bag); the others exit with the run's status.
+
+With --paused the run waits before its first step, once every node is ready, until
+/simulator/start is called (scripts/start_run.py, or ros2 service call /simulator/start
+std_srvs/srv/Trigger): tools that must see the run from its start (ros2 topic echo, RViz, an
+outside recorder) are started first and given the time DDS takes to discover the run.
 
 Exit codes: 0 success, 1 the distributed run failed (a node died or hung: it is named),
 2 bad input (one line on stderr, nothing started), 3 diverged run (summary and trace are still
@@ -124,6 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--realtime-figure', metavar='PNG',
                         help='with --timing realtime: draw what the run measured (lateness, '
                         'command latency, deadline misses, neighbour data age) into PNG')
+    parser.add_argument('--paused', action='store_true',
+                        help='distributed: once every node is ready, wait before the first '
+                        'step until /simulator/start (std_srvs/srv/Trigger) is called '
+                        '(scripts/start_run.py)')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
@@ -182,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
         windows = parse_windows(args.windows) if args.windows else DEFAULT_WINDOWS_S
     except ValueError as exc:
         return fail(f'--windows: {exc}')
+    if args.paused and args.in_process:
+        return fail('--paused: distributed only (the in-process run has no one to wait for); '
+                    'drop --in-process')
     if args.record and args.in_process:
         return fail('--record: the in-process engine has no topics to record; drop --in-process')
     if args.record_all and not args.record:
@@ -202,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
         if 'simulator' not in nodes:
             given = [flag for flag, value in (('--summary', args.summary), ('--trace', args.trace),
                                               ('--record', args.record)) if value]
+            if args.paused:
+                return fail('--paused: the host of the simulator pauses the run (it owns the '
+                            'run); this host runs no simulator')
             if given:
                 return fail(f'{given[0]}: written by the host of the simulator (it owns the '
                             'run); this host runs no simulator')
@@ -360,6 +375,10 @@ def run_distributed(scenario, args, windows) -> int:
 
     def on_started(launch) -> None:
         announce(launch, args)
+        if args.paused:
+            sys.stderr.write('run_formation.py: paused: the first step waits until '
+                             f'/simulator/start is called (ROS_DOMAIN_ID={launch.lock.domain_id}'
+                             ' scripts/start_run.py)\n')
         bar[0] = progress_bar(scenario, not args.no_progress)
 
     def on_progress(sim_s: float, wall_s: float) -> None:
@@ -372,7 +391,7 @@ def run_distributed(scenario, args, windows) -> int:
             record_compression=args.record_compression or 'zstd', keep_trace=False,
             trace_every=args.trace_every, trace_sink=writer, windows=windows,
             on_progress=on_progress, should_stop=lambda: requested[0] if requested else None,
-            on_started=on_started, **launch_args)
+            on_started=on_started, paused=args.paused, **launch_args)
     except StartInterrupted as exc:
         if not args.run_dir:
             shutil.rmtree(run_dir, ignore_errors=True)

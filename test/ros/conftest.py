@@ -56,9 +56,10 @@ def launcher(*args: str) -> subprocess.Popen:
 
 def echo_alarms(domain: int, *args: str, patience_s: float = 60.0) -> subprocess.Popen:
     """scripts/echo_alarms.py on ``domain`` in the background, output captured, returned once
-    it listens (its stderr says so): a run started after it cannot change a latched state
-    before it is subscribed (only DDS's discovery of the run's publishers is left, which the
-    run's own start-up handshake outlasts)."""
+    it listens (its stderr says so): subscribed, but not yet matched with the run's publishers.
+    DDS matches them within seconds and the run does not wait for it (measured: 3.4-3.7 s in 7
+    of 20 starts on a loaded host), so a test that needs what a run published before a given
+    step starts the run ``--paused`` and starts it (``start_run``) once the echo has printed."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.Popen([sys.executable, os.path.join(ROOT, 'scripts', 'echo_alarms.py'),
                              *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -77,6 +78,28 @@ def echo_alarms(domain: int, *args: str, patience_s: float = 60.0) -> subprocess
     out, err = proc.communicate()
     raise AssertionError(f'echo_alarms.py did not listen within {patience_s} s: '
                          f'{seen.decode(errors="replace")}{err}{out}')
+
+
+def read_lines(proc: subprocess.Popen, count: int, timeout_s: float = 60.0) -> str:
+    """The first ``count`` lines ``proc`` writes on stdout, read from the descriptor as they
+    come (a later communicate() returns the rest); AssertionError after ``timeout_s``."""
+    deadline, seen, fd = time.monotonic() + timeout_s, b'', proc.stdout.fileno()
+    while seen.count(b'\n') < count:
+        ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
+        chunk = os.read(fd, 4096) if ready else b''
+        if not chunk:
+            raise AssertionError(f'{count} lines not written within {timeout_s} s: '
+                                 f'{seen.decode(errors="replace")!r}')
+        seen += chunk
+    return seen.decode()
+
+
+def start_run(domain: int, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
+    """scripts/start_run.py on ``domain``: the start of a run launched ``--paused``."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    return subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'start_run.py'),
+                           '--timeout', str(timeout_s)], capture_output=True, text=True,
+                          env=env, timeout=timeout_s + 30)
 
 
 def reap(*procs: subprocess.Popen) -> None:

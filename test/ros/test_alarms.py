@@ -1,11 +1,13 @@
-"""Fault alarms are latched: a listener started before or after the alarm gets the state."""
+"""Fault alarms are latched: a listener started before or after the alarm gets the state; a run
+started --paused waits for scripts/start_run.py."""
 
 import os
 import time
 
 import pytest
 
-from ros.conftest import echo_alarms, free_domain, launcher, reap, wait_for_running
+from ros.conftest import (echo_alarms, free_domain, launcher, read_lines, reap, start_run,
+                          wait_for_running)
 
 
 def progress_s(run_dir) -> float:
@@ -20,13 +22,25 @@ def detected_s(line: str) -> float:
 
 
 def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
+    """The run starts paused: the early listener has the OK state before step 0, however long
+    DDS took to match it (seconds on a loaded host), then the alarm; the late one, started
+    after the alarm, gets every agent's state as it is."""
     domain = free_domain()
     run_dir = str(tmp_path / 'run')
     early = echo_alarms(domain, '--agents', 'quav1', '--count', '2', '--timeout', '240')
     proc = launcher('--duration', '8', '--domain-id', str(domain), '--run-dir', run_dir,
-                    '--layout', 'per-agent', '--set', 'faults.0.time_s=3.0')
+                    '--layout', 'per-agent', '--set', 'faults.0.time_s=3.0', '--paused')
     try:
+        first = read_lines(early, 1)
+        assert progress_s(run_dir) == 0.0 and not os.path.exists(os.path.join(run_dir,
+                                                                              'progress'))
+        started = start_run(domain)
+        assert started.returncode == 0, started.stdout + started.stderr
+        assert started.stdout.strip() == 'start_run.py: starting', started.stdout
         wait_for_running(run_dir)
+        again = start_run(domain)        # a second start is refused: the run is under way
+        assert again.returncode == 1 and 'start_run.py: the run is running (step ' in \
+            again.stderr, again.stdout + again.stderr
         deadline = time.monotonic() + 60
         while progress_s(run_dir) < 3.5 and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -34,11 +48,13 @@ def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
         late = echo_alarms(domain, '--count', '4', '--timeout', '60')   # discovers all four agents
         late_out, late_err = late.communicate(timeout=90)
         early_out, _ = early.communicate(timeout=240)
+        _, err = proc.communicate(timeout=60)
     finally:
-        proc.send_signal(2)
-        proc.communicate(timeout=30)
-    lines = early_out.strip().splitlines()
-    assert len(lines) == 2, early_out               # the state before, then the alarm
+        reap(proc, early)
+    assert proc.returncode == 0, err
+    assert 'paused: the first step waits until /simulator/start is called' in err
+    lines = (first + early_out).strip().splitlines()
+    assert len(lines) == 2, first + early_out       # the state before, then the alarm
     assert lines[0].startswith('/quav1/fault_alarm: level=OK') and 'no fault' in lines[0]
     assert 'level=ERROR' in lines[1] and 3.0 <= detected_s(lines[1]) <= 3.02
     assert late.returncode == 0, late_err
@@ -47,6 +63,14 @@ def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
     assert 'level=ERROR' in late_lines[0]
     assert detected_s(late_lines[0]) == detected_s(lines[1])
     assert all('level=OK' in ln for ln in late_lines[1:])
+
+
+def test_start_run_without_a_run_says_so():
+    domain = free_domain()
+    done = start_run(domain, timeout_s=2.0)
+    assert done.returncode == 1
+    assert done.stderr.strip() == (f'start_run.py: no /simulator/start on ROS_DOMAIN_ID={domain} '
+                                   'within 2 s (is the run started, on this domain?)'), done.stderr
 
 
 def test_the_diagnosis_is_latched_and_echoed(tmp_path):

@@ -1,5 +1,6 @@
 """The nodes answer their parameter services while the run steps, in every layout, and the
-run's numbers do not change: an rclpy client in another process, as `ros2 param` does."""
+run's numbers do not change: an rclpy client in another process, as `ros2 param` does. The
+simulator's /simulator/start refuses a run not started --paused."""
 
 import json
 import os
@@ -57,6 +58,16 @@ for target in sys.argv[1:]:
         else:
             res[kind] = {'results': [(x.successful, x.reason) for x in r.results], 's': took}
     out[target] = res
+from std_srvs.srv import Trigger
+client = node.create_client(Trigger, '/simulator/start')   # the start of a paused run
+if client.wait_for_service(timeout_sec=10.0):
+    future = client.call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+    r = future.result()
+    out['start'] = ({'success': r.success, 'message': r.message} if r is not None
+                    else {'error': 'no answer in 10 s'})
+else:
+    out['start'] = {'error': 'no service'}
 print(json.dumps(out))
 '''
 
@@ -99,6 +110,9 @@ def test_parameter_services_answer_during_a_run(tmp_path, layout):
     assert proc.returncode == 0, err
     assert during > before, 'the run must have been stepping while the services answered'
     answers = json.loads(client.stdout)
+    # The run was not started --paused: its start service refuses, and says why.
+    assert answers.pop('start') == {'success': False,
+                                    'message': 'the run was not started paused'}, ended
     slowest = max(res[k]['s'] for res in answers.values() for k in res if 's' in res[k])
     print(f'{layout}: slowest parameter service answer {slowest * 1e3:.1f} ms; progress '
           f'{before} when the client started, {during} when it was done')

@@ -37,6 +37,9 @@ FORMATION_LOST = '/formation/lost'    # diagnostic_msgs/DiagnosticArray, on chan
 RECORDER_PROGRESS = '/recorder/progress'  # std_msgs/Header, recorder: the sim time up to which
                                       #   it has taken every sample (the simulator bounds its lag)
 
+# Services
+START = '/simulator/start'            # std_srvs/Trigger, simulator: a paused run's step 0
+
 WORLD_FRAME = 'world'                 # ENU, z up
 
 

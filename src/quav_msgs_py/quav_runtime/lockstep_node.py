@@ -345,6 +345,14 @@ class LockstepNode(Node):
         if phase == 'running':
             silent, limit = now - self.heard_simulator_s, self.simulator_lost_after_s
             what = f'nothing from {names.node_fqn(None, names.SIMULATOR_NODE)} for {silent:.0f} s'
+        elif phase == 'paused':
+            # A paused run waits for its user (quav_sim.ros.start_request) as long as its
+            # simulator is there: its latched status has a writer.
+            if self._status_sub.get_publisher_count() > 0:
+                self.heard_simulator_s = now
+            silent, limit = now - self.heard_simulator_s, self.simulator_lost_after_s
+            what = (f'{names.node_fqn(None, names.SIMULATOR_NODE)} gone from the paused run '
+                    f'for {silent:.0f} s')
         elif phase is None or phase == 'waiting':
             silent, limit = now - self._created_s, self.simulator_absent_after_s
             what = (f'no {names.node_fqn(None, names.SIMULATOR_NODE)} of run '

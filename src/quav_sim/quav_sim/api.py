@@ -209,7 +209,7 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
                     peers: list[str] = (), run_id: str | None = None,
                     dds_profile: str | None = None,
                     on_started: Callable[[Any], None] | None = None,
-                    provenance: dict | None = None) -> Result:
+                    provenance: dict | None = None, paused: bool = False) -> Result:
     """Run ``scenario`` as the distributed system: a simulator node, a controller and a
     detector node per agent, in plain processes on an isolated ROS 2 domain (``layout``:
     one process per node, per agent, or one). ``record``: a new directory for a rosbag2 bag
@@ -223,7 +223,8 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
     (scripts/run_formation.py --nodes); this process must host the simulator.
     ``on_started(launch)``: called once the processes are started (quav_sim.ros.launcher.Launch).
     ``provenance``: what produced the run (quav_sim.run.provenance; default: the scenario's as
-    it is), stored in the bag's metadata with ``record``.
+    it is), stored in the bag's metadata with ``record``. ``paused``: step 0 waits, once every
+    node is ready, for a call of /simulator/start (quav_sim.ros.start_request).
     A launch that cannot start (no free domain, a node that does not start) raises
     quav_core.errors.QuavError; a stop requested before the processes start raises
     quav_sim.ros.launcher.StartInterrupted (one of them).
@@ -248,7 +249,7 @@ def run_distributed(scenario: Scenario | str | Mapping | None = None, *,
                     discovery_range=discovery_range, bag_dir=record, record_all=record_all,
                     record_compression=record_compression,
                     jit=jit, nodes=nodes, peers=list(peers), run_id=run_id,
-                    dds_profile=dds_profile, provenance=provenance)
+                    dds_profile=dds_profile, provenance=provenance, paused=paused)
     try:
         launch.start(should_stop)
     except BaseException:

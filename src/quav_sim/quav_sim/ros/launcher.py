@@ -8,6 +8,7 @@ domain is probed, and joins it once it is free), dies with the launcher (PR_SET_
 is stopped with SIGINT, then SIGKILL after a grace period.
 """
 
+import contextlib
 import functools
 import json
 import os
@@ -70,7 +71,8 @@ class Launch:
     peers: list[str] = field(default_factory=list)   # --peers: ROS_STATIC_PEERS
     run_id: str | None = None       # --run-id: the same on every host of a run
     dds_profile: str | None = None  # Fast DDS XML profile of runs spread over hosts
-    provenance: dict | None = None  # what produced the run (quav_sim.run.provenance): the bag's
+    provenance: dict | None = None  # what produced the run (quav_sim.run.provenance), for the bag
+    paused: bool = False            # --paused: step 0 waits for /simulator/start
     children: list[Child] = field(default_factory=list)
     teardown_killed: set = field(default_factory=set)     # labels killed by _hung_in_teardown
     # on_agent_loss continue: processes of agents' nodes that died (label -> what happened)
@@ -102,7 +104,7 @@ class Launch:
         if os.path.exists(self.progress_file):
             os.remove(self.progress_file)
         params_file = os.path.join(self.run_dir, 'params.yaml')
-        sim_params = {'progress_file': self.progress_file}
+        sim_params = {'progress_file': self.progress_file, 'start_paused': self.paused}
         self.run_id = check_run_id(self.run_id) if self.run_id else uuid.uuid4().hex[:12]
         groups = process_groups(self.layout, sc.agent_names, bool(self.bag_dir))
         if self.nodes is not None:
@@ -418,19 +420,15 @@ class Launch:
         """SIGINT every live child, SIGKILL what is left after the grace period."""
         live = [c for c in self.children if c.proc.poll() is None]
         for c in live:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(c.proc.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
         deadline = time.monotonic() + GRACE_S
         while time.monotonic() < deadline and any(c.proc.poll() is None for c in live):
             time.sleep(0.02)
         for c in live:
             if c.proc.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(c.proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
                 c.proc.wait()
                 sys.stderr.write(f'run_formation.py: process {c.label} did not stop within '
                                  f'{GRACE_S:.0f} s of SIGINT and was killed; its log: '

@@ -14,7 +14,9 @@ factors ``/<agent>/fault_truth`` (latched, on change) and the latched
 ``/quav_sim/run_status``.
 
 With ``distributed.timing: realtime`` there is no lockstep: the node runs on the wall clock
-(quav_sim.ros.realtime_simulator, whose methods it has).
+(quav_sim.ros.realtime_simulator, whose methods it has). With the parameter ``start_paused``
+(``run_formation.py --paused``) step 0 waits for a call of ``/simulator/start``
+(quav_sim.ros.start_request).
 """
 
 import functools
@@ -51,9 +53,11 @@ from quav_msgs_py.qos import (CONTROL_QOS, LATCHED_MANY_QOS, LATCHED_QOS, PROGRE
 from quav_msgs_py.topics import RECORD_MODES
 from quav_sim.run.engine import warm_up_kernels
 from quav_sim.ros.realtime_simulator import RealTimeSimulator
+from quav_sim.ros.start_request import StartRequest
 from quav_sim.world.simulator_role import SimulatorRole
 
-LEVEL = {'waiting': DiagnosticStatus.OK, 'running': DiagnosticStatus.OK,
+LEVEL = {'waiting': DiagnosticStatus.OK, 'paused': DiagnosticStatus.OK,
+         'running': DiagnosticStatus.OK,
          'complete': DiagnosticStatus.OK, 'diverged': DiagnosticStatus.ERROR,
          'failed': DiagnosticStatus.ERROR}
 EXIT = {'complete': 0, 'diverged': 3, 'failed': 1}
@@ -70,7 +74,7 @@ def _displayed_links(scenario):
     return links, NetworkModel(links, scenario.seed)
 
 
-class SimulatorNode(RealTimeSimulator, LockstepNode):
+class SimulatorNode(RealTimeSimulator, StartRequest, LockstepNode):
     """One simulator for the whole fleet."""
 
     def __init__(self, namespace: str | None = None, **kwargs):
@@ -180,6 +184,7 @@ class SimulatorNode(RealTimeSimulator, LockstepNode):
         self.slowest_detector_step = -1
         self.waiting_for_detectors = False
         self.init_realtime(sc)          # distributed.timing realtime (RealTimeSimulator)
+        self.init_start_request()       # start_paused (StartRequest)
         self.started_wall = time.monotonic()
         self.step_wall = self.started_wall
         self.run_wall_start: float | None = None
@@ -377,10 +382,13 @@ class SimulatorNode(RealTimeSimulator, LockstepNode):
 
     def _watchdog(self) -> None:
         now = time.monotonic()
-        if self.phase == 'waiting':
+        if self.phase in ('waiting', 'paused'):
             if self._all_ready():
-                self._start()
-            elif now - self.started_wall > self.startup_timeout_s:
+                if self.may_start():
+                    self._start()
+                elif self.phase == 'waiting':
+                    self.pause()
+            elif self.phase == 'waiting' and now - self.started_wall > self.startup_timeout_s:
                 missing = sorted(self.expected_nodes - self.ready_nodes) + self.missing_peers()
                 self._end('failed', what='start-up timed out after '
                           f'{self.startup_timeout_s:g} s waiting for: ' + ', '.join(missing))
