@@ -64,33 +64,37 @@ def echo_alarms(domain: int, *args: str, patience_s: float = 60.0) -> subprocess
     proc = subprocess.Popen([sys.executable, os.path.join(ROOT, 'scripts', 'echo_alarms.py'),
                              *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)
-    # Read from the descriptor, unbuffered: communicate() later reads it the same way.
-    deadline, seen, fd = time.monotonic() + patience_s, b'', proc.stderr.fileno()
-    while time.monotonic() < deadline:
-        ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
-        chunk = os.read(fd, 4096) if ready else b''
-        if not chunk:                       # the patience is over, or it ended
-            break
-        seen += chunk
-        if b'echo_alarms.py: listening' in seen and seen.endswith(b'\n'):
-            return proc
+    seen, listening = read_until(proc.stderr, lambda seen: b'echo_alarms.py: listening' in seen
+                                 and seen.endswith(b'\n'), patience_s)
+    if listening:
+        return proc
     proc.kill()
     out, err = proc.communicate()
     raise AssertionError(f'echo_alarms.py did not listen within {patience_s} s: '
                          f'{seen.decode(errors="replace")}{err}{out}')
 
 
-def read_lines(proc: subprocess.Popen, count: int, timeout_s: float = 60.0) -> str:
-    """The first ``count`` lines ``proc`` writes on stdout, read from the descriptor as they
-    come (a later communicate() returns the rest); AssertionError after ``timeout_s``."""
-    deadline, seen, fd = time.monotonic() + timeout_s, b'', proc.stdout.fileno()
-    while seen.count(b'\n') < count:
+def read_until(stream, done, timeout_s: float) -> tuple[bytes, bool]:
+    """What a child writes on ``stream`` (its stdout or stderr pipe), read from the descriptor
+    as it comes, unbuffered (a later communicate() reads the rest the same way), until
+    ``done(seen)``; (seen, False) when the stream ends or ``timeout_s`` is over first."""
+    deadline, seen, fd = time.monotonic() + timeout_s, b'', stream.fileno()
+    while not done(seen):
         ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
         chunk = os.read(fd, 4096) if ready else b''
-        if not chunk:
-            raise AssertionError(f'{count} lines not written within {timeout_s} s: '
-                                 f'{seen.decode(errors="replace")!r}')
+        if not chunk:                       # the time is over, or it ended
+            return seen, False
         seen += chunk
+    return seen, True
+
+
+def read_lines(proc: subprocess.Popen, count: int, timeout_s: float = 60.0) -> str:
+    """The first ``count`` lines ``proc`` writes on stdout (a later communicate() returns the
+    rest); AssertionError after ``timeout_s``."""
+    seen, written = read_until(proc.stdout, lambda seen: seen.count(b'\n') >= count, timeout_s)
+    if not written:
+        raise AssertionError(f'{count} lines not written within {timeout_s} s: '
+                             f'{seen.decode(errors="replace")!r}')
     return seen.decode()
 
 

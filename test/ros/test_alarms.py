@@ -32,8 +32,7 @@ def test_alarm_seen_before_and_after_it_is_raised(tmp_path):
                     '--layout', 'per-agent', '--set', 'faults.0.time_s=3.0', '--paused')
     try:
         first = read_lines(early, 1)
-        assert progress_s(run_dir) == 0.0 and not os.path.exists(os.path.join(run_dir,
-                                                                              'progress'))
+        assert not os.path.exists(os.path.join(run_dir, 'progress'))     # not stepping
         started = start_run(domain)
         assert started.returncode == 0, started.stdout + started.stderr
         assert started.stdout.strip() == 'start_run.py: starting', started.stdout

@@ -1,10 +1,13 @@
 """The start of a paused run (quav_sim.ros.start_request): what /simulator/start answers in
 each phase, and when the simulator may take step 0. The node's methods on a stand-in that has
-what the mixin reads (no ROS graph: the service callback is a plain function)."""
+what they read (no ROS graph: the service callback is a plain function)."""
 
 from std_srvs.srv import Trigger
 
+from quav_sim.ros.simulator_node import SimulatorNode
 from quav_sim.ros.start_request import StartRequest
+
+EXPECTED = {'/quav1/controller', '/quav1/fault_detector'}
 
 
 class Logger:
@@ -16,10 +19,12 @@ class Logger:
 
 
 class StandIn(StartRequest):
+    not_ready = SimulatorNode.not_ready
+
     def __init__(self, paused: bool, phase: str = 'waiting', ready=(), missing=()):
         self.start_paused, self.start_requested = paused, not paused
         self.phase, self.k = phase, 0
-        self.expected_nodes = {'/quav1/controller', '/quav1/fault_detector'}
+        self.expected_nodes = EXPECTED
         self.ready_nodes = set(ready)
         self._missing = list(missing)
         self.logger = Logger()
@@ -47,7 +52,7 @@ def test_a_run_not_paused_starts_at_once_and_refuses_the_request():
 
 
 def test_a_paused_run_starts_only_once_asked():
-    node = StandIn(paused=True, ready=node_names())
+    node = StandIn(paused=True, ready=EXPECTED)
     assert not node.may_start()
     node.pause()
     assert node.phase == 'paused' and node.statuses == [
@@ -65,7 +70,7 @@ def test_a_request_before_every_node_is_ready_is_taken_and_says_what_is_missing(
     assert answer.success and node.may_start()
     assert answer.message == ('starts once every node is ready; waiting for: '
                               '/quav1/fault_detector, /quav1/state subscribers (1/2)')
-    node = StandIn(paused=True, ready=node_names())
+    node = StandIn(paused=True, ready=EXPECTED)
     answer = ask(node)
     assert answer.success and answer.message == 'starting'
 
@@ -76,7 +81,3 @@ def test_a_run_under_way_or_over_refuses_and_says_its_phase():
         node.k = 1234
         answer = ask(node)
         assert not answer.success and answer.message == f'the run is {phase} (step 1234)'
-
-
-def node_names():
-    return {'/quav1/controller', '/quav1/fault_detector'}

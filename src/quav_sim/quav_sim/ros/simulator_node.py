@@ -206,8 +206,9 @@ class SimulatorNode(RealTimeSimulator, StartRequest, LockstepNode):
             return
         self.ready_nodes.add(fqn)
 
-    def _all_ready(self) -> bool:
-        return self.expected_nodes <= self.ready_nodes and not self.missing_peers()
+    def not_ready(self) -> list[str]:
+        """What step 0 still waits for: the nodes not ready, the endpoints short of peers."""
+        return sorted(self.expected_nodes - self.ready_nodes) + self.missing_peers()
 
     def _start(self) -> None:
         self.phase = 'running'
@@ -383,13 +384,13 @@ class SimulatorNode(RealTimeSimulator, StartRequest, LockstepNode):
     def _watchdog(self) -> None:
         now = time.monotonic()
         if self.phase in ('waiting', 'paused'):
-            if self._all_ready():
+            missing = self.not_ready()
+            if not missing:
                 if self.may_start():
                     self._start()
                 elif self.phase == 'waiting':
                     self.pause()
             elif self.phase == 'waiting' and now - self.started_wall > self.startup_timeout_s:
-                missing = sorted(self.expected_nodes - self.ready_nodes) + self.missing_peers()
                 self._end('failed', what='start-up timed out after '
                           f'{self.startup_timeout_s:g} s waiting for: ' + ', '.join(missing))
             return

@@ -52,7 +52,7 @@ class StartRequest:
             response.success, response.message = True, 'starting'
         elif self.phase == 'waiting':
             self.start_requested = True
-            missing = sorted(self.expected_nodes - self.ready_nodes) + self.missing_peers()
+            missing = self.not_ready()
             response.success = True
             response.message = ('starts once every node is ready; waiting for: '
                                 + ', '.join(missing)) if missing else 'starting'
